@@ -1,0 +1,614 @@
+"""``BertCrawl-v0``: Bert on procedurally generated terrain, commanded through its motor angles."""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+
+import terrains
+from bert_gym import kinematics, model, robot
+
+DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
+DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
+DEFAULT_MAX_TILT = math.radians(35.0)  # rad, |roll| or |pitch| beyond this terminates
+DEFAULT_REWARD_WEIGHTS: dict[str, float] = {
+    "forward": 100.0,  # per m/s of trunk speed along +x (1.0 per cm/s)
+    "healthy": 0.05,  # per step while not terminated
+    "orientation": 1.0,  # per rad^2 of roll^2 + pitch^2
+    "action_rate": 1.0,  # per rad^2 of |a_t - a_{t-1}|^2
+}
+_MAX_JOINT_SPEED = 400.0  # rad/s, observation bound of joint velocities (clipped beyond)
+_MAX_TRUNK_RATE = 100.0  # rad/s, observation bound of the gyro (clipped beyond)
+_MIN_TRUNK_CLEARANCE = 0.005  # m, trunk bottom this close to the terrain under it terminates
+_PHYSICS_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_CONTACTFULL,
+    mujoco.mjtWarning.mjWARN_CNSTRFULL,
+    mujoco.mjtWarning.mjWARN_INERTIA,
+)
+_DIVERGENCE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+)
+
+
+def _check_number(name: str, value: Any, low: float, high: float, *, integer: bool = False) -> None:
+    ok_type = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, bool
+    )
+    if not ok_type or not math.isfinite(float(value)) or not low <= float(value) <= high:
+        kind = "an integer" if integer else "a number"
+        raise ValueError(f"{name} must be {kind} in [{low}, {high}], got {value!r}")
+    if integer and float(value) != int(value):
+        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+
+
+def normalize_terrain(terrain: str | dict[str, Any] | None) -> dict[str, Any]:
+    """Terrain argument -> spec dict ``{"kind": ..., **params}`` (validated by ``terrains``)."""
+    if terrain is None:
+        return {"kind": "flat"}
+    if isinstance(terrain, str):
+        return {"kind": terrain}
+    if isinstance(terrain, dict):
+        if "kind" not in terrain:
+            raise ValueError(
+                f"terrain dict needs a 'kind' (one of {terrains.KINDS}), got {terrain}"
+            )
+        return copy.deepcopy(terrain)
+    raise ValueError(
+        f"terrain must be a kind name {terrains.KINDS}, a dict with 'kind', or a suite entry; "
+        f"got {type(terrain).__name__}"
+    )
+
+
+class BertCrawlEnv(MujocoEnv):
+    r"""Bert, DLR's series-elastic quadruped, walking statically over rough ground.
+
+    Bert (thesis §1.3) has a 2.2 kg trunk and four planar two-joint legs. Each joint is driven
+    by a servo *through a torsional spring* (k = 1.75 Nm/rad); spring 2 of each leg acts on the
+    shank angle ``q2 = q1 + knee`` through a belt. The agent commands the servos' desired angles
+    and so only the equilibrium of the springs, as in the thesis' virtual-equilibrium control.
+    The terrain is drawn anew at every reset from the episode's seed (see :mod:`terrains`).
+
+    **Action** (``Box(8,)``, float32, rad): desired motor angles ``theta_des`` in the leg order
+    Fr, Fl, Rl, Rr, two per leg:
+
+    ==== ============ ============================================= =========================
+    idx  name         meaning                                       range (rad)
+    ==== ============ ============================================= =========================
+    2i   servo1_<leg> set-point of the servo whose spring acts on q1 hip range of Tab. 4.1
+    2i+1 servo2_<leg> set-point of the servo whose spring acts on q2 hip + knee ranges
+    ==== ============ ============================================= =========================
+
+    Front hips span [-120°, 60°], rear hips [-60°, 120°], knees [-120°, 120°] (Tab. 4.1), so
+    the servo-2 ranges are their sums. Out-of-range actions are clipped to the box (the reward
+    sees the clipped action); NaN, inf or a wrong shape raise ``ValueError``.
+
+    **Observation** (``Box(38,)``, float32); ``observation_structure`` maps names to slices:
+
+    ================== ===== ============================================================ ======
+    name               size  content                                                      unit
+    ================== ===== ============================================================ ======
+    motor_angles       8     servo output angles theta (encoders on the motor side)        rad
+    joint_angles       8     q = [q1, q2] per leg (encoders on the output shafts)          rad
+    joint_velocities   8     dq/dt of the same                                             rad/s
+    imu                5     roll, pitch (Tab. 2.1 convention), angular velocity in B      rad,
+                                                                                           rad/s
+    task_coordinates   8     [x_b, z_b, roll, pitch, d1..d4] of thesis §3.1, from the       m, rad
+                             joint angles and the IMU alone (all four feet assumed down;
+                             :func:`bert_gym.kinematics.task_coordinates`)
+    command            1     desired forward speed ``command_velocity``                    m/s
+    ================== ===== ============================================================ ======
+
+    Everything is what Bert's own sensors give or derives from it (thesis §1.3): no contact
+    sensors, no terrain, no world position. The box is finite: motor angles ±4π, joint
+    angles ±2π, joint speeds ±400 rad/s, roll ±π/2, pitch ±π, gyro ±100 rad/s, x_b, z_b and
+    d_i ±1 m; readings beyond (only ever seen after a crash) are clipped to it.
+
+    **Reward** (every term is in ``info["reward_<name>"]``; their sum is the reward):
+
+    .. math::
+
+        r = w_f \, \dot x_{trunk} + w_h \,[\text{alive}] - w_o (\varphi^2 + \vartheta^2)
+            - w_a \lVert a_t - a_{t-1} \rVert^2
+
+    with ``reward_weights`` ``forward`` (s/m, default 100), ``healthy`` (default 0.05),
+    ``orientation`` (1/rad^2, default 1) and ``action_rate`` (1/rad^2, default 1); the forward
+    speed is the trunk's displacement along +x over the step divided by ``dt``.
+
+    **Episode end**: *terminated* when the trunk touches the terrain (a contact, or its
+    underside within 5 mm of the terrain height under its centre), when ``|roll|`` or
+    ``|pitch|`` exceeds ``max_tilt``, or when the physics diverges (then
+    ``info["physics_warning"]`` is True and the observation is the last valid one; MuJoCo's
+    own silent reset is never passed on). *Truncated* after ``time_limit`` s of simulated time.
+
+    **Info** (same keys at reset and every step, arrays in leg order): ``trunk_position`` (m,
+    world), ``trunk_rpy`` (rad), ``contact`` (4 bools from the simulator's contacts),
+    ``contact_forces`` (4 normal forces, N), ``stability_margin`` (m, thesis Def. 4.3 from the
+    true CoG and the feet in contact; negative outside), ``terrain_height`` (m, under the
+    trunk), ``height_above_terrain`` (m), ``distance`` (m along +x since reset),
+    ``reward_<term>``, ``physics_warning`` (bool) and ``terrain`` (the spec used).
+
+    **Arguments** (all plain JSON values): ``terrain`` (kind name, dict with ``kind`` and
+    parameters, or a :func:`terrains.suite` entry; default ``"flat"``), ``fixed_terrain``
+    (keep the first episode's terrain for all resets), ``command_velocity`` (m/s in [-0.2,
+    0.2], default 0.01), ``control_frequency`` (Hz, must divide 2000, default 50),
+    ``actuation`` (``"sea"`` rotor + spring model, default; ``"ideal"`` position source
+    behind each spring), ``reward_weights`` (dict overriding the defaults),
+    ``reset_noise_scale`` (rad, uniform noise on the initial motor angles, default 0.01),
+    ``time_limit`` (s, default 120), ``max_tilt`` (rad, default 35°), ``render_mode``
+    (``"human"``, ``"rgb_array"``, ``"depth_array"``), ``width``/``height`` (pixels),
+    ``camera_name`` (``"track"`` or ``"side"``).
+
+    **Version history**: v0, initial release.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array", "depth_array"]}
+
+    def __init__(
+        self,
+        terrain: str | dict[str, Any] | None = "flat",
+        fixed_terrain: bool = False,
+        command_velocity: float = 0.01,
+        control_frequency: float = DEFAULT_CONTROL_FREQUENCY,
+        actuation: str = "sea",
+        reward_weights: dict[str, float] | None = None,
+        reset_noise_scale: float = 0.01,
+        time_limit: float = DEFAULT_TIME_LIMIT,
+        max_tilt: float = DEFAULT_MAX_TILT,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        camera_name: str = "track",
+    ) -> None:
+        self._kwargs = dict(
+            terrain=copy.deepcopy(terrain),
+            fixed_terrain=fixed_terrain,
+            command_velocity=command_velocity,
+            control_frequency=control_frequency,
+            actuation=actuation,
+            reward_weights=copy.deepcopy(reward_weights),
+            reset_noise_scale=reset_noise_scale,
+            time_limit=time_limit,
+            max_tilt=max_tilt,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera_name=camera_name,
+        )
+        # --- validate every argument before building anything -------------------------------
+        self._terrain_spec = normalize_terrain(terrain)
+        try:
+            probe_map = terrains.from_spec(self._terrain_spec, seed=0)
+        except ValueError as err:
+            raise ValueError(f"terrain: {err}") from None
+        if not isinstance(fixed_terrain, bool):
+            raise ValueError(f"fixed_terrain must be a bool, got {fixed_terrain!r}")
+        _check_number("command_velocity", command_velocity, -0.2, 0.2)
+        _check_number("control_frequency", control_frequency, 1.0, 1.0 / robot.TIMESTEP)
+        frame_skip = round(1.0 / (float(control_frequency) * robot.TIMESTEP))
+        if abs(frame_skip * float(control_frequency) * robot.TIMESTEP - 1.0) > 1e-9:
+            raise ValueError(
+                f"control_frequency must divide the physics rate {1 / robot.TIMESTEP:.0f} Hz "
+                f"(e.g. 25, 50, 100, 200), got {control_frequency!r}"
+            )
+        if actuation not in model.ACTUATIONS:
+            raise ValueError(f"actuation must be one of {model.ACTUATIONS}, got {actuation!r}")
+        weights = dict(DEFAULT_REWARD_WEIGHTS)
+        if reward_weights is not None:
+            if not isinstance(reward_weights, dict):
+                raise ValueError(f"reward_weights must be a dict, got {reward_weights!r}")
+            for key, value in reward_weights.items():
+                if key not in DEFAULT_REWARD_WEIGHTS:
+                    raise ValueError(
+                        f"reward_weights: unknown term {key!r}, known {tuple(weights)}"
+                    )
+                _check_number(f"reward_weights[{key!r}]", value, 0.0, 1e6)
+                weights[key] = float(value)
+        _check_number("reset_noise_scale", reset_noise_scale, 0.0, 0.5)
+        _check_number("time_limit", time_limit, 0.0, 1e6)
+        if float(time_limit) <= 0.0:
+            raise ValueError(f"time_limit must be a number in (0, 1e6] s, got {time_limit!r}")
+        _check_number("max_tilt", max_tilt, 0.0, math.pi)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        _check_number("width", width, 1, 8192, integer=True)
+        _check_number("height", height, 1, 8192, integer=True)
+        if camera_name not in ("track", "side"):
+            raise ValueError(f"camera_name must be 'track' or 'side', got {camera_name!r}")
+
+        self._fixed_terrain = fixed_terrain
+        self._command = float(command_velocity)
+        self._actuation = actuation
+        self._weights = weights
+        self._noise = float(reset_noise_scale)
+        self._time_limit = float(time_limit)
+        self._max_tilt = float(max_tilt)
+        self._grid = model.HeightfieldGrid(
+            nx=probe_map.nx,
+            ny=probe_map.ny,
+            resolution=probe_map.resolution,
+            x_min=probe_map.x_min,
+            y_min=probe_map.y_min,
+            height_span=terrains.HEIGHT_MAX - terrains.HEIGHT_MIN,
+        )
+        self.metadata = dict(self.metadata, render_fps=round(control_frequency))
+
+        # name -> per-element bound (the observation box is symmetric, generous but finite)
+        obs_bounds = {
+            "motor_angles": [4 * math.pi] * 8,  # rad
+            "joint_angles": [2 * math.pi] * 8,  # rad
+            "joint_velocities": [_MAX_JOINT_SPEED] * 8,  # rad/s
+            "imu": [math.pi / 2, math.pi, _MAX_TRUNK_RATE, _MAX_TRUNK_RATE, _MAX_TRUNK_RATE],
+            "task_coordinates": [1.0, 1.0, math.pi / 2, math.pi, 1.0, 1.0, 1.0, 1.0],
+            "command": [0.2],  # m/s
+        }
+        self.observation_structure: dict[str, slice] = {}
+        start = 0
+        for name, bound in obs_bounds.items():
+            self.observation_structure[name] = slice(start, start + len(bound))
+            start += len(bound)
+        high = np.concatenate([np.asarray(b, dtype=np.float32) for b in obs_bounds.values()])
+        observation_space = spaces.Box(-high, high, dtype=np.float32)
+
+        super().__init__(
+            str(model.ASSETS_DIR / "scene.xml"),
+            frame_skip,
+            observation_space=observation_space,
+            render_mode=render_mode,
+            width=int(width),
+            height=int(height),
+            camera_name=camera_name,
+        )
+        self._closed = False
+        self._lookup_ids()
+        self._pose = model.standing_pose()
+        self._heightmap = None
+        self._terrain_used: dict[str, Any] = {}
+        self._prev_action = np.zeros(robot.N_JOINTS)
+        self._last_obs = np.zeros(start, dtype=np.float32)
+        self._x0 = 0.0
+        self._x_prev = 0.0
+
+    # --- construction helpers -------------------------------------------------------------
+    def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        mj_model = model.build_model(self._actuation, self._grid)
+        mj_model.vis.global_.offwidth = max(mj_model.vis.global_.offwidth, self.width)
+        mj_model.vis.global_.offheight = max(mj_model.vis.global_.offheight, self.height)
+        return mj_model, mujoco.MjData(mj_model)
+
+    def _set_action_space(self) -> spaces.Box:
+        low, high = [], []
+        for i in range(robot.N_LEGS):
+            h_lo, h_hi = robot.hip_range(i)
+            k_lo, k_hi = robot.KNEE_RANGE
+            low += [h_lo, h_lo + k_lo]
+            high += [h_hi, h_hi + k_hi]
+        self.action_space = spaces.Box(
+            np.array(low, dtype=np.float32), np.array(high, dtype=np.float32), dtype=np.float32
+        )
+        self._action_low = self.action_space.low.astype(np.float64)
+        self._action_high = self.action_space.high.astype(np.float64)
+        return self.action_space
+
+    def _lookup_ids(self) -> None:
+        m = self.model
+        legs = robot.LEG_NAMES
+
+        def sensor_adr(name: str) -> int:
+            return int(m.sensor(name).adr[0])
+
+        self._hip_adr = np.array([sensor_adr(f"hip_{leg}") for leg in legs])
+        self._knee_adr = np.array([sensor_adr(f"knee_{leg}") for leg in legs])
+        self._hipv_adr = np.array([sensor_adr(f"hip_vel_{leg}") for leg in legs])
+        self._kneev_adr = np.array([sensor_adr(f"knee_vel_{leg}") for leg in legs])
+        if self._actuation == "sea":
+            self._motor_adr = np.array(
+                [sensor_adr(f"motor{s}_{leg}") for leg in legs for s in (1, 2)]
+            )
+        else:
+            self._motor_adr = None
+        quat = m.sensor("imu_quat")
+        self._quat_slice = slice(int(quat.adr[0]), int(quat.adr[0]) + 4)
+        gyro = m.sensor("imu_gyro")
+        self._gyro_slice = slice(int(gyro.adr[0]), int(gyro.adr[0]) + 3)
+        self._trunk_body = m.body("trunk").id
+        self._trunk_geom = m.geom("trunk").id
+        self._terrain_geom = m.geom("terrain").id
+        self._hfield = m.hfield("terrain").id
+        self._foot_geoms = np.array([m.geom(f"foot_{leg}").id for leg in legs])
+        self._geom_to_foot = -np.ones(m.ngeom, dtype=int)
+        self._geom_to_foot[self._foot_geoms] = np.arange(robot.N_LEGS)
+        self._actuator_ids = np.array(
+            [m.actuator(f"servo{s}_{leg}").id for leg in legs for s in (1, 2)]
+        )
+        root = m.joint("root")
+        self._root_qpos = int(root.qposadr[0])
+        self._root_qvel = int(root.dofadr[0])
+        self._home_qpos = m.key("home").qpos.copy()
+        if self._actuation == "sea":
+            self._motor_qpos = np.array(
+                [int(m.joint(f"motor{s}_{leg}").qposadr[0]) for leg in legs for s in (1, 2)]
+            )
+
+    # --- terrain --------------------------------------------------------------------------
+    def _draw_terrain(self) -> None:
+        if self._fixed_terrain and self._heightmap is not None:
+            return
+        spec = dict(self._terrain_spec)
+        if "seed" not in spec:
+            spec["seed"] = int(self.np_random.integers(0, 2**31 - 1))
+        hm = terrains.from_spec(spec)
+        if (hm.nx, hm.ny) != (self._grid.nx, self._grid.ny):
+            raise ValueError(
+                f"terrain grid {hm.ny}x{hm.nx} does not match the model's "
+                f"{self._grid.ny}x{self._grid.nx}"
+            )
+        self._heightmap = hm
+        self._terrain_used = spec
+        self.set_heightfield(hm)
+
+    def set_heightfield(self, heightmap: terrains.HeightMap) -> None:
+        """Write a height map into the MuJoCo heightfield (no recompile) and re-upload it to
+        every open render context. Heights (m) are stored relative to the map's lowest point,
+        which becomes the hfield geom's z position."""
+        h = np.asarray(heightmap.heights, dtype=np.float64)
+        low = float(h.min())
+        span = self._grid.height_span
+        if float(h.max()) - low > span + 1e-12:
+            raise ValueError(f"terrain height range exceeds the heightfield's {span} m")
+        self.model.hfield_data[:] = ((h - low) / span).ravel()
+        self.model.geom_pos[self._terrain_geom, 2] = low
+        self._heightmap = heightmap
+        renderer = getattr(self, "mujoco_renderer", None)
+        for viewer in getattr(renderer, "_viewers", {}).values():
+            viewer.make_context_current()
+            mujoco.mjr_uploadHField(self.model, viewer.con, self._hfield)
+
+    @property
+    def heightmap(self) -> terrains.HeightMap:
+        """The current episode's terrain."""
+        return self._heightmap
+
+    # --- gymnasium API ---------------------------------------------------------------------
+    def reset_model(self) -> np.ndarray:
+        self._draw_terrain()
+        qpos = self._home_qpos.copy()
+        ctrl = (self._pose.servo_command if self._actuation == "sea" else self._pose.theta).copy()
+        if self._noise > 0.0:
+            noise = self.np_random.uniform(-self._noise, self._noise, size=robot.N_JOINTS)
+            ctrl += noise
+            if self._actuation == "sea":
+                qpos[self._motor_qpos] += noise
+        self.data.ctrl[self._actuator_ids] = ctrl
+        self.set_state(qpos, np.zeros(self.model.nv))
+        self._warning_counts = self._read_warnings()
+        self._prev_action = ctrl
+        self._x0 = self._x_prev = float(self.data.qpos[self._root_qpos])
+        self._last_obs = self._get_obs()
+        return self._last_obs.copy()
+
+    def _get_reset_info(self) -> dict[str, Any]:
+        zero = dict.fromkeys(self._weights, 0.0)
+        return self._get_info(zero, physics_warning=False)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (robot.N_JOINTS,):
+            raise ValueError(f"action must have shape (8,) (desired motor angles), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
+        a = np.clip(a, self._action_low, self._action_high)
+        ctrl = self.data.ctrl.copy()
+        ctrl[self._actuator_ids] = a
+        self._step_mujoco_simulation(ctrl, self.frame_skip)
+
+        warnings = self._read_warnings()
+        new = warnings - self._warning_counts
+        self._warning_counts = warnings
+        diverged = bool(
+            any(new[w] > 0 for w in _DIVERGENCE_WARNINGS)
+            or not np.all(np.isfinite(self.data.qpos))
+            or not np.all(np.isfinite(self.data.qvel))
+        )
+        physics_warning = diverged or bool(new.any())
+        if diverged:
+            obs = self._last_obs.copy()
+            terms = dict.fromkeys(self._weights, 0.0)
+            info = self._get_info(terms, physics_warning=True, diverged=True)
+            return obs, 0.0, True, False, info
+
+        obs = self._get_obs()
+        x = float(self.data.qpos[self._root_qpos])
+        rpy = self._trunk_rpy()
+        terminated = (
+            self._trunk_on_ground()
+            or max(abs(rpy[0]), abs(rpy[1])) > self._max_tilt
+            or self._trunk_clearance() < _MIN_TRUNK_CLEARANCE
+        )
+        terms = self._reward_terms(x, rpy, a, terminated)
+        self._x_prev = x
+        self._prev_action = a
+        self._last_obs = obs
+        truncated = (not terminated) and self.data.time >= self._time_limit - 1e-9
+        info = self._get_info(terms, physics_warning=physics_warning)
+        if self.render_mode == "human":
+            self.render()
+        return obs.copy(), float(sum(terms.values())), bool(terminated), bool(truncated), info
+
+    def _step_mujoco_simulation(self, ctrl: np.ndarray, n_frames: int) -> None:
+        self.data.ctrl[:] = ctrl
+        mujoco.mj_step(self.model, self.data, nstep=n_frames)
+        # mj_step leaves sensors and contacts at the start of its last substep: recompute them
+        # for the state the observation describes.
+        mujoco.mj_forward(self.model, self.data)
+
+    # --- readings ---------------------------------------------------------------------------
+    def _read_warnings(self) -> np.ndarray:
+        return np.array([w.number for w in self.data.warning], dtype=np.int64)
+
+    def _trunk_rpy(self) -> np.ndarray:
+        """Roll, pitch (Tab. 2.1: R = R_z(yaw) R_x(roll) R_y(pitch)) and yaw of the trunk, rad."""
+        mat = self.data.xmat[self._trunk_body].reshape(3, 3)
+        roll, pitch = kinematics.roll_pitch_from_gravity(mat[2])
+        yaw = math.atan2(-mat[0, 1], mat[1, 1])
+        return np.array([roll, pitch, yaw])
+
+    def _joint_angles(self) -> np.ndarray:
+        s = self.data.sensordata
+        q = np.empty(robot.N_JOINTS)
+        q[0::2] = s[self._hip_adr]
+        q[1::2] = s[self._hip_adr] + s[self._knee_adr]
+        return q
+
+    def _get_obs(self) -> np.ndarray:
+        s = self.data.sensordata
+        q = self._joint_angles()
+        dq = np.empty(robot.N_JOINTS)
+        dq[0::2] = s[self._hipv_adr]
+        dq[1::2] = s[self._hipv_adr] + s[self._kneev_adr]
+        if self._motor_adr is not None:
+            theta = s[self._motor_adr]
+        else:
+            theta = self.data.ctrl[self._actuator_ids]
+        quat = s[self._quat_slice]
+        mat = np.empty(9)
+        mujoco.mju_quat2Mat(mat, quat)
+        roll, pitch = kinematics.roll_pitch_from_gravity(mat.reshape(3, 3)[2])
+        imu = np.array([roll, pitch, *s[self._gyro_slice]])
+        task = kinematics.task_coordinates(q, roll, pitch)
+        obs = np.concatenate([theta, q, dq, imu, task, [self._command]]).astype(np.float32)
+        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+
+    def _trunk_clearance(self) -> float:
+        """Height of the trunk's centre above the terrain under it, minus its half thickness, m."""
+        x, y, z = self.data.qpos[self._root_qpos : self._root_qpos + 3]
+        return float(z - self._heightmap.height_at(x, y)) - 0.5 * robot.TRUNK_SIZE[2]
+
+    def _trunk_on_ground(self) -> bool:
+        geoms = self.data.contact.geom[: self.data.ncon]
+        return bool(np.any((geoms == self._trunk_geom).any(axis=1)))
+
+    def foot_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per foot: in contact (bool), total normal force (N), mean contact point (m, world)."""
+        d = self.data
+        in_contact = np.zeros(robot.N_LEGS, dtype=bool)
+        forces = np.zeros(robot.N_LEGS)
+        points = np.zeros((robot.N_LEGS, 3))
+        counts = np.zeros(robot.N_LEGS)
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            g = d.contact.geom[i]
+            leg = max(self._geom_to_foot[g[0]], self._geom_to_foot[g[1]])
+            if leg < 0:
+                continue
+            mujoco.mj_contactForce(self.model, d, i, f6)
+            in_contact[leg] = True
+            forces[leg] += f6[0]
+            points[leg] += d.contact.pos[i]
+            counts[leg] += 1
+        points[in_contact] /= counts[in_contact, None]
+        return in_contact, forces, points
+
+    def true_stability_margin(self, in_contact: np.ndarray, points: np.ndarray) -> float:
+        """Thesis Def. 4.3 with the true CoG and the feet actually in contact, m."""
+        cog = self.data.subtree_com[self._trunk_body]
+        return kinematics.stability_margin(cog[:2], points[in_contact, :2])
+
+    def _get_info(
+        self, terms: dict[str, float], physics_warning: bool, diverged: bool = False
+    ) -> dict[str, Any]:
+        pos = self.data.qpos[self._root_qpos : self._root_qpos + 3].copy()
+        if diverged:
+            in_contact = np.zeros(robot.N_LEGS, dtype=bool)
+            forces = np.zeros(robot.N_LEGS)
+            margin = -np.inf
+            rpy = np.full(3, np.nan)
+        else:
+            in_contact, forces, points = self.foot_contacts()
+            margin = self.true_stability_margin(in_contact, points)
+            rpy = self._trunk_rpy()
+        ground = (
+            float(self._heightmap.height_at(pos[0], pos[1])) if np.all(np.isfinite(pos)) else 0.0
+        )
+        info: dict[str, Any] = {
+            "trunk_position": pos,
+            "trunk_rpy": rpy,
+            "contact": in_contact,
+            "contact_forces": forces,
+            "stability_margin": float(margin),
+            "terrain_height": ground,
+            "height_above_terrain": float(pos[2] - ground),
+            "distance": float(pos[0] - self._x0),
+            "physics_warning": bool(physics_warning),
+            "terrain": dict(self._terrain_used),
+        }
+        for name, value in terms.items():
+            info[f"reward_{name}"] = float(value)
+        return info
+
+    def _reward_terms(
+        self, x: float, rpy: np.ndarray, action: np.ndarray, terminated: bool
+    ) -> dict[str, float]:
+        w = self._weights
+        return {
+            "forward": w["forward"] * (x - self._x_prev) / self.dt,
+            "healthy": 0.0 if terminated else w["healthy"],
+            "orientation": -w["orientation"] * float(rpy[0] ** 2 + rpy[1] ** 2),
+            "action_rate": -w["action_rate"] * float(np.sum((action - self._prev_action) ** 2)),
+        }
+
+    # --- lifecycle ----------------------------------------------------------------------------
+    def close(self) -> None:
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        super().close()
+
+    def __getstate__(self) -> dict[str, Any]:
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return {
+            "kwargs": self._kwargs,
+            "physics": state,
+            "heightmap": self._heightmap,
+            "terrain_used": self._terrain_used,
+            "rng": None if self._np_random is None else self._np_random.bit_generator.state,
+            "prev_action": self._prev_action,
+            "last_obs": self._last_obs,
+            "x0": self._x0,
+            "x_prev": self._x_prev,
+            "warnings": getattr(self, "_warning_counts", None),
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["kwargs"])
+        if state["rng"] is not None:
+            self._np_random = np.random.Generator(np.random.PCG64())
+            self._np_random.bit_generator.state = state["rng"]
+        if state["heightmap"] is not None:
+            self.set_heightfield(state["heightmap"])
+        self._terrain_used = state["terrain_used"]
+        mujoco.mj_setState(
+            self.model, self.data, state["physics"], mujoco.mjtState.mjSTATE_INTEGRATION
+        )
+        mujoco.mj_forward(self.model, self.data)
+        self._prev_action = state["prev_action"]
+        self._last_obs = state["last_obs"]
+        self._x0 = state["x0"]
+        self._x_prev = state["x_prev"]
+        if state["warnings"] is not None:
+            self._warning_counts = state["warnings"]

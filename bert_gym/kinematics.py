@@ -1,0 +1,463 @@
+"""Bert's kinematics and statics (thesis ch. 2), pure numpy.
+
+One implementation, shared by the environment (observation, true stability margin) and by the
+controller in :mod:`policies`. Nothing here reads MuJoCo data; the tests check every formula
+against what MuJoCo measures (``tests/test_kinematics_sim.py``).
+
+Frames and signs (thesis §2.1, fixed in ``docs/thesis-notes.md``):
+
+* body frame B: origin at the centre of the shoulder/hip rectangle, x forward, y left, z up;
+  the trunk's attitude is ``H_B^W = T_x(x_b) T_z(z_b) R_x(roll) R_y(pitch)`` (Tab. 2.1);
+* heading frame: origin at B, z against gravity, x along the projection of the trunk's x axis.
+  Everything Bert can compute from its own sensors (joint encoders and the IMU's roll and
+  pitch) lives in this frame;
+* leg joints are hinges about +y (Tab. 2.1-2.2): ``q1`` hip, ``q2 = q1 + knee`` the shank's
+  angle to the trunk. Foot centre relative to the shoulder, in B:
+  ``x = -l1 sin q1 - l2 sin q2``, ``z = -l1 cos q1 - l2 cos q2``.
+
+Arrays of joint angles are ``(..., 8)`` in the thesis order ``[q1_Fr, q2_Fr, ..., q1_Rr, q2_Rr]``
+or ``(..., 4, 2)``; foot positions are ``(..., 4, 3)`` in leg order Fr, Fl, Rl, Rr.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from bert_gym import robot
+
+_L1 = robot.L_THIGH
+_L2 = robot.L_SHANK
+_SHOULDERS = robot.SHOULDER_POSITIONS
+_KNEE_SIGN = np.asarray(robot.KNEE_INSIDE_SIGN, dtype=float)
+
+# Segment masses and their centres, used for the centre of gravity (thesis §1.3).
+_SEGMENT_MASSES = np.array([robot.M_THIGH, robot.M_SHANK])
+
+
+def _as_legs(q: np.ndarray) -> np.ndarray:
+    """Reshape ``(..., 8)`` joint angles to ``(..., 4, 2)``; pass ``(..., 4, 2)`` through."""
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1] == robot.N_JOINTS:
+        return q.reshape(q.shape[:-1] + (robot.N_LEGS, 2))
+    if q.shape[-2:] == (robot.N_LEGS, 2):
+        return q
+    raise ValueError(f"joint angles must have shape (..., 8) or (..., 4, 2), got {q.shape}")
+
+
+# --- rotations (thesis Tab. 2.1) -----------------------------------------------------------
+def rot_x(angle: float | np.ndarray) -> np.ndarray:
+    """Rotation matrix about x by ``angle`` rad, shape ``(..., 3, 3)``."""
+    c, s = np.cos(angle), np.sin(angle)
+    o, z = np.ones_like(c), np.zeros_like(c)
+    return np.stack([o, z, z, z, c, -s, z, s, c], axis=-1).reshape(np.shape(c) + (3, 3))
+
+
+def rot_y(angle: float | np.ndarray) -> np.ndarray:
+    """Rotation matrix about y by ``angle`` rad, shape ``(..., 3, 3)``."""
+    c, s = np.cos(angle), np.sin(angle)
+    o, z = np.ones_like(c), np.zeros_like(c)
+    return np.stack([c, z, s, z, o, z, -s, z, c], axis=-1).reshape(np.shape(c) + (3, 3))
+
+
+def trunk_rotation(roll: float, pitch: float) -> np.ndarray:
+    """Trunk attitude ``R_x(roll) R_y(pitch)`` of thesis Tab. 2.1 (heading frame <- body)."""
+    return rot_x(roll) @ rot_y(pitch)
+
+
+def roll_pitch_from_gravity(gravity_body: np.ndarray) -> tuple[float, float]:
+    """Roll and pitch (rad) of the Tab. 2.1 convention from the up direction seen in B.
+
+    ``gravity_body`` is the world's +z axis expressed in the body frame (what an IMU's
+    accelerometer reads at rest, normalised). With ``R = R_z(yaw) R_x(roll) R_y(pitch)`` it is
+    ``[-sin(pitch) cos(roll), sin(roll), cos(pitch) cos(roll)]``, independent of yaw.
+    """
+    g = np.asarray(gravity_body, dtype=float)
+    g = g / np.linalg.norm(g)
+    roll = float(np.arcsin(np.clip(g[1], -1.0, 1.0)))
+    pitch = float(np.arctan2(-g[0], g[2]))
+    return roll, pitch
+
+
+# --- forward kinematics (thesis Tab. 2.1-2.2) ---------------------------------------------
+def leg_fk(q1: np.ndarray | float, q2: np.ndarray | float) -> np.ndarray:
+    """Foot centre relative to its shoulder in B, ``(..., 2)`` as ``[x, z]`` in m (Tab. 2.2)."""
+    return np.stack(
+        [-_L1 * np.sin(q1) - _L2 * np.sin(q2), -_L1 * np.cos(q1) - _L2 * np.cos(q2)], axis=-1
+    )
+
+
+def knee_fk(q1: np.ndarray | float) -> np.ndarray:
+    """Knee relative to its shoulder in B, ``(..., 2)`` as ``[x, z]`` in m (Tab. 2.2)."""
+    return np.stack([-_L1 * np.sin(q1), -_L1 * np.cos(q1)], axis=-1)
+
+
+def _planar_to_body(xz: np.ndarray) -> np.ndarray:
+    """Leg-plane ``(..., 4, 2)`` vectors to body-frame points ``(..., 4, 3)`` at the shoulders."""
+    out = np.broadcast_to(_SHOULDERS, xz.shape[:-1] + (3,)).copy()
+    out[..., 0] += xz[..., 0]
+    out[..., 2] += xz[..., 1]
+    return out
+
+
+def feet_body(q: np.ndarray) -> np.ndarray:
+    """Foot centres in the body frame, ``(..., 4, 3)`` m, from joint angles (Tab. 2.1-2.2)."""
+    ql = _as_legs(q)
+    return _planar_to_body(leg_fk(ql[..., 0], ql[..., 1]))
+
+
+def knees_body(q: np.ndarray) -> np.ndarray:
+    """Knee positions in the body frame, ``(..., 4, 3)`` m."""
+    ql = _as_legs(q)
+    return _planar_to_body(knee_fk(ql[..., 0]))
+
+
+def leg_jacobian(q1: np.ndarray | float, q2: np.ndarray | float) -> np.ndarray:
+    """``d[x, z]/d[q1, q2]`` of :func:`leg_fk`, shape ``(..., 2, 2)``, m/rad.
+
+    In the ``(q1, q2)`` coordinates of the belt coupling the Jacobian is the one of two
+    independent links; it is singular only when thigh and shank are collinear (§4.3, cond. 1).
+    """
+    c1, s1, c2, s2 = np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2)
+    row_x = np.stack([-_L1 * c1, -_L2 * c2], axis=-1)
+    row_z = np.stack([_L1 * s1, _L2 * s2], axis=-1)
+    return np.stack([row_x, row_z], axis=-2)
+
+
+def legs_jacobian(q: np.ndarray) -> np.ndarray:
+    """Per-leg Jacobians :func:`leg_jacobian` for all legs, ``(..., 4, 2, 2)``."""
+    ql = _as_legs(q)
+    return leg_jacobian(ql[..., 0], ql[..., 1])
+
+
+def sole_jacobians(q: np.ndarray, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+    """Jacobians ``(4, 2, 2)`` of the feet's *contact points* in B, m/rad.
+
+    A ground force acts at the sole, ``r`` below the foot centre along gravity, not at the
+    centre. That material point of the spherical foot turns with the shank angle ``q2``, which
+    adds ``r (d_z, -d_x)`` to the ``q2`` column, ``d`` being the downward unit vector in B.
+    Without it a tangential force ``f_x`` would be mistaken for ``r f_x`` of shank torque.
+    """
+    jac = legs_jacobian(q).copy()
+    down = trunk_rotation(roll, pitch).T @ np.array([0.0, 0.0, -1.0])
+    jac[..., 0, 1] += robot.FOOT_RADIUS * down[2]
+    jac[..., 1, 1] -= robot.FOOT_RADIUS * down[0]
+    return jac
+
+
+def body_to_world(
+    points_body: np.ndarray, position: np.ndarray, roll: float, pitch: float
+) -> np.ndarray:
+    """Map body-frame points to a yaw-free frame: ``p + R_x(roll) R_y(pitch) r`` (Tab. 2.1)."""
+    return (
+        np.asarray(position, dtype=float) + np.asarray(points_body) @ trunk_rotation(roll, pitch).T
+    )
+
+
+def feet_heading(q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
+    """Foot centres in the heading frame (origin B, z up), ``(4, 3)`` m, from sensors (§4.4.2)."""
+    return feet_body(q) @ trunk_rotation(roll, pitch).T
+
+
+def center_of_mass_body(q: np.ndarray) -> np.ndarray:
+    """Centre of gravity of the whole robot in B, ``(..., 3)`` m (masses of thesis §1.3).
+
+    The trunk's centre is B itself; each thigh and shank has its mass at its midpoint.
+    """
+    ql = _as_legs(q)
+    knee = knee_fk(ql[..., 0])
+    foot = leg_fk(ql[..., 0], ql[..., 1])
+    thigh_mid = _planar_to_body(0.5 * knee)
+    shank_mid = _planar_to_body(0.5 * (knee + foot))
+    legs = robot.M_THIGH * thigh_mid.sum(axis=-2) + robot.M_SHANK * shank_mid.sum(axis=-2)
+    return legs / robot.M_TOTAL
+
+
+def leg_gravity_torques(q: np.ndarray, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+    """Shaft torques ``(8,)`` (Nm) that hold the legs' own weight: ``dU_g/dq`` (eq. 3.7's
+    ``(dU_g/dq)^T``) with thigh and shank masses at their midpoints (thesis §1.3).
+
+    Gravity is expressed in B through the trunk attitude (roll, pitch, rad): only its x and z
+    components act in the leg plane.
+    """
+    ql = _as_legs(q)
+    g_body = trunk_rotation(roll, pitch).T @ np.array([0.0, 0.0, -robot.GRAVITY])
+    g_xz = g_body[[0, 2]]
+    # d(segment centre)/dq for thigh (depends on q1 only) and shank (q1 and q2), in [x, z]
+    c1, s1 = np.cos(ql[..., 0]), np.sin(ql[..., 0])
+    c2, s2 = np.cos(ql[..., 1]), np.sin(ql[..., 1])
+    dq1 = np.stack([-_L1 * c1, _L1 * s1], axis=-1)  # d knee / d q1
+    dq2 = np.stack([-_L2 * c2, _L2 * s2], axis=-1)  # d (foot - knee) / d q2
+    m_t, m_s = robot.M_THIGH, robot.M_SHANK
+    tau1 = -(0.5 * m_t + m_s) * (dq1 @ g_xz)
+    tau2 = -(0.5 * m_s) * (dq2 @ g_xz)
+    return np.stack([tau1, tau2], axis=-1).reshape(ql.shape[:-2] + (robot.N_JOINTS,))
+
+
+# --- inverse kinematics (thesis eqs. 2.7-2.15, Tab. 2.3) -----------------------------------
+def leg_reach(x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
+    """Shoulder-foot distance ``|v_fs|`` in m (eq. 4.1's left-hand side)."""
+    return np.hypot(x, z)
+
+
+def leg_ik(
+    x: np.ndarray | float, z: np.ndarray | float, knee_sign: np.ndarray | float
+) -> np.ndarray:
+    """Closed-form leg IK: ``[q1, q2]`` (rad, ``(..., 2)``) that put the foot at ``(x, z)``.
+
+    ``(x, z)`` is the foot centre relative to the shoulder in B, m. ``knee_sign`` selects the
+    branch of eq. 2.9: the sign of the knee angle ``q2 - q1``; knee-inside is ``-1`` for front
+    legs and ``+1`` for rear legs (:data:`bert_gym.robot.KNEE_INSIDE_SIGN`; Tab. 2.3 prints the
+    opposite sign, see ``docs/thesis-notes.md``). This is eqs. 2.9-2.15 written in the body
+    frame, which equals the thesis' world-frame form at zero roll.
+
+    Points beyond the leg's reach ``l1 + l2`` are projected onto the reach circle (the leg
+    stretches straight towards them); check :func:`leg_reach` beforehand where that matters.
+    """
+    x = np.asarray(x, dtype=float)
+    z = np.asarray(z, dtype=float)
+    r2 = x * x + z * z
+    cos_knee = np.clip((r2 - _L1**2 - _L2**2) / (2.0 * _L1 * _L2), -1.0, 1.0)  # eq. 2.8-2.9
+    knee = np.asarray(knee_sign, dtype=float) * np.arccos(cos_knee)
+    psi = np.arctan2(-x, -z)  # direction of the shoulder->foot vector from -z (eq. 2.12)
+    delta = np.arctan2(_L2 * np.sin(knee), _L1 + _L2 * np.cos(knee))  # eq. 2.11
+    q1 = psi - delta
+    return np.stack([q1, q1 + knee], axis=-1)
+
+
+def feet_ik(feet_rel_body: np.ndarray, knee_signs: np.ndarray | None = None) -> np.ndarray:
+    """Joint angles ``(8,)`` that put the four foot centres at ``feet_rel_body`` (``(4, 3)``, B).
+
+    Only the x and z components relative to each shoulder are used: the legs are planar (§2.1).
+    """
+    signs = _KNEE_SIGN if knee_signs is None else np.asarray(knee_signs, dtype=float)
+    rel = np.asarray(feet_rel_body, dtype=float) - _SHOULDERS
+    return leg_ik(rel[..., 0], rel[..., 2], signs).reshape(rel.shape[:-2] + (robot.N_JOINTS,))
+
+
+# --- statics (thesis eqs. 3.11, 4.5) -------------------------------------------------------
+def spring_torques(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Spring torques ``K (theta - q)`` on the output shafts, Nm (eq. 3.11; ``K = k I``)."""
+    return robot.SPRING_STIFFNESS * (np.asarray(theta, dtype=float) - np.asarray(q, dtype=float))
+
+
+def foot_forces_from_torques(
+    q: np.ndarray, tau: np.ndarray, roll: float = 0.0, pitch: float = 0.0
+) -> np.ndarray:
+    """Ground forces on the feet, ``(4, 2)`` ``[f_x, f_z]`` in B, N, from shaft torques (eq. 4.5).
+
+    Static balance of a massless leg: ``tau + J^T f = 0``, hence ``f = -J^-T tau``, with ``J``
+    the Jacobian of the contact point (:func:`sole_jacobians`; trunk attitude in rad). Eq. 4.5
+    writes ``f = J^-T K (theta - q)`` for the force the leg exerts; we return the ground
+    reaction, which is positive along z when the foot is pressed down. Subtract
+    :func:`leg_gravity_torques` from ``tau`` first for the legs' own weight.
+    """
+    jac = sole_jacobians(q, roll, pitch)
+    tau_l = _as_legs(tau)
+    return -np.linalg.solve(np.swapaxes(jac, -1, -2), tau_l[..., None])[..., 0]
+
+
+def torques_from_foot_forces(
+    q: np.ndarray, forces_body: np.ndarray, roll: float = 0.0, pitch: float = 0.0
+) -> np.ndarray:
+    """Shaft torques ``(8,)`` that hold ground forces ``[f_x, f_z]`` (``(4, 2)``, B) acting at the
+    soles: ``-J^T f`` with the contact-point Jacobians of :func:`sole_jacobians`."""
+    jac = sole_jacobians(q, roll, pitch)
+    f = np.asarray(forces_body, dtype=float)
+    return -(np.swapaxes(jac, -1, -2) @ f[..., None])[..., 0].reshape(
+        f.shape[:-2] + (robot.N_JOINTS,)
+    )
+
+
+# --- support polygon (thesis eqs. 2.1-2.6) -------------------------------------------------
+class SupportQuadrilateral(NamedTuple):
+    """Support-polygon parameters of thesis §2.2 for feet projections Fr, Fl, Rl, Rr.
+
+    ``origin`` is W, the intersection of the diagonals Fr-Rl and Fl-Rr (m, ``(2,)``);
+    ``p`` the distances from W to each foot (eq. 2.3); ``d`` the side lengths
+    ``d1 = |Fr Fl|, d2 = |Fl Rl|, d3 = |Rl Rr|, d4 = |Rr Fr|`` (eq. 2.1); ``gamma`` the
+    directions of the rays W->Fr and W->Fl from +x (rad, eq. 2.4; see docs/thesis-notes.md for
+    the sign convention); ``alpha`` the angles at W opposite each side (eq. 2.1).
+    """
+
+    origin: np.ndarray
+    p: np.ndarray
+    d: np.ndarray
+    gamma: np.ndarray
+    alpha: np.ndarray
+
+
+def diagonal_intersection(feet_xy: np.ndarray) -> np.ndarray:
+    """Intersection W of the diagonals Fr-Rl and Fl-Rr, ``(2,)`` m (thesis §2.1-2.2).
+
+    Raises ``ValueError`` when the diagonals are parallel (degenerate quadrilateral).
+    """
+    f = np.asarray(feet_xy, dtype=float)[:, :2]
+    u = f[2] - f[0]  # Fr -> Rl
+    v = f[3] - f[1]  # Fl -> Rr
+    det = u[0] * (-v[1]) - u[1] * (-v[0])
+    if abs(det) < 1e-12:
+        raise ValueError("support quadrilateral is degenerate: its diagonals are parallel")
+    rhs = f[1] - f[0]
+    s = (rhs[0] * (-v[1]) - rhs[1] * (-v[0])) / det
+    return f[0] + s * u
+
+
+def side_lengths(feet_xy: np.ndarray) -> np.ndarray:
+    """Side lengths ``[d1, d2, d3, d4]`` (m) of the feet quadrilateral Fr-Fl-Rl-Rr (eq. 2.1)."""
+    f = np.asarray(feet_xy, dtype=float)[..., :2]
+    return np.linalg.norm(np.roll(f, -1, axis=-2) - f, axis=-1)
+
+
+def _angle(u: np.ndarray, v: np.ndarray) -> float:
+    """Angle between two vectors, eq. 2.2."""
+    return float(np.arccos(np.clip(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)), -1.0, 1.0)))
+
+
+def support_quadrilateral(feet_xy: np.ndarray) -> SupportQuadrilateral:
+    """Parameters of the support quadrilateral, eqs. 2.1-2.3 (law of sines around W)."""
+    f = np.asarray(feet_xy, dtype=float)[:, :2]
+    w = diagonal_intersection(f)
+    d = side_lengths(f)
+    rays = f - w
+    alpha = np.array([_angle(rays[i], rays[(i + 1) % 4]) for i in range(4)])
+    p = np.empty(4)
+    for i in range(4):  # eq. 2.3: p_i = d_i sin(beta) / sin(alpha_i), beta at foot i+1
+        j = (i + 1) % 4
+        beta = _angle(f[i] - f[j], w - f[j])
+        p[i] = d[i] * np.sin(beta) / np.sin(alpha[i])
+    gamma = np.arctan2(rays[:2, 1], rays[:2, 0])
+    return SupportQuadrilateral(w, p, d, gamma, alpha)
+
+
+def quadrilateral_feet(origin: np.ndarray, gamma: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Feet projections ``(4, 2)`` from W, the diagonal directions and distances (eq. 2.4).
+
+    Fr lies at angle ``gamma[0]``, Rl opposite it at ``gamma[0] + pi``; Fl at ``gamma[1]``, Rr
+    opposite at ``gamma[1] + pi`` (the thesis' ``R_z(pi + gamma_2)`` with its sign made
+    consistent, see docs/thesis-notes.md).
+    """
+    ang = np.array([gamma[0], gamma[1], gamma[0] + np.pi, gamma[1] + np.pi])
+    return np.asarray(origin, dtype=float) + np.asarray(p)[:, None] * np.stack(
+        [np.cos(ang), np.sin(ang)], axis=-1
+    )
+
+
+# --- task coordinates (thesis §3.1) --------------------------------------------------------
+TASK_COORDINATE_NAMES: tuple[str, ...] = ("x_b", "z_b", "roll", "pitch", "d1", "d2", "d3", "d4")
+
+
+def soles(feet: np.ndarray) -> np.ndarray:
+    """Lowest points of the spherical feet, ``(..., 4, 3)``: foot centres minus r along z."""
+    out = np.array(feet, dtype=float)
+    out[..., 2] -= robot.FOOT_RADIUS
+    return out
+
+
+def task_coordinates(q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
+    """Task coordinates ``[x_b, z_b, roll, pitch, d1, d2, d3, d4]`` from sensors (thesis §3.1).
+
+    Uses only joint angles and the IMU's roll and pitch (§4.4.2, Fig. 4.14): the feet are placed
+    in the heading frame, the world frame W is the intersection of the diagonals of their
+    projections (§2.1), ``x_b`` is B's distance from W along x, ``z_b`` the height of B above the
+    mean height of the four soles (the reference plane of §4.4.1 when all four feet touch level
+    ground), ``d`` the side lengths of the feet quadrilateral (eq. 2.1). Units m and rad.
+    """
+    feet = soles(feet_heading(q, roll, pitch))
+    w = diagonal_intersection(feet)
+    out = np.empty(8)
+    out[0] = -w[0]
+    out[1] = -feet[:, 2].mean()
+    out[2] = roll
+    out[3] = pitch
+    out[4:] = side_lengths(feet)
+    return out
+
+
+# --- stability margin (thesis Def. 4.3, eq. 4.4, Alg. 2) -----------------------------------
+def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def line_distance(point: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> float:
+    """Distance from ``point`` to the line through ``q1`` and ``q2`` (eq. 4.4 without sign)."""
+    e = np.asarray(q2, float)[:2] - np.asarray(q1, float)[:2]
+    cross = _cross2(e, np.asarray(point, float)[:2] - np.asarray(q1, float)[:2])
+    return float(abs(cross) / np.linalg.norm(e))
+
+
+def same_side(c1: np.ndarray, c2: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """Alg. 2 ``SameSide``: true if ``c1`` and ``c2`` lie on the same side of line ``ab``."""
+    e = np.asarray(b, float)[:2] - np.asarray(a, float)[:2]
+    cp1 = _cross2(e, np.asarray(c1, float)[:2] - np.asarray(a, float)[:2])
+    cp2 = _cross2(e, np.asarray(c2, float)[:2] - np.asarray(a, float)[:2])
+    return bool(cp1 * cp2 >= 0.0)
+
+
+def triangle_margin(
+    point: np.ndarray, edge: tuple[np.ndarray, np.ndarray], third: np.ndarray
+) -> float:
+    """Eq. 4.4 with Alg. 2: signed distance of ``point`` to the triangle edge ``edge``.
+
+    ``edge`` is the pair of feet of Tab. 4.3 for the leg about to be lifted, ``third`` the
+    remaining stance foot. The sign is +1 inside the triangle, -1 outside (Alg. 2).
+    """
+    q1, q2 = edge
+    inside = (
+        same_side(point, q1, q2, third)
+        and same_side(point, q2, q1, third)
+        and same_side(point, third, q1, q2)
+    )
+    return (1.0 if inside else -1.0) * line_distance(point, q1, q2)
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull of a few 2-D points (monotone chain)."""
+    pts = sorted({(float(x), float(y)) for x, y in np.asarray(points)[:, :2]})
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def half(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for p in seq:
+            while (
+                len(out) >= 2
+                and _cross2(np.subtract(out[-1], out[-2]), np.subtract(p, out[-2])) <= 0
+            ):
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    e = b - a
+    t = np.clip(((p - a) @ e) / max(e @ e, 1e-300), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a + t * e)))
+
+
+def stability_margin(cog_xy: np.ndarray, support_xy: np.ndarray) -> float:
+    """Stability margin, thesis Def. 4.3 (m): signed shortest distance from the CoG projection to
+    the boundary of the support polygon (the convex hull of ``support_xy``), positive inside.
+
+    With fewer than three support points the polygon has no interior and the margin is minus
+    the distance to it (``-inf`` with no support at all).
+    """
+    p = np.asarray(cog_xy, dtype=float)[:2]
+    pts = np.asarray(support_xy, dtype=float).reshape(-1, np.shape(support_xy)[-1])[:, :2]
+    if len(pts) == 0:
+        return -np.inf
+    hull = _convex_hull(pts)
+    if len(hull) == 1:
+        return -float(np.linalg.norm(p - hull[0]))
+    if len(hull) == 2:
+        return -_segment_distance(p, hull[0], hull[1])
+    edges = np.roll(hull, -1, axis=0) - hull
+    signed = _cross2(edges, p - hull) / np.linalg.norm(edges, axis=1)  # > 0 left of ccw edge
+    if np.all(signed >= 0.0):
+        return float(signed.min())
+    n = len(hull)
+    return -min(_segment_distance(p, hull[i], hull[(i + 1) % n]) for i in range(n))

@@ -1,0 +1,348 @@
+"""Build Bert's MuJoCo model (MJCF text) from :mod:`bert_gym.robot`.
+
+The model (see ``docs/model.md`` for every choice):
+
+* a free trunk (box, 2.2 kg, thesis §1.3) with an IMU site;
+* four planar legs, hinges about +y: ``hip_<leg>`` (q1) and ``knee_<leg>`` (q2 - q1), limits of
+  thesis Tab. 4.1, spherical feet;
+* ``actuation="sea"`` (default): per servo a rotor hinge ``motor{1,2}_<leg>`` in the trunk with
+  the reflected rotor inertia as armature and back-EMF damping (linear torque-speed line of the
+  Savox SV-1270TG), driven by a torque-limited position servo ``servo{1,2}_<leg>``, and a fixed
+  tendon ``spring{1,2}_<leg>`` of stiffness k = 1.75 Nm/rad and spring length 0 between the rotor
+  and its output: spring 1 spans ``motor1 - hip``, spring 2 spans ``motor2 - hip - knee``, i.e.
+  it acts on ``q2 = q1 + knee`` (the belt coupling of §1.3);
+* ``actuation="ideal"``: no rotors; a position actuator with ``kp = k`` on the hip and one on the
+  tendon ``q2_<leg> = hip + knee`` (an ideal motor behind each spring);
+* a heightfield floor ``terrain`` whose elevation data the environment fills at reset;
+* contact as in thesis ch. 5: spring-damper ground, friction 0.3 (mapping in docs/model.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import mujoco
+import numpy as np
+
+from bert_gym import kinematics, robot
+
+Actuation = Literal["sea", "ideal"]
+ACTUATIONS: tuple[str, ...] = ("sea", "ideal")
+ASSETS_DIR = Path(__file__).parent / "assets"
+
+_ROTOR_MASS = 1e-4  # kg, token mass of a rotor body (MuJoCo needs one); taken off the trunk
+_TRUNK_INERTIA_MASS = robot.M_TRUNK  # kg, for the box inertia formula
+
+
+@dataclass(frozen=True)
+class HeightfieldGrid:
+    """Placement of the terrain heightfield: a regular grid of ``nx`` x ``ny`` samples.
+
+    Sample ``[iy, ix]`` is at ``x = x_min + ix * resolution``, ``y = y_min + iy * resolution``.
+    A map's heights may span at most ``height_span`` m (the hfield's elevation size): at reset
+    the environment places the hfield at the map's lowest height and normalises the rest.
+    """
+
+    nx: int = 401
+    ny: int = 121
+    resolution: float = 0.01  # m
+    x_min: float = -1.0  # m
+    y_min: float = -0.6  # m
+    height_span: float = 0.5  # m
+
+    @property
+    def half_size(self) -> tuple[float, float]:
+        """Hfield ``size[0:2]`` (half extents), m."""
+        return (0.5 * (self.nx - 1) * self.resolution, 0.5 * (self.ny - 1) * self.resolution)
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """Centre of the grid in the world, m."""
+        hx, hy = self.half_size
+        return (self.x_min + hx, self.y_min + hy)
+
+
+@dataclass(frozen=True)
+class StandingPose:
+    """A statically balanced stance on level ground (feet under the shoulders).
+
+    ``q`` joint angles ``[q1, q2]`` per leg (8, rad); ``knee`` the knee angles (4, rad);
+    ``theta`` motor angles that make it an equilibrium with equal loads M g / 4 per foot
+    (eq. 3.9, ``theta = q + K^-1 tau``); ``servo_command`` the servo set-points that hold those
+    motor angles against the spring torque (``theta + tau / kp``); ``trunk_height`` the height
+    of B above the ground (m; the feet overlap the ground by ``robot.SPAWN_PENETRATION`` so
+    that their contacts exist from the start); ``spring_torque`` the torques ``K (theta - q)``, Nm.
+    """
+
+    q: np.ndarray
+    knee: np.ndarray
+    theta: np.ndarray
+    servo_command: np.ndarray
+    trunk_height: float
+    spring_torque: np.ndarray
+
+
+def standing_pose(shoulder_height: float = robot.NOMINAL_SHOULDER_HEIGHT) -> StandingPose:
+    """Knee-inside stance with the feet under the shoulders, ``shoulder_height`` m above the
+    foot centres (must be in (0.02, 0.155) m), springs pre-loaded for M g / 4 per foot and the legs' own weight."""
+    if not 0.02 < shoulder_height < 0.155:
+        raise ValueError(f"shoulder_height must be in (0.02, 0.155) m, got {shoulder_height}")
+    feet = robot.SHOULDER_POSITIONS + np.array([0.0, 0.0, -shoulder_height])
+    q = kinematics.feet_ik(feet)
+    force = np.tile([0.0, robot.M_TOTAL * robot.GRAVITY / robot.N_LEGS], (robot.N_LEGS, 1))
+    tau = kinematics.torques_from_foot_forces(q, force) + kinematics.leg_gravity_torques(q)
+    theta = q + tau / robot.SPRING_STIFFNESS
+    ql = q.reshape(4, 2)
+    return StandingPose(
+        q=q,
+        knee=ql[:, 1] - ql[:, 0],
+        theta=theta,
+        servo_command=theta + tau / robot.SERVO_KP,
+        trunk_height=shoulder_height + robot.FOOT_RADIUS - robot.SPAWN_PENETRATION,
+        spring_torque=tau,
+    )
+
+
+def _fmt(values: object) -> str:
+    return " ".join(f"{float(v):.10g}" for v in np.atleast_1d(values))
+
+
+def _camera_xyaxes(position: np.ndarray, target: np.ndarray) -> str:
+    """``xyaxes`` of a camera at ``position`` looking at ``target`` with z up."""
+    forward = (target - position) / np.linalg.norm(target - position)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    return _fmt(np.concatenate([right, up]))
+
+
+def contact_solref() -> tuple[float, float]:
+    """MuJoCo direct ``solref`` (-stiffness, -damping) per unit effective mass from the thesis'
+    1e6 N/m and 2000 N s/m ground (ch. 5), divided by the static load per foot, M/4."""
+    m = robot.CONTACT_EFFECTIVE_MASS
+    return (-robot.CONTACT_STIFFNESS / m, -robot.CONTACT_DAMPING / m)
+
+
+def robot_xml(actuation: Actuation = "sea", fixed_base: bool = False) -> str:
+    """The ``<mujoco>`` body of Bert (defaults, trunk, legs, tendons, actuators, sensors).
+
+    ``fixed_base=True`` welds the trunk to the world at its home height (for servo tests).
+    """
+    if actuation not in ACTUATIONS:
+        raise ValueError(f"actuation must be one of {ACTUATIONS}, got {actuation!r}")
+    sea = actuation == "sea"
+    pose = standing_pose()
+    sx, sy, sz = robot.TRUNK_SIZE
+    m_trunk = robot.M_TRUNK - (8 * _ROTOR_MASS if sea else 0.0)
+    inertia = [
+        m_trunk / 12.0 * (sy**2 + sz**2),
+        m_trunk / 12.0 * (sx**2 + sz**2),
+        m_trunk / 12.0 * (sx**2 + sy**2),
+    ]
+    solref = _fmt(contact_solref())
+    r_leg = 0.007  # m, capsule radius of thigh and shank (visual and collision)
+    l1, l2 = robot.L_THIGH, robot.L_SHANK
+
+    def seg_inertia(m: float, length: float) -> str:
+        ixx = m * (3 * r_leg**2 + length**2) / 12.0
+        return _fmt([ixx, ixx, 0.5 * m * r_leg**2])
+
+    legs = []
+    tendons = []
+    actuators = []
+    sensors = []
+    for i, leg in enumerate(robot.LEG_NAMES):
+        lo, hi = robot.hip_range(i)
+        kmin, kmax = robot.KNEE_RANGE
+        shoulder = _fmt(robot.SHOULDER_POSITIONS[i])
+        rotors = ""
+        if sea:
+            for s in (1, 2):
+                rotors += (
+                    f'      <body name="rotor{s}_{leg}" pos="{shoulder}">\n'
+                    f'        <joint name="motor{s}_{leg}" class="rotor"/>\n'
+                    f'        <inertial pos="0 0 0" mass="{_ROTOR_MASS}" diaginertia="1e-8 1e-8 1e-8"/>\n'
+                    f"      </body>\n"
+                )
+        legs.append(
+            rotors + f'      <body name="thigh_{leg}" pos="{shoulder}">\n'
+            f'        <joint name="hip_{leg}" class="output" range="{_fmt([lo, hi])}"/>\n'
+            f'        <inertial pos="0 0 {-l1 / 2}" mass="{robot.M_THIGH}" '
+            f'diaginertia="{seg_inertia(robot.M_THIGH, l1)}"/>\n'
+            f'        <geom name="thigh_{leg}" class="leg" fromto="0 0 0 0 0 {-l1}" size="{r_leg}"/>\n'
+            f'        <body name="shank_{leg}" pos="0 0 {-l1}">\n'
+            f'          <joint name="knee_{leg}" class="output" range="{_fmt([kmin, kmax])}"/>\n'
+            f'          <inertial pos="0 0 {-l2 / 2}" mass="{robot.M_SHANK}" '
+            f'diaginertia="{seg_inertia(robot.M_SHANK, l2)}"/>\n'
+            f'          <geom name="shank_{leg}" class="leg" fromto="0 0 0 0 0 {-l2 + robot.FOOT_RADIUS}" '
+            f'size="{r_leg * 0.8}"/>\n'
+            f'          <geom name="foot_{leg}" class="foot" pos="0 0 {-l2}" size="{robot.FOOT_RADIUS}"/>\n'
+            f'          <site name="foot_{leg}" pos="0 0 {-l2}" size="0.004"/>\n'
+            f"        </body>\n"
+            f"      </body>\n"
+        )
+        if sea:
+            tendons.append(
+                f'    <fixed name="spring1_{leg}" class="spring">\n'
+                f'      <joint joint="motor1_{leg}" coef="1"/>\n'
+                f'      <joint joint="hip_{leg}" coef="-1"/>\n'
+                f"    </fixed>\n"
+                f'    <fixed name="spring2_{leg}" class="spring">\n'
+                f'      <joint joint="motor2_{leg}" coef="1"/>\n'
+                f'      <joint joint="hip_{leg}" coef="-1"/>\n'
+                f'      <joint joint="knee_{leg}" coef="-1"/>\n'
+                f"    </fixed>\n"
+            )
+            for s in (1, 2):
+                actuators.append(
+                    f'    <position name="servo{s}_{leg}" class="bert" joint="motor{s}_{leg}"/>\n'
+                )
+                sensors.append(f'    <jointpos name="motor{s}_{leg}" joint="motor{s}_{leg}"/>\n')
+        else:
+            tendons.append(
+                f'    <fixed name="q2_{leg}">\n'
+                f'      <joint joint="hip_{leg}" coef="1"/>\n'
+                f'      <joint joint="knee_{leg}" coef="1"/>\n'
+                f"    </fixed>\n"
+            )
+            actuators.append(
+                f'    <position name="servo1_{leg}" class="bert" joint="hip_{leg}"/>\n'
+            )
+            actuators.append(
+                f'    <position name="servo2_{leg}" class="bert" tendon="q2_{leg}"/>\n'
+            )
+        for j in ("hip", "knee"):
+            sensors.append(f'    <jointpos name="{j}_{leg}" joint="{j}_{leg}"/>\n')
+        for j in ("hip", "knee"):
+            sensors.append(f'    <jointvel name="{j}_vel_{leg}" joint="{j}_{leg}"/>\n')
+
+    if sea:
+        position_default = (
+            f'      <position kp="{robot.SERVO_KP}" forcerange="{_fmt([-robot.SERVO_STALL_TORQUE, robot.SERVO_STALL_TORQUE])}" '
+            f'ctrlrange="{_fmt([-2 * math.pi, 2 * math.pi])}"/>\n'
+        )
+    else:
+        position_default = (
+            f'      <position kp="{robot.SPRING_STIFFNESS}" kv="{robot.SPRING_DAMPING}" '
+            f'ctrlrange="{_fmt([-2 * math.pi, 2 * math.pi])}"/>\n'
+        )
+    root = "" if fixed_base else '      <freejoint name="root"/>\n'
+    body_z = pose.trunk_height
+    home_qpos = [] if fixed_base else [0.0, 0.0, body_z, 1.0, 0.0, 0.0, 0.0]
+    for i in range(robot.N_LEGS):
+        if sea:
+            home_qpos += [pose.theta[2 * i], pose.theta[2 * i + 1]]
+        home_qpos += [pose.q[2 * i], pose.knee[i]]
+    home_ctrl = pose.servo_command if sea else pose.theta
+    return f"""  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{robot.TIMESTEP}" integrator="implicitfast" cone="elliptic"/>
+  <default>
+    <default class="bert">
+      <joint type="hinge" axis="0 1 0"/>
+      <geom contype="1" conaffinity="0" condim="3" friction="{robot.FRICTION} 0.005 0.0001"
+            solref="{solref}" solimp="0.99 0.99 0.001 0.5 2" group="3"/>
+      <site group="4" rgba="1 0.3 0.1 1"/>
+{position_default}      <default class="rotor">
+        <joint damping="{robot.SERVO_DAMPING:.10g}" armature="{robot.SERVO_ROTOR_INERTIA}"/>
+      </default>
+      <default class="output">
+        <joint damping="{robot.JOINT_DAMPING}" armature="{robot.JOINT_ARMATURE}"/>
+      </default>
+      <default class="leg">
+        <geom type="capsule" rgba="0.25 0.27 0.30 1" group="2"/>
+      </default>
+      <default class="foot">
+        <geom type="sphere" rgba="0.1 0.1 0.1 1" group="2" priority="1"/>
+      </default>
+    </default>
+    <default class="spring">
+      <tendon stiffness="{robot.SPRING_STIFFNESS}" springlength="0" damping="{robot.SPRING_DAMPING}"/>
+    </default>
+  </default>
+  <worldbody>
+    <body name="trunk" pos="0 0 {body_z:.10g}" childclass="bert">
+{root}      <inertial pos="0 0 0" mass="{m_trunk:.10g}" diaginertia="{_fmt(inertia)}"/>
+      <geom name="trunk" type="box" size="{_fmt([sx / 2, sy / 2, sz / 2])}" rgba="0.80 0.82 0.85 1" group="2"/>
+      <site name="imu" pos="0 0 0" size="0.01"/>
+      <camera name="track" mode="trackcom" pos="0.55 -0.75 0.25" xyaxes="{_camera_xyaxes(np.array([0.55, -0.75, 0.25]), np.array([0.0, 0.0, -0.05]))}"/>
+      <camera name="side" mode="trackcom" pos="0 -0.9 0.0" xyaxes="1 0 0 0 0 1"/>
+{"".join(legs)}    </body>
+  </worldbody>
+  <tendon>
+{"".join(tendons)}  </tendon>
+  <actuator>
+{"".join(actuators)}  </actuator>
+  <sensor>
+{"".join(sensors)}    <framequat name="imu_quat" objtype="site" objname="imu"/>
+    <gyro name="imu_gyro" site="imu"/>
+    <accelerometer name="imu_acc" site="imu"/>
+    <framepos name="trunk_pos" objtype="site" objname="imu"/>
+  </sensor>
+  <keyframe>
+    <key name="home" qpos="{_fmt(home_qpos)}" ctrl="{_fmt(home_ctrl)}"/>
+  </keyframe>
+"""
+
+
+def scene_xml(
+    actuation: Actuation = "sea",
+    grid: HeightfieldGrid | None = None,
+    fixed_base: bool = False,
+) -> str:
+    """Complete MJCF of Bert on the terrain heightfield (flat: every sample at height 0)."""
+    grid = HeightfieldGrid() if grid is None else grid
+    hx, hy = grid.half_size
+    cx, cy = grid.center
+    return f"""<mujoco model="bert_scene">
+{robot_xml(actuation, fixed_base)}  <visual>
+    <headlight diffuse="0.6 0.6 0.6" ambient="0.35 0.35 0.35" specular="0 0 0"/>
+    <global offwidth="1280" offheight="960" azimuth="120" elevation="-20"/>
+    <map znear="0.01" zfar="20"/>
+  </visual>
+  <asset>
+    <texture type="skybox" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.95 0.95 1" width="64" height="64"/>
+    <texture name="ground" type="2d" builtin="checker" rgb1="0.62 0.56 0.46" rgb2="0.50 0.45 0.37"
+             width="256" height="256" mark="edge" markrgb="0.35 0.32 0.27"/>
+    <material name="ground" texture="ground" texrepeat="{2 * hx / 0.1:.6g} {2 * hy / 0.1:.6g}" texuniform="false"/>
+    <hfield name="terrain" nrow="{grid.ny}" ncol="{grid.nx}" size="{_fmt([hx, hy, grid.height_span, 0.05])}"/>
+  </asset>
+  <worldbody>
+    <light name="sun" pos="0 -1 3" dir="0 0.3 -1" directional="true" diffuse="0.5 0.5 0.5"/>
+    <geom name="terrain" type="hfield" hfield="terrain" pos="{_fmt([cx, cy, 0.0])}"
+          material="ground" contype="0" conaffinity="1" condim="3" friction="{robot.FRICTION} 0.005 0.0001"
+          solref="{_fmt(contact_solref())}" solimp="0.99 0.99 0.001 0.5 2"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+def build_model(
+    actuation: Actuation = "sea",
+    grid: HeightfieldGrid | None = None,
+    fixed_base: bool = False,
+) -> mujoco.MjModel:
+    """Compile the scene; the heightfield starts flat at height 0 (all samples 0)."""
+    return mujoco.MjModel.from_xml_string(scene_xml(actuation, grid, fixed_base))
+
+
+def export_assets(directory: Path | str = ASSETS_DIR) -> tuple[Path, Path]:
+    """Write ``bert.xml`` (robot) and ``scene.xml`` (robot + flat heightfield), menagerie style.
+
+    ``scene.xml`` includes ``bert.xml``; loading it gives the same model as :func:`build_model`
+    with a flat terrain (``tests/test_model.py`` checks it).
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    header = (
+        "<!-- Generated by bert_gym.model.export_assets() from bert_gym/robot.py; do not edit.\n"
+        "     Bert, DLR's series-elastic quadruped (Federigi 2017). See docs/model.md. -->\n"
+    )
+    robot_path = directory / "bert.xml"
+    robot_path.write_text(header + f'<mujoco model="bert">\n{robot_xml()}</mujoco>\n')
+    scene = scene_xml().replace(robot_xml(), '  <include file="bert.xml"/>\n', 1)
+    scene_path = directory / "scene.xml"
+    scene_path.write_text(header + scene)
+    return robot_path, scene_path

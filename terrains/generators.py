@@ -1,0 +1,509 @@
+"""Terrain generators: pure functions ``(rng, **params) -> HeightMap`` on the default grid.
+
+Each kind declares its parameters once (unit, allowed range, value at difficulty 0 and 1), and
+one shared pipeline runs every kind: validate all parameters (``params.resolve`` and the kind's
+cross-checks), then build the heights, then apply the start pad, then wrap them in a read-only
+``HeightMap``. Nothing is generated before validation has passed.
+
+Difficulty scales what makes a kind hard for Bert (legs 0.16 m, statically stable crawl, thesis
+ch. 4): difficulty 1 is about the edge of feasible (step 3 cm, tiles 2.5 cm, slope 10 deg, stair
+rise 2 cm, noise 2 cm), difficulty 0 is nearly flat (2 mm features, 1 deg). The thesis' own cases
+are in ``terrains.suites``.
+
+The start pad (|x| <= PAD_X, |y| <= PAD_Y) is exactly 0.0 for every kind. Smooth kinds (noise)
+are blended into it over PAD_BLEND; kinds whose feature is an edge (step, tiles, stairs) keep the
+edge sharp but start outside the pad; slope starts outside the pad with a kink, not a cliff.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Final
+
+import numpy as np
+
+from terrains import heightmap as hm
+from terrains.heightmap import HEIGHT_MAX, NOMINAL_TRUNK_HEIGHT, HeightMap
+from terrains.params import Param, range_error, resolve
+
+MIN_SIZE: Final[float] = 2 * hm.GRID_RESOLUTION  # m, smallest feature size the grid resolves
+MAX_LENGTH: Final[float] = hm.GRID_X_MAX - hm.PAD_X  # m, 2.65: the path ahead of the pad
+NOISE_MIN_WAVELENGTH: Final[float] = 4 * hm.GRID_RESOLUTION  # m, finest octave (no aliasing)
+NOISE_LACUNARITY: Final[float] = 2.0  # wavelength ratio between successive noise octaves
+_FADE_MAX_SLOPE: Final[float] = 15.0 / 8.0  # max derivative of the quintic fade on [0, 1]
+
+# Where a feature starts along the path: beyond the pad's front edge, inside the grid.
+_X = Param("x", "m", hm.PAD_X, hm.GRID_X_MAX, 0.6, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Kind:
+    """A terrain kind: its parameters, cross-checks, height builder and pad treatment."""
+
+    name: str
+    params: tuple[Param, ...]
+    build: Callable[[np.random.Generator, dict[str, Any]], np.ndarray]
+    check: Callable[[Kind, dict[str, Any], frozenset[str]], None] | None = None
+    blend_pad: bool = False  # True: fade into the pad (smooth kinds); False: cut sharply
+
+    def param(self, name: str) -> Param:
+        """The declaration of parameter ``name``."""
+        return next(p for p in self.params if p.name == name)
+
+    def validate(self, params: Mapping[str, Any]) -> dict[str, Any]:
+        """All parameters, checked and completed from the difficulty; ValueError if invalid."""
+        values = resolve(self.name, self.params, params)
+        if self.check is not None:
+            self.check(self, values, frozenset(params))
+        return values
+
+    def generate(self, rng: np.random.Generator, params: Mapping[str, Any]) -> HeightMap:
+        """Validate ``params``, then build the map (the shared pipeline of every kind)."""
+        values = self.validate(params)
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"{self.name}: rng must be a numpy.random.Generator, got {rng!r}")
+        heights = self.build(rng, values)
+        if self.blend_pad:
+            heights *= hm.pad_weight()
+        heights[hm.pad_mask()] = 0.0
+        return HeightMap(heights)
+
+
+# --- shared helpers -------------------------------------------------------------------------------
+def _profile(levels_x: np.ndarray) -> np.ndarray:
+    """A height map constant along y from a profile over the grid's x nodes, m, writable."""
+    return np.repeat(levels_x[np.newaxis, :], hm.GRID_NY, axis=0)
+
+
+def _piecewise_constant(edges: list[float], levels: list[float]) -> np.ndarray:
+    """Profile over the grid's x nodes: ``levels[k]`` between ``edges[k-1]`` and ``edges[k]``.
+
+    A node on an edge (within COORD_TOL) belongs to the level after it, so edges stay one node
+    sharp. ``len(levels) == len(edges) + 1``.
+    """
+    index = np.searchsorted(np.asarray(edges), hm.grid_xs() + hm.COORD_TOL, side="right")
+    return np.asarray(levels, dtype=np.float64)[index]
+
+
+def _blame(given: frozenset[str], names: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` reordered so that the explicitly given ones come first (whom an error blames)."""
+    return tuple(sorted(names, key=lambda name: name not in given))
+
+
+def _check_fits_path(
+    kind: Kind, v: dict[str, Any], given: frozenset[str], lengths: dict[str, float], extra: str = ""
+) -> None:
+    """The feature must end inside the grid: ``x + sum(factor * v[name]) <= GRID_X_MAX``.
+
+    ``lengths`` maps each length parameter to how often it occurs along x. The error names the
+    first explicitly given parameter whose range can still be met, with the range the others
+    leave for it.
+    """
+    terms = {**{name: f for name, f in lengths.items() if f > 0.0}, "x": 1.0}
+    end = sum(factor * v[name] for name, factor in terms.items())
+    if end <= hm.GRID_X_MAX + hm.COORD_TOL:
+        return
+    candidates = _blame(given, tuple(terms))
+    for name in candidates:
+        allowed = (hm.GRID_X_MAX - (end - terms[name] * v[name])) / terms[name]
+        if allowed > kind.param(name).lo:
+            break
+    else:
+        name = candidates[0]
+        allowed = (hm.GRID_X_MAX - (end - terms[name] * v[name])) / terms[name]
+    others = ", ".join(f"{other} {v[other]:g} m" for other in terms if other != name) + extra
+    why = f"for {others} (the {kind.name} must end by x = {hm.GRID_X_MAX:g} m)"
+    raise range_error(kind.name, kind.param(name), allowed, why, v[name])
+
+
+# --- flat -----------------------------------------------------------------------------------------
+def _build_flat(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
+    return np.zeros((hm.GRID_NY, hm.GRID_NX))
+
+
+# --- step: one obstacle across the path, thesis Exp. 1 --------------------------------------------
+def _check_step(kind: Kind, v: dict[str, Any], given: frozenset[str]) -> None:
+    if "height_fraction" in given:
+        if "height" in given:
+            raise ValueError(
+                f"step: give either height (in {kind.param('height').range_text()}) or "
+                f"height_fraction (in {kind.param('height_fraction').range_text()}, of the trunk "
+                f"height {NOMINAL_TRUNK_HEIGHT:g} m), not both"
+            )
+        v["height"] = v["height_fraction"] * NOMINAL_TRUNK_HEIGHT
+
+
+def _build_step(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
+    x0, depth, h = v["x"], v["depth"], v["height"]
+    if math.isinf(depth):
+        return _profile(_piecewise_constant([x0], [0.0, h]))
+    return _profile(_piecewise_constant([x0, x0 + depth], [0.0, h, 0.0]))
+
+
+# --- tiles: random blocks, thesis Sim. 5 / Exp. 2 -------------------------------------------------
+def _check_tiles(kind: Kind, v: dict[str, Any], given: frozenset[str]) -> None:
+    low, high = v["min_height"], v["max_height"]
+    if low > high:
+        raise range_error(kind.name, kind.param("min_height"), high, "(<= max_height)", low)
+
+
+def _tile_index(coords: np.ndarray, origin: float, size: float) -> np.ndarray:
+    """Index of the tile each node falls in, tiles of ``size`` m aligned on ``origin`` (>= 0)."""
+    index = np.floor((coords - origin - hm.COORD_TOL) / size).astype(np.intp)
+    return index - index.min()
+
+
+def _build_tiles(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
+    size, low, high = v["tile_size"], v["min_height"], v["max_height"]
+    # Tile edges are aligned on the pad's front (x = PAD_X) and right (y = -PAD_Y) edges.
+    ix = _tile_index(hm.grid_xs(), hm.PAD_X, size)
+    iy = _tile_index(hm.grid_ys(), -hm.PAD_Y, size)
+    shape = (int(iy.max()) + 1, int(ix.max()) + 1)
+    block = np.clip(low + rng.random(shape) * (high - low), low, high)
+    block[rng.random(shape) >= v["coverage"]] = 0.0
+    return block[iy[:, np.newaxis], ix[np.newaxis, :]]
+
+
+# --- slope: up, plateau, down ---------------------------------------------------------------------
+def _check_slope(kind: Kind, v: dict[str, Any], given: frozenset[str]) -> None:
+    _check_fits_path(kind, v, given, {"length": 2.0, "plateau": 1.0})
+    tangent = math.tan(math.radians(v["angle_deg"]))
+    if v["length"] * tangent <= HEIGHT_MAX:
+        return
+    if _blame(given, ("angle_deg", "length"))[0] == "length":
+        why = f"for angle_deg {v['angle_deg']:g} (plateau height <= {HEIGHT_MAX:g} m)"
+        raise range_error(kind.name, kind.param("length"), HEIGHT_MAX / tangent, why, v["length"])
+    why = f"for length {v['length']:g} m (plateau height <= {HEIGHT_MAX:g} m)"
+    max_angle = math.degrees(math.atan(HEIGHT_MAX / v["length"]))
+    raise range_error(kind.name, kind.param("angle_deg"), max_angle, why, v["angle_deg"])
+
+
+def _build_slope(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
+    x0, length, plateau = v["x"], v["length"], v["plateau"]
+    top = length * math.tan(math.radians(v["angle_deg"]))
+    knots = [x0, x0 + length, x0 + length + plateau, x0 + 2 * length + plateau]
+    return _profile(np.interp(hm.grid_xs(), knots, [0.0, top, top, 0.0]))
+
+
+# --- stairs: n steps up, a landing, n steps down --------------------------------------------------
+def _check_stairs(kind: Kind, v: dict[str, Any], given: frozenset[str]) -> None:
+    n, rise = v["n_steps"], v["rise"]
+    if n * rise > HEIGHT_MAX:
+        top = f"(top n_steps * rise <= {HEIGHT_MAX:g} m)"
+        if _blame(given, ("rise", "n_steps"))[0] == "n_steps":
+            raise range_error(
+                kind.name,
+                kind.param("n_steps"),
+                HEIGHT_MAX // rise,
+                f"for rise {rise:g} m {top}",
+                n,
+            )
+        raise range_error(
+            kind.name, kind.param("rise"), HEIGHT_MAX / n, f"for n_steps {n} {top}", rise
+        )
+    extra = f" and n_steps {n}"
+    _check_fits_path(kind, v, given, {"run": 2.0 * (n - 1), "landing": 1.0}, extra)
+
+
+def _build_stairs(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
+    x0, run, rise, n, landing = v["x"], v["run"], v["rise"], v["n_steps"], v["landing"]
+    up = [x0 + k * run for k in range(n)]  # step k+1 starts here; the last one is the landing
+    down = [up[-1] + landing + k * run for k in range(n)]
+    levels = [k * rise for k in range(n + 1)] + [k * rise for k in range(n - 1, -1, -1)]
+    return _profile(_piecewise_constant(up + down, levels))
+
+
+# --- noise: smooth fractal value noise ------------------------------------------------------------
+def _check_noise(kind: Kind, v: dict[str, Any], given: frozenset[str]) -> None:
+    finest = v["wavelength"] / NOISE_LACUNARITY ** (v["octaves"] - 1)
+    if finest >= NOISE_MIN_WAVELENGTH * (1.0 - 1e-12):
+        return
+    ratio = v["wavelength"] / NOISE_MIN_WAVELENGTH
+    max_octaves = 1 + math.floor(math.log(ratio, NOISE_LACUNARITY) + 1e-9)
+    why = f"for wavelength {v['wavelength']:g} m (finest octave >= {NOISE_MIN_WAVELENGTH:g} m)"
+    raise range_error(kind.name, kind.param("octaves"), max_octaves, why, v["octaves"])
+
+
+def noise_slope_bound(
+    amplitude: float, wavelength: float, octaves: int, persistence: float
+) -> float:
+    """Upper bound on |grad h| of a ``noise`` map (dimensionless, rise over run).
+
+    Octave k has wavelength ``wavelength / 2^k`` and weight ``persistence^k``; each is value noise
+    with lattice values in [-1, 1] and a quintic fade (slope <= 15/8 per lattice cell), so its
+    gradient is at most ``sqrt(2) * 2 * 15/8 / wavelength_k``. The sum is scaled by
+    ``amplitude / sum(persistence^k)`` (which bounds |h| by ``amplitude``), and the pad blend adds
+    at most ``amplitude * PAD_WEIGHT_MAX_SLOPE``.
+    """
+    weights = persistence ** np.arange(octaves)
+    per_octave = math.sqrt(2.0) * 2.0 * _FADE_MAX_SLOPE * NOISE_LACUNARITY ** np.arange(octaves)
+    field = amplitude * float(np.sum(weights * per_octave)) / (wavelength * float(np.sum(weights)))
+    return field + amplitude * hm.PAD_WEIGHT_MAX_SLOPE
+
+
+def _interpolation_matrix(coords: np.ndarray, wavelength: float, phase: float) -> np.ndarray:
+    """Weights (len(coords), n_lattice) of the quintic-faded linear interpolation on a lattice."""
+    u = (coords - coords[0]) / wavelength + phase
+    cell = np.floor(u).astype(np.intp)
+    fade = hm.smootherstep(u - cell)
+    weights = np.zeros((coords.size, int(cell.max()) + 2))
+    rows = np.arange(coords.size)
+    weights[rows, cell] = 1.0 - fade
+    weights[rows, cell + 1] = fade
+    return weights
+
+
+def _build_noise(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
+    total = np.zeros((hm.GRID_NY, hm.GRID_NX))
+    weight_sum = 0.0
+    for k in range(v["octaves"]):
+        wavelength = v["wavelength"] / NOISE_LACUNARITY**k
+        phase_x, phase_y = rng.random(2)
+        wx = _interpolation_matrix(hm.grid_xs(), wavelength, phase_x)
+        wy = _interpolation_matrix(hm.grid_ys(), wavelength, phase_y)
+        lattice = rng.uniform(-1.0, 1.0, size=(wy.shape[1], wx.shape[1]))
+        weight = v["persistence"] ** k
+        total += weight * (wy @ lattice @ wx.T)  # separable: sum_ij wy_i wx_j V_ij
+        weight_sum += weight
+    amplitude = v["amplitude"]
+    return np.clip(total * (amplitude / weight_sum), -amplitude, amplitude)
+
+
+# --- the registry ---------------------------------------------------------------------------------
+_KIND_LIST: Final[tuple[Kind, ...]] = (
+    Kind("flat", (), _build_flat),
+    Kind(
+        "step",
+        (
+            Param("height", "m", 0.0, HEIGHT_MAX, 0.002, 0.03),
+            Param("height_fraction", "", 0.0, HEIGHT_MAX / NOMINAL_TRUNK_HEIGHT, None),
+            _X,
+            Param("depth", "m", 0.0, math.inf, 0.3, lo_open=True, none_is_inf=True),
+        ),
+        _build_step,
+        _check_step,
+    ),
+    Kind(
+        "tiles",
+        (
+            Param("min_height", "m", 0.0, HEIGHT_MAX, 0.0),
+            Param("max_height", "m", 0.0, HEIGHT_MAX, 0.002, 0.025),
+            Param("tile_size", "m", MIN_SIZE, hm.GRID_Y_MAX - hm.GRID_Y_MIN, 0.1),
+            Param("coverage", "", 0.0, 1.0, 1.0),
+        ),
+        _build_tiles,
+        _check_tiles,
+    ),
+    Kind(
+        "slope",
+        (
+            Param("angle_deg", "deg", 0.0, 30.0, 1.0, 10.0),
+            Param("length", "m", MIN_SIZE, MAX_LENGTH, 0.6),
+            Param("plateau", "m", 0.0, MAX_LENGTH, 0.5),
+            _X,
+        ),
+        _build_slope,
+        _check_slope,
+    ),
+    Kind(
+        "stairs",
+        (
+            Param("rise", "m", 0.0, HEIGHT_MAX, 0.002, 0.02),
+            Param("run", "m", MIN_SIZE, MAX_LENGTH, 0.15),
+            Param("n_steps", "", 1, 25, 3, integer=True),
+            Param("landing", "m", MIN_SIZE, MAX_LENGTH, 0.4),
+            _X,
+        ),
+        _build_stairs,
+        _check_stairs,
+    ),
+    Kind(
+        "noise",
+        (
+            Param("amplitude", "m", 0.0, HEIGHT_MAX, 0.002, 0.02),
+            Param("wavelength", "m", NOISE_MIN_WAVELENGTH, hm.GRID_X_MAX - hm.GRID_X_MIN, 0.4),
+            Param("octaves", "", 1, 8, 3, integer=True),
+            Param("persistence", "", 0.0, 1.0, 0.5, lo_open=True),
+        ),
+        _build_noise,
+        _check_noise,
+        blend_pad=True,
+    ),
+)
+KINDS_BY_NAME: Final[Mapping[str, Kind]] = {k.name: k for k in _KIND_LIST}
+KINDS: Final[tuple[str, ...]] = tuple(KINDS_BY_NAME)
+
+
+# --- public generators ----------------------------------------------------------------------------
+def flat(rng: np.random.Generator, **params: Any) -> HeightMap:
+    """Level ground, height 0 everywhere (thesis Sim. 3, Fig. 5.4; Exp. 1's flat part, Fig. 6.1).
+
+    Parameters:
+        difficulty: accepted for uniformity, no effect, in [0, 1].
+    """
+    return KINDS_BY_NAME["flat"].generate(rng, params)
+
+
+def step(rng: np.random.Generator, **params: Any) -> HeightMap:
+    """One obstacle across the whole width of the path (thesis Exp. 1, Fig. 6.2: 8 % of the trunk
+    height). Height 0 before ``x``, ``height`` from ``x`` to ``x + depth``, then 0 again; both
+    edges are sharp (one grid node).
+
+    Parameters:
+        difficulty: in [0, 1]; maps height from 0.002 m (0) to 0.03 m (1).
+        height: obstacle height, in [0, 0.25] m.
+        height_fraction: obstacle height as a fraction of the nominal trunk height
+            NOMINAL_TRUNK_HEIGHT = 0.13 m, in [0, 1.92308]; excludes ``height``.
+        x: where the obstacle starts, in (0.35, 3] m (beyond the start pad), default 0.6 m.
+        depth: obstacle length along x, in (0, inf] m, default 0.3 m; ``None`` or ``inf`` for a
+            step that stays up.
+    """
+    return KINDS_BY_NAME["step"].generate(rng, params)
+
+
+def tiles(rng: np.random.Generator, **params: Any) -> HeightMap:
+    """Random square blocks of random height outside the start pad (thesis Sim. 5, Fig. 5.14;
+    Exp. 2, Fig. 6.6; Sim. 4's few low obstacles, Fig. 5.10, with a low ``coverage``).
+
+    Tile edges are aligned on the pad's front edge x = 0.35 m and on y = -0.3 m, and stay sharp.
+    Each tile is raised with probability ``coverage`` to a height drawn uniformly from
+    [min_height, max_height], otherwise it stays at 0.
+
+    Parameters:
+        difficulty: in [0, 1]; maps max_height from 0.002 m (0) to 0.025 m (1).
+        min_height: lowest block height, in [0, 0.25] m, default 0; at most ``max_height``.
+        max_height: highest block height, in [0, 0.25] m.
+        tile_size: block edge length, in [0.02, 1.2] m, default 0.1 m.
+        coverage: probability that a tile is raised, in [0, 1], default 1.
+    """
+    return KINDS_BY_NAME["tiles"].generate(rng, params)
+
+
+def slope(rng: np.random.Generator, **params: Any) -> HeightMap:
+    """A ramp up, a plateau and a ramp down, across the whole width (constant along y).
+
+    The ramps are ``length`` long (horizontal), so the plateau is ``length * tan(angle_deg)``
+    high, which must stay <= HEIGHT_MAX = 0.25 m; the whole feature must end inside the grid.
+
+    Parameters:
+        difficulty: in [0, 1]; maps angle_deg from 1 deg (0) to 10 deg (1).
+        angle_deg: ramp inclination, in [0, 30] deg.
+        length: horizontal length of each ramp, in [0.02, 2.65] m, default 0.6 m.
+        plateau: length of the level top, in [0, 2.65] m, default 0.5 m.
+        x: where the ramp starts, in (0.35, 3] m (beyond the start pad), default 0.6 m.
+    """
+    return KINDS_BY_NAME["slope"].generate(rng, params)
+
+
+def stairs(rng: np.random.Generator, **params: Any) -> HeightMap:
+    """``n_steps`` sharp steps up of ``rise`` each, a landing, and the same steps down.
+
+    Steps 1..n-1 are ``run`` long, the top step is ``landing`` long; the top (n_steps * rise)
+    must stay <= HEIGHT_MAX = 0.25 m and the staircase must end inside the grid.
+
+    Parameters:
+        difficulty: in [0, 1]; maps rise from 0.002 m (0) to 0.02 m (1).
+        rise: height of each step, in [0, 0.25] m.
+        run: length of each step along x, in [0.02, 2.65] m, default 0.15 m.
+        n_steps: number of steps up (and down), in [1, 25], default 3.
+        landing: length of the top step, in [0.02, 2.65] m, default 0.4 m (room for all four
+            feet: they are 0.3 m apart along x).
+        x: where the first step starts, in (0.35, 3] m (beyond the start pad), default 0.6 m.
+    """
+    return KINDS_BY_NAME["stairs"].generate(rng, params)
+
+
+def noise(rng: np.random.Generator, **params: Any) -> HeightMap:
+    """Smooth fractal value noise (Perlin-like), faded into the start pad over PAD_BLEND.
+
+    Octave k (0..octaves-1) has wavelength ``wavelength / 2^k`` and weight ``persistence^k``;
+    each is a random lattice in [-1, 1] interpolated with a quintic fade, so the map is C2 and its
+    gradient is bounded by ``noise_slope_bound(...)``. |height| <= ``amplitude`` everywhere.
+
+    Parameters:
+        difficulty: in [0, 1]; maps amplitude from 0.002 m (0) to 0.02 m (1).
+        amplitude: bound on |height|, in [0, 0.25] m.
+        wavelength: lattice spacing of the coarsest octave, in [0.04, 4] m, default 0.4 m.
+        octaves: number of octaves, in [1, 8], default 3; the finest wavelength must be
+            >= 0.04 m (4 grid cells).
+        persistence: weight ratio between successive octaves, in (0, 1], default 0.5.
+    """
+    return KINDS_BY_NAME["noise"].generate(rng, params)
+
+
+def validate(kind: str, **params: Any) -> dict[str, Any]:
+    """Every parameter of ``kind`` as it would be used (checked, completed from the difficulty).
+
+    Raises the same ValueError as ``generate`` would, without generating anything.
+    """
+    return _kind(kind).validate(params)
+
+
+def generate(
+    kind: str, seed: int | None = None, rng: np.random.Generator | None = None, **params: Any
+) -> HeightMap:
+    """A terrain of ``kind`` (one of KINDS) with ``params``, drawn from ``seed`` or ``rng``.
+
+    Give at most one of ``seed`` (an int >= 0; the same seed gives bit-identical heights) and
+    ``rng``; with neither, fresh OS entropy is used. See the generator of each kind (``flat``,
+    ``step``, ...) for its parameters. Raises ValueError, naming the parameter and its allowed
+    range, before anything is generated.
+    """
+    spec = _kind(kind)
+    if rng is not None and seed is not None:
+        raise ValueError(f"{kind}: give either seed or rng, not both")
+    if rng is None:
+        rng = np.random.default_rng(check_seed(seed))
+    return spec.generate(rng, params)
+
+
+SPEC_KEYS: Final[tuple[str, ...]] = ("kind", "seed", "name")  # spec keys that are not parameters
+
+
+def validate_spec(spec: Mapping[str, Any]) -> dict[str, Any]:
+    """Check a terrain spec without generating it; returns its parameters as they would be used."""
+    kind, _, params = _split_spec(spec)
+    return kind.validate(params)
+
+
+def from_spec(spec: Mapping[str, Any], seed: int | None = None) -> HeightMap:
+    """The terrain of a JSON-style spec ``{"kind": ..., "seed": ..., "name": ..., **params}``.
+
+    ``"seed"`` (int >= 0) and ``"name"`` (str, a label) are optional. The ``seed`` argument, when
+    not None, overrides the spec's own seed; without it a spec from ``terrains.suite``
+    regenerates bit-identically.
+    """
+    kind, spec_seed, params = _split_spec(spec)
+    chosen = check_seed(seed) if seed is not None else spec_seed
+    return generate(kind.name, seed=chosen, **params)
+
+
+def check_seed(seed: Any) -> int | None:
+    """``seed`` as an int if it is an integer >= 0, None if None, else ValueError."""
+    if seed is None:
+        return None
+    if isinstance(seed, int | np.integer) and not isinstance(seed, bool) and seed >= 0:
+        return int(seed)
+    raise ValueError(f"seed must be an integer in [0, inf), got {seed!r}")
+
+
+def _split_spec(spec: Any) -> tuple[Kind, int | None, dict[str, Any]]:
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"a terrain spec must be a dict with a 'kind', got {spec!r}")
+    if "kind" not in spec:
+        raise ValueError(
+            f"a terrain spec needs a 'kind' (one of: {', '.join(KINDS)}), got {spec!r}"
+        )
+    name = spec.get("name")
+    if name is not None and not isinstance(name, str):
+        raise ValueError(f"terrain spec: name must be a string, got {name!r}")
+    params = {key: value for key, value in spec.items() if key not in SPEC_KEYS}
+    return _kind(spec["kind"]), check_seed(spec.get("seed")), params
+
+
+def _kind(kind: Any) -> Kind:
+    if not isinstance(kind, str) or kind not in KINDS_BY_NAME:
+        raise ValueError(f"unknown terrain kind {kind!r}; kind must be one of: {', '.join(KINDS)}")
+    return KINDS_BY_NAME[kind]

@@ -1,0 +1,526 @@
+"""Tests of the pure-numpy terrains package (issue 3): no MuJoCo, fast.
+
+Every feature a kind promises is measured on the generated map, not taken from its parameters.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+
+import terrains
+from terrains import generators
+from terrains.cli import terrain_command
+from terrains.heightmap import grid_xs, grid_ys, pad_mask
+
+RANDOM_KINDS = ("tiles", "noise")
+DIFFICULTIES = (0.0, 0.25, 0.5, 0.75, 1.0)
+ALL_SUITE_ENTRIES = [entry for name in terrains.SUITES for entry in terrains.suite(name)]
+ENTRY_IDS = [entry["name"] for entry in ALL_SUITE_ENTRIES]
+
+
+def profile(hm: terrains.HeightMap) -> np.ndarray:
+    """Heights along y = 0, m."""
+    row = int(np.argmin(np.abs(hm.ys)))
+    assert abs(hm.ys[row]) < 1e-9
+    return hm.heights[row]
+
+
+def max_slope(hm: terrains.HeightMap) -> float:
+    """Largest |finite-difference gradient| over the map (rise over run)."""
+    gx = np.diff(hm.heights, axis=1) / hm.resolution
+    gy = np.diff(hm.heights, axis=0) / hm.resolution
+    return float(max(np.abs(gx).max(), np.abs(gy).max()))
+
+
+# --- grid and HeightMap ---------------------------------------------------------------------------
+def test_default_grid_is_401_by_121_at_1cm() -> None:
+    hm = terrains.generate("flat")
+    assert hm.heights.shape == (hm.ny, hm.nx) == (121, 401) == (terrains.GRID_NY, terrains.GRID_NX)
+    assert hm.heights.dtype == np.float64
+    assert hm.resolution == 0.01
+    assert np.allclose(hm.extent, (-1.0, 3.0, -0.6, 0.6), atol=1e-12)
+    assert np.allclose(hm.xs, grid_xs()) and np.allclose(hm.ys, grid_ys())
+
+
+def test_heights_are_read_only_and_private() -> None:
+    source = np.zeros((121, 401))
+    hm = terrains.HeightMap(source)
+    source[0, 0] = 0.1  # the map took a copy
+    assert hm.heights[0, 0] == 0.0
+    with pytest.raises(ValueError):
+        hm.heights[0, 0] = 1.0
+    with pytest.raises(AttributeError):
+        hm.resolution = 0.02  # type: ignore[misc]
+
+
+def test_heightmap_rejects_heights_outside_the_span() -> None:
+    with pytest.raises(ValueError, match=r"heights must be in \[-0.25, 0.25\] m"):
+        terrains.HeightMap(np.full((3, 3), 0.3))
+    with pytest.raises(ValueError, match="resolution"):
+        terrains.HeightMap(np.zeros((3, 3)), resolution=0.0)
+
+
+def test_height_at_is_bilinear_vectorised_and_clamped() -> None:
+    heights = np.array([[0.0, 0.01, 0.02], [0.03, 0.04, 0.05]])  # rows = y
+    hm = terrains.HeightMap(heights, resolution=0.1, x_min=1.0, y_min=2.0)
+    assert hm.x_max == pytest.approx(1.2) and hm.y_max == pytest.approx(2.1)
+    assert hm.height_at(1.1, 2.0) == 0.01  # a node, exactly
+    assert isinstance(hm.height_at(1.1, 2.0), float)
+    assert hm.height_at(1.05, 2.05) == pytest.approx((0.0 + 0.01 + 0.03 + 0.04) / 4)
+    assert hm.height_at(-5.0, -5.0) == 0.0 and hm.height_at(9.0, 9.0) == 0.05  # clamped
+    xs = np.array([[1.0, 1.2], [1.1, 1.15]])
+    out = hm.height_at(xs, 2.1)
+    assert out.shape == (2, 2)
+    assert np.allclose(out, [[0.03, 0.05], [0.04, 0.045]])
+    with pytest.raises(ValueError):
+        hm.height_at(math.nan, 0.0)
+
+
+# --- reproducibility ------------------------------------------------------------------------------
+@pytest.mark.parametrize("kind", terrains.KINDS)
+def test_same_seed_gives_bit_identical_heights(kind: str) -> None:
+    a = terrains.generate(kind, seed=11, difficulty=0.8)
+    b = terrains.generate(kind, seed=11, difficulty=0.8)
+    c = terrains.generate(kind, rng=np.random.default_rng(11), difficulty=0.8)
+    assert a.heights.tobytes() == b.heights.tobytes() == c.heights.tobytes()
+
+
+@pytest.mark.parametrize("kind", RANDOM_KINDS)
+def test_different_seeds_give_different_heights(kind: str) -> None:
+    maps = [terrains.generate(kind, seed=seed).heights for seed in range(5)]
+    for i in range(len(maps)):
+        for j in range(i + 1, len(maps)):
+            assert not np.array_equal(maps[i], maps[j])
+
+
+def test_seed_and_rng_are_exclusive_and_checked() -> None:
+    with pytest.raises(ValueError, match="seed or rng"):
+        terrains.generate("tiles", seed=1, rng=np.random.default_rng(1))
+    with pytest.raises(ValueError, match=r"seed must be an integer in \[0, inf\)"):
+        terrains.generate("tiles", seed=-3)
+    with pytest.raises(ValueError, match="seed must be an integer"):
+        terrains.generate("tiles", seed=1.5)
+
+
+# --- each kind's feature, measured ----------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("params", "expected"),
+    [
+        ({"height": 0.017}, 0.017),
+        ({"height_fraction": 0.08}, 0.08 * 0.13),  # thesis Exp. 1
+        ({"difficulty": 1.0}, 0.03),
+    ],
+)
+def test_step_height_at_the_obstacle(params: dict, expected: float) -> None:
+    hm = terrains.generate("step", seed=0, x=0.6, depth=0.3, **params)
+    xs, z = hm.xs, profile(hm)
+    on = (xs > 0.6 - 1e-9) & (xs < 0.9 - 1e-9)
+    assert np.all(np.abs(z[on] - expected) <= 1e-12)
+    assert np.all(z[xs < 0.6 - 1e-9] == 0.0)  # level before the step
+    assert np.all(z[xs > 0.9 - 1e-9] == 0.0)  # and down again after depth
+    assert np.all(hm.heights == z[np.newaxis, :])  # across the whole width
+    assert hm.height_at(0.6, 0.05) == pytest.approx(expected, abs=1e-12)
+
+
+@pytest.mark.parametrize("depth", [None, math.inf])
+def test_step_without_depth_stays_up(depth: float | None) -> None:
+    z = profile(terrains.generate("step", height=0.02, x=1.0, depth=depth))
+    xs = grid_xs()
+    assert np.all(z[xs >= 1.0 - 1e-9] == 0.02) and np.all(z[xs < 1.0 - 1e-9] == 0.0)
+
+
+def test_tiles_heights_in_range_and_random() -> None:
+    low, high, size = 0.004, 0.018, 0.1
+    hm = terrains.generate("tiles", seed=5, min_height=low, max_height=high, tile_size=size)
+    outside = hm.heights[~pad_mask()]
+    assert outside.min() >= low and outside.max() <= high
+    assert len(np.unique(outside)) > 20  # many distinct tile heights
+    # Blocks: constant over a tile's interior (tiles are aligned on x = 0.35 m).
+    xs = grid_xs()
+    tile = (xs > 0.35 + 1e-9) & (xs < 0.45 + 1e-9)
+    row = profile(hm)[tile]
+    assert np.all(row == row[0])
+    assert profile(hm)[np.searchsorted(xs, 0.36 - 1e-9)] != 0.0  # sharp, just outside the pad
+
+
+def test_tiles_coverage_raises_that_fraction_of_tiles() -> None:
+    hm = terrains.generate("tiles", seed=2, min_height=0.01, max_height=0.02, coverage=0.25)
+    raised = np.mean(hm.heights[~pad_mask()] > 0.0)
+    assert 0.15 < raised < 0.35
+    none = terrains.generate("tiles", seed=2, max_height=0.02, coverage=0.0)
+    assert np.all(none.heights == 0.0)
+
+
+@pytest.mark.parametrize("angle", [2.0, 7.5, 10.0, 20.0])
+def test_slope_angle_measured_from_the_gradient(angle: float) -> None:
+    hm = terrains.generate("slope", angle_deg=angle, length=0.5, plateau=0.4, x=0.7)
+    gradient = np.diff(profile(hm)) / hm.resolution
+    up, down = math.degrees(math.atan(gradient.max())), math.degrees(math.atan(-gradient.min()))
+    assert up == pytest.approx(angle, abs=0.2) and down == pytest.approx(angle, abs=0.2)
+    top = 0.5 * math.tan(math.radians(angle))
+    assert profile(hm).max() == pytest.approx(top, abs=1e-12)
+    plateau = (hm.xs > 1.2 + 1e-9) & (hm.xs < 1.6 - 1e-9)
+    assert np.allclose(profile(hm)[plateau], top, atol=1e-12)
+    assert profile(hm)[-1] == 0.0  # back down
+
+
+@pytest.mark.parametrize(("rise", "n_steps"), [(0.012, 3), (0.02, 4), (0.005, 1)])
+def test_stairs_rise_measured(rise: float, n_steps: int) -> None:
+    hm = terrains.generate("stairs", rise=rise, n_steps=n_steps, run=0.2, landing=0.5)
+    z = profile(hm)
+    jumps = np.diff(z)[np.abs(np.diff(z)) > 1e-12]
+    assert len(jumps) == 2 * n_steps  # n up, n down, each one node sharp
+    assert np.allclose(jumps[:n_steps], rise, atol=1e-12)
+    assert np.allclose(jumps[n_steps:], -rise, atol=1e-12)
+    assert z.max() == pytest.approx(n_steps * rise, abs=1e-12)
+    # Run: the first step's tread is 0.2 m long (20 nodes).
+    first = np.flatnonzero(np.abs(z - rise) < 1e-12)
+    if n_steps > 1:
+        assert len(first) == 2 * 20  # once going up, once coming down
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"amplitude": 0.02, "wavelength": 0.4, "octaves": 3, "persistence": 0.5},
+        {"amplitude": 0.05, "wavelength": 0.2, "octaves": 2, "persistence": 1.0},
+        {"amplitude": 0.01, "wavelength": 1.0, "octaves": 5, "persistence": 0.7},
+    ],
+)
+def test_noise_is_smooth_and_bounded(params: dict) -> None:
+    bound = terrains.noise_slope_bound(**params)
+    for seed in range(3):
+        hm = terrains.generate("noise", seed=seed, **params)
+        peak = float(np.abs(hm.heights).max())
+        assert peak <= params["amplitude"]
+        assert peak > 0.3 * params["amplitude"]  # the bound is not vacuous
+        assert max_slope(hm) <= bound
+    # A stated, absolute figure for the default difficulty 1 (amplitude 2 cm): below 0.61.
+    assert terrains.noise_slope_bound(0.02, 0.4, 3, 0.5) < 0.61
+
+
+def test_flat_is_zero_everywhere() -> None:
+    assert np.all(terrains.generate("flat", difficulty=1.0).heights == 0.0)
+
+
+# --- start pad and span ---------------------------------------------------------------------------
+@pytest.mark.parametrize("difficulty", DIFFICULTIES)
+@pytest.mark.parametrize("kind", terrains.KINDS)
+def test_start_pad_is_exactly_zero_and_heights_in_span(kind: str, difficulty: float) -> None:
+    hm = terrains.generate(kind, seed=3, difficulty=difficulty)
+    xs, ys = np.meshgrid(hm.xs, hm.ys)
+    pad = (np.abs(xs) <= terrains.PAD_X + 1e-9) & (np.abs(ys) <= terrains.PAD_Y + 1e-9)
+    assert pad.sum() == 71 * 61
+    assert np.all(hm.heights[pad] == 0.0)
+    assert not np.any(np.signbit(hm.heights[pad]))  # +0.0, not -0.0
+    assert terrains.HEIGHT_MIN <= hm.heights.min() and hm.heights.max() <= terrains.HEIGHT_MAX
+
+
+@pytest.mark.parametrize("entry", ALL_SUITE_ENTRIES, ids=ENTRY_IDS)
+def test_suite_entries_have_a_flat_pad_and_stay_in_span(entry: dict) -> None:
+    hm = terrains.from_spec(entry)
+    assert np.all(hm.heights[pad_mask()] == 0.0)
+    assert terrains.HEIGHT_MIN <= hm.heights.min() and hm.heights.max() <= terrains.HEIGHT_MAX
+    # The robot's stance (feet at x = +-0.15 m, y = +-0.09 m) is on the pad.
+    assert np.all(hm.height_at([0.15, 0.15, -0.15, -0.15], [-0.09, 0.09, 0.09, -0.09]) == 0.0)
+
+
+def test_noise_blends_into_the_pad_without_a_cliff() -> None:
+    hm = terrains.generate("noise", seed=0, amplitude=0.05)
+    assert max_slope(hm) <= terrains.noise_slope_bound(0.05, 0.4, 3, 0.5)
+    z = profile(hm)
+    i = np.searchsorted(hm.xs, terrains.PAD_X + 0.011)
+    assert abs(z[i]) < 1e-4  # just outside the pad it is still nearly level
+
+
+# --- difficulty -----------------------------------------------------------------------------------
+def severity(hm: terrains.HeightMap) -> float:
+    """max |height| plus max slope: grows with every kind's difficulty."""
+    return float(np.abs(hm.heights).max()) + max_slope(hm)
+
+
+@pytest.mark.parametrize("kind", [k for k in terrains.KINDS if k != "flat"])
+def test_difficulty_is_monotonic(kind: str) -> None:
+    heights = [terrains.generate(kind, seed=4, difficulty=d) for d in DIFFICULTIES]
+    peaks = [float(np.abs(h.heights).max()) for h in heights]
+    slopes = [max_slope(h) for h in heights]
+    assert all(b > a for a, b in itertools.pairwise(peaks)), peaks
+    assert all(b >= a for a, b in itertools.pairwise(slopes)), slopes
+
+
+@pytest.mark.parametrize(
+    ("kind", "params", "maximum"),
+    [
+        ("step", {}, 0.03),  # about the edge of feasible for 0.16 m legs
+        ("tiles", {}, 0.025),
+        ("stairs", {"n_steps": 1}, 0.02),
+        ("noise", {}, 0.02),
+    ],
+)
+def test_difficulty_range_ends(kind: str, params: dict, maximum: float) -> None:
+    hard = terrains.generate(kind, seed=0, difficulty=1.0, **params)
+    easy = terrains.generate(kind, seed=0, difficulty=0.0, **params)
+    assert np.abs(hard.heights).max() == pytest.approx(maximum, rel=0.25)
+    assert np.abs(easy.heights).max() <= 0.003  # nearly flat
+
+
+def test_slope_difficulty_range() -> None:
+    def angle(d: float) -> float:
+        hm = terrains.generate("slope", difficulty=d)
+        return math.degrees(math.atan(max_slope(hm)))
+
+    assert angle(1.0) == pytest.approx(10.0, abs=0.2) and angle(0.0) == pytest.approx(1.0, abs=0.2)
+
+
+def test_explicit_parameters_override_difficulty() -> None:
+    a = terrains.generate("tiles", seed=1, difficulty=0.0, max_height=0.02)
+    b = terrains.generate("tiles", seed=1, difficulty=1.0, max_height=0.02)
+    assert np.array_equal(a.heights, b.heights)
+    assert terrains.validate("tiles", difficulty=1.0)["max_height"] == pytest.approx(0.025)
+
+
+# --- validation -----------------------------------------------------------------------------------
+BAD = [
+    ("tiles", {"max_height": -0.01}, r"tiles: max_height must be in \[0, 0.25\] m, got -0.01"),
+    ("step", {"height": -0.01}, r"step: height must be in \[0, 0.25\] m"),
+    ("step", {"height": 0.3}, r"height must be in \[0, 0.25\] m"),
+    ("step", {"height": math.nan}, r"height must be in"),
+    ("step", {"difficulty": 1.5}, r"step: difficulty must be in \[0, 1\], got 1.5"),
+    ("noise", {"difficulty": -0.1}, r"difficulty must be in \[0, 1\]"),
+    ("flat", {"difficulty": 2}, r"difficulty must be in \[0, 1\]"),
+    ("noise", {"amplitude": "big"}, r"amplitude must be a number in \[0, 0.25\] m, got 'big'"),
+    ("noise", {"amplitude": None}, r"amplitude must be a number"),
+    ("tiles", {"tile_size": 0.0}, r"tile_size must be in \[0.02, 1.2\] m"),
+    ("tiles", {"tile_size": -1}, r"tile_size must be in"),
+    ("tiles", {"coverage": 1.5}, r"coverage must be in \[0, 1\]"),
+    (
+        "tiles",
+        {"min_height": 0.02, "max_height": 0.01},
+        r"min_height must be in \[0, 0.01\] m \(<= max_height\)",
+    ),
+    ("tiles", {"max_heigth": 0.01}, r"unknown parameter 'max_heigth'.*max_height"),
+    ("flat", {"height": 0.01}, r"flat: unknown parameter 'height'"),
+    ("stairs", {"n_steps": 2.5}, r"n_steps must be an integer in \[1, 25\]"),
+    ("stairs", {"n_steps": True}, r"n_steps must be an integer"),
+    ("stairs", {"n_steps": 0}, r"n_steps must be in \[1, 25\]"),
+    ("stairs", {"rise": 0.1, "n_steps": 3}, r"rise must be in \[0, 0.0833333\] m for n_steps 3"),
+    ("stairs", {"rise": 0.02, "n_steps": 20}, r"rise must be in \[0, 0.0125\] m"),
+    ("stairs", {"run": 1.0}, r"run must be in \[0.02, 0.5\] m .*must end by x = 3 m"),
+    ("stairs", {"run": 0}, r"run must be in \[0.02, 2.65\] m"),
+    ("slope", {"angle_deg": 30}, r"angle_deg must be in \[0, 22.6199\] deg for length 0.6 m"),
+    ("slope", {"angle_deg": -1}, r"angle_deg must be in \[0, 30\] deg"),
+    ("slope", {"length": 2.0}, r"slope: length must be in \[0.02, 0.95\] m"),
+    ("slope", {"x": 2.9}, r"x must be in \(0.35, 1.3\] m"),
+    ("step", {"x": 0.2}, r"step: x must be in \(0.35, 3\] m, got 0.2"),
+    ("step", {"x": 0.35}, r"x must be in \(0.35, 3\] m"),
+    ("step", {"depth": 0}, r"depth must be in \(0, inf\] m"),
+    ("step", {"height": 0.01, "height_fraction": 0.08}, r"height.*height_fraction"),
+    ("step", {"height_fraction": 2.0}, r"height_fraction must be in \[0, 1.92308\]"),
+    ("noise", {"octaves": 8}, r"octaves must be in \[1, 4\] for wavelength 0.4 m"),
+    ("noise", {"persistence": 0}, r"persistence must be in \(0, 1\]"),
+    ("noise", {"wavelength": 0.01}, r"wavelength must be in \[0.04, 4\] m"),
+]
+
+
+@pytest.mark.parametrize(("kind", "params", "match"), BAD, ids=[f"{k}-{p}" for k, p, _ in BAD])
+def test_bad_parameters_raise_before_generating(kind: str, params: dict, match: str) -> None:
+    rng = np.random.default_rng(0)
+    state = rng.bit_generator.state
+    with pytest.raises(ValueError, match=match):
+        terrains.generate(kind, rng=rng, **params)
+    assert rng.bit_generator.state == state  # nothing drawn: nothing half-built
+    with pytest.raises(ValueError, match=match):
+        terrains.from_spec({"kind": kind, "seed": 1, **params})
+    with pytest.raises(ValueError, match=match):
+        terrains.validate_spec({"kind": kind, **params})
+
+
+def test_unknown_kind_names_the_kinds() -> None:
+    with pytest.raises(ValueError, match=r"unknown terrain kind 'lava'.*flat, step, tiles"):
+        terrains.generate("lava")
+    with pytest.raises(ValueError, match="kind"):
+        terrains.from_spec({"seed": 1})
+    with pytest.raises(ValueError, match="name must be a string"):
+        terrains.from_spec({"kind": "flat", "name": 3})
+
+
+def test_wrong_rng_type() -> None:
+    with pytest.raises(ValueError, match=r"rng must be a numpy\.random\.Generator"):
+        terrains.tiles(np.random.RandomState(0))  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("kind", terrains.KINDS)
+def test_docstrings_state_every_parameter_with_its_range(kind: str) -> None:
+    doc = getattr(terrains, kind).__doc__
+    spec = generators.KINDS_BY_NAME[kind]
+    assert "difficulty: " in doc and "[0, 1]" in doc
+    for param in spec.params:
+        assert f"{param.name}: " in doc, param.name
+        assert param.range_text() in doc, (param.name, param.range_text())
+
+
+def test_nominal_trunk_height_matches_the_robot() -> None:
+    try:
+        from bert_gym import robot
+    except Exception:  # bert_gym is built in parallel: check whenever it imports
+        pytest.skip("bert_gym.robot not importable")
+    expected = robot.NOMINAL_SHOULDER_HEIGHT + robot.FOOT_RADIUS
+    assert terrains.NOMINAL_TRUNK_HEIGHT == pytest.approx(expected, abs=1e-12)
+
+
+# --- suites ---------------------------------------------------------------------------------------
+def test_suites_are_listed_and_known_ones_exist() -> None:
+    assert {"thesis", "rough", "smoke"} <= set(terrains.SUITES)
+    assert all(isinstance(text, str) and text for text in terrains.SUITES.values())
+    with pytest.raises(ValueError, match=r"unknown terrain suite 'nope'.*thesis, rough, smoke"):
+        terrains.suite("nope")
+
+
+def test_suite_entries_are_unique_seeded_and_json() -> None:
+    names = [entry["name"] for entry in ALL_SUITE_ENTRIES]
+    assert len(names) == len(set(names))  # unique across all suites
+    for entry in ALL_SUITE_ENTRIES:
+        assert isinstance(entry["seed"], int) and entry["kind"] in terrains.KINDS
+        assert json.loads(json.dumps(entry)) == entry
+
+
+@pytest.mark.parametrize("entry", ALL_SUITE_ENTRIES, ids=ENTRY_IDS)
+def test_suite_entries_regenerate_bit_identically(entry: dict) -> None:
+    a = terrains.from_spec(entry)
+    b = terrains.from_spec(json.loads(json.dumps(entry)))
+    assert a.heights.tobytes() == b.heights.tobytes()
+
+
+def test_suite_returns_fresh_copies() -> None:
+    first = terrains.suite("thesis")
+    first[0]["kind"] = "noise"
+    first.append({"kind": "flat"})
+    again = terrains.suite("thesis")
+    assert again[0]["kind"] == "flat" and len(again) == len(first) - 1
+
+
+def test_thesis_suite_contents() -> None:
+    entries = {entry["name"]: entry for entry in terrains.suite("thesis")}
+    assert entries["thesis_sim3_flat"]["kind"] == "flat"
+    exp1 = terrains.from_spec(entries["thesis_exp1_step"])
+    assert profile(exp1).max() == pytest.approx(0.08 * 0.13, abs=1e-12)  # 8 % of the trunk height
+    for name in ("thesis_sim4_uneven", "thesis_sim5_rough", "thesis_exp2_rough"):
+        hm = terrains.from_spec(entries[name])
+        assert 0.008 <= hm.heights.max() <= 0.02  # about 1-2 cm
+    sim4 = terrains.from_spec(entries["thesis_sim4_uneven"])
+    assert np.mean(sim4.heights[~pad_mask()] > 0) < 0.3  # a few obstacles, not a carpet
+
+
+def test_rough_suite_covers_every_kind_and_grades_difficulty() -> None:
+    entries = terrains.suite("rough")
+    assert {entry["kind"] for entry in entries} == set(terrains.KINDS)
+    for kind in terrains.KINDS:
+        if kind == "flat":
+            continue
+        graded = [e for e in entries if e["kind"] == kind]
+        assert len(graded) == 3
+        levels = [severity(terrains.from_spec(e)) for e in graded]
+        assert levels == sorted(levels)
+
+
+def test_smoke_suite_is_two_small_terrains() -> None:
+    entries = terrains.suite("smoke")
+    assert [e["kind"] for e in entries] == ["flat", "tiles"]
+    assert terrains.from_spec(entries[1]).heights.max() <= 0.005
+
+
+def test_from_spec_seed_argument_overrides_the_spec_seed() -> None:
+    spec = {"kind": "tiles", "seed": 1, "max_height": 0.01}
+    assert np.array_equal(
+        terrains.from_spec(spec, seed=2).heights,
+        terrains.generate("tiles", seed=2, max_height=0.01).heights,
+    )
+    assert np.array_equal(
+        terrains.from_spec(spec).heights, terrains.from_spec(spec, seed=1).heights
+    )
+
+
+def test_suite_entry_lookup() -> None:
+    assert terrains.suite_entry("smoke_tiles")["kind"] == "tiles"
+    assert terrains.suite_entry("thesis_exp1_step", "thesis")["height_fraction"] == 0.08
+    with pytest.raises(ValueError, match="no terrain named 'x'"):
+        terrains.suite_entry("x")
+
+
+# --- pictures and command line --------------------------------------------------------------------
+def test_render_image_writes_a_png(tmp_path) -> None:
+    from matplotlib.image import imread
+
+    path = terrains.render_image(terrains.suite_entry("thesis_exp1_step"), tmp_path / "step.png")
+    image = imread(path)
+    assert path.stat().st_size > 10_000
+    assert image.ndim == 3 and image.shape[2] in (3, 4)
+    assert image.shape[0] > 300 and image.shape[1] > 600
+    assert image[..., :3].std() > 0.05  # not blank
+    hm_path = terrains.render_image(
+        terrains.generate("noise", seed=1), tmp_path / "n.png", title="x"
+    )
+    assert imread(hm_path).shape == image.shape
+
+
+def test_render_suite_tiles_every_entry(tmp_path) -> None:
+    from matplotlib.image import imread
+
+    one = imread(terrains.render_image(terrains.suite("smoke")[0], tmp_path / "one.png"))
+    both = imread(terrains.render_suite("smoke", tmp_path / "smoke.png"))
+    assert both.shape[1] == 2 * one.shape[1]  # two panels side by side
+    with pytest.raises(ValueError, match="unknown terrain suite"):
+        terrains.render_suite("nope", tmp_path / "x.png")
+
+
+def test_cli_bad_kind_returns_2_with_one_line(tmp_path, capsys) -> None:
+    out = tmp_path / "bad.png"
+    assert terrain_command(["lava", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "lava" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (
+            ["tiles", "--param", "max_height=-0.01", "--out", "OUT"],
+            r"max_height must be in \[0, 0.25",
+        ),
+        (["tiles", "--param", "max_height", "--out", "OUT"], "KEY=VALUE"),
+        (["tiles", "--difficulty", "3", "--out", "OUT"], r"difficulty must be in \[0, 1\]"),
+        (["tiles", "--seed", "x", "--out", "OUT"], "--seed"),
+        (["tiles"], "--out"),
+        (["--out", "OUT"], "KIND"),
+        (["smoke_flat", "--suite", "thesis", "--out", "OUT"], "no terrain named 'smoke_flat'"),
+        (["--suite", "nope", "--out", "OUT"], "unknown terrain suite 'nope'"),
+    ],
+)
+def test_cli_bad_input_returns_2(argv: list[str], match: str, tmp_path, capsys) -> None:
+    out = tmp_path / "out.png"
+    assert terrain_command([str(out) if a == "OUT" else a for a in argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert re.search(match, err), err
+    assert not out.exists()
+
+
+def test_cli_good_kind_entry_and_suite(tmp_path, capsys) -> None:
+    out = tmp_path / "tiles.png"
+    argv = ["tiles", "--seed", "3", "--difficulty", "0.5", "--param", "tile_size=0.15", "--out"]
+    assert terrain_command([*argv, str(out)]) == 0
+    assert out.stat().st_size > 0
+    entry = tmp_path / "sub" / "exp1.png"
+    assert terrain_command(["thesis_exp1_step", "--suite", "thesis", "--out", str(entry)]) == 0
+    assert entry.exists()
+    whole = tmp_path / "smoke.png"
+    assert terrain_command(["--suite", "smoke", "--out", str(whole)]) == 0
+    assert whole.exists()
+    assert "wrote" in capsys.readouterr().out
