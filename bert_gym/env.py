@@ -12,7 +12,7 @@ from gymnasium import spaces
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 import terrains
-from bert_gym import kinematics, model, robot
+from bert_gym import kinematics, model, observation, robot
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
 DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
@@ -23,8 +23,6 @@ DEFAULT_REWARD_WEIGHTS: dict[str, float] = {
     "orientation": 1.0,  # per rad^2 of roll^2 + pitch^2
     "action_rate": 1.0,  # per rad^2 of |a_t - a_{t-1}|^2
 }
-_MAX_JOINT_SPEED = 400.0  # rad/s, observation bound of joint velocities (clipped beyond)
-_MAX_TRUNK_RATE = 100.0  # rad/s, observation bound of the gyro (clipped beyond)
 _MIN_TRUNK_CLEARANCE = 0.005  # m, trunk bottom this close to the terrain under it terminates
 _PHYSICS_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
@@ -193,7 +191,9 @@ class BertCrawlEnv(MujocoEnv):
             raise ValueError(f"terrain: {err}") from None
         if not isinstance(fixed_terrain, bool):
             raise ValueError(f"fixed_terrain must be a bool, got {fixed_terrain!r}")
-        _check_number("command_velocity", command_velocity, -0.2, 0.2)
+        _check_number(
+            "command_velocity", command_velocity, -observation.MAX_COMMAND, observation.MAX_COMMAND
+        )
         _check_number("control_frequency", control_frequency, 1.0, 1.0 / robot.TIMESTEP)
         frame_skip = round(1.0 / (float(control_frequency) * robot.TIMESTEP))
         if abs(frame_skip * float(control_frequency) * robot.TIMESTEP - 1.0) > 1e-9:
@@ -246,22 +246,8 @@ class BertCrawlEnv(MujocoEnv):
         )
         self.metadata = dict(self.metadata, render_fps=round(control_frequency))
 
-        # name -> per-element bound (the observation box is symmetric, generous but finite)
-        obs_bounds = {
-            "motor_angles": [4 * math.pi] * 8,  # rad
-            "joint_angles": [2 * math.pi] * 8,  # rad
-            "joint_velocities": [_MAX_JOINT_SPEED] * 8,  # rad/s
-            "imu": [math.pi / 2, math.pi, _MAX_TRUNK_RATE, _MAX_TRUNK_RATE, _MAX_TRUNK_RATE],
-            "task_coordinates": [1.0, 1.0, math.pi / 2, math.pi, 1.0, 1.0, 1.0, 1.0],
-            "command": [0.2],  # m/s
-        }
-        self.observation_structure: dict[str, slice] = {}
-        start = 0
-        for name, bound in obs_bounds.items():
-            self.observation_structure[name] = slice(start, start + len(bound))
-            start += len(bound)
-        high = np.concatenate([np.asarray(b, dtype=np.float32) for b in obs_bounds.values()])
-        observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.observation_structure: dict[str, slice] = dict(observation.STRUCTURE)
+        observation_space = spaces.Box(-observation.HIGH, observation.HIGH, dtype=np.float32)
 
         super().__init__(
             str(model.ASSETS_DIR / "scene.xml"),
@@ -278,7 +264,7 @@ class BertCrawlEnv(MujocoEnv):
         self._heightmap = None
         self._terrain_used: dict[str, Any] = {}
         self._prev_action = np.zeros(robot.N_JOINTS)
-        self._last_obs = np.zeros(start, dtype=np.float32)
+        self._last_obs = np.zeros(observation.SIZE, dtype=np.float32)
         self._x0 = 0.0
         self._x_prev = 0.0
 

@@ -1,0 +1,59 @@
+"""Smooth transitions between task coordinates: quintic Hermite interpolation (thesis §3.4)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quintic(
+    t: float | np.ndarray,
+    t0: float,
+    t1: float,
+    z0: float | np.ndarray,
+    z1: float | np.ndarray,
+) -> np.ndarray:
+    """Value at time ``t`` of the quintic from ``z0`` at ``t0`` to ``z1`` at ``t1``.
+
+    The unique degree-5 polynomial with zero velocity and acceleration at both ends (eqs.
+    3.16-3.19, ``n = 2`` points, ``m = 2`` derivatives, ``d = 5``); in normalised time
+    ``s = (t - t0) / (t1 - t0)`` it is ``z0 + (z1 - z0) (10 s^3 - 15 s^4 + 6 s^5)``. Before
+    ``t0`` it holds ``z0``, after ``t1`` it holds ``z1``. ``z0`` and ``z1`` may be arrays.
+    """
+    if not t1 > t0:
+        raise ValueError(f"quintic: t1 must be greater than t0, got t0={t0}, t1={t1}")
+    s = np.clip((np.asarray(t, dtype=float) - t0) / (t1 - t0), 0.0, 1.0)
+    blend = s**3 * (10.0 + s * (-15.0 + 6.0 * s))
+    z0 = np.asarray(z0, dtype=float)
+    return z0 + (np.asarray(z1, dtype=float) - z0) * blend
+
+
+def quintic_derivatives(
+    t: float, t0: float, t1: float, z0: float | np.ndarray, z1: float | np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """First and second time derivatives of :func:`quintic` at ``t`` (units of z per s, s^2)."""
+    if not t1 > t0:
+        raise ValueError(f"quintic: t1 must be greater than t0, got t0={t0}, t1={t1}")
+    T = t1 - t0
+    s = float(np.clip((t - t0) / T, 0.0, 1.0))
+    dz = np.asarray(z1, dtype=float) - np.asarray(z0, dtype=float)
+    vel = dz * (30.0 * s**2 - 60.0 * s**3 + 30.0 * s**4) / T
+    acc = dz * (60.0 * s - 180.0 * s**2 + 120.0 * s**3) / T**2
+    return vel, acc
+
+
+def hermite_coefficients(t0: float, t1: float, z0: float, z1: float, degree: int = 5) -> np.ndarray:
+    """Solve eq. 3.17-3.19 ``H(t0, t1) p = c(z0, z1)`` for the polynomial coefficients
+    ``[p_d, ..., p_0]`` literally, as the thesis writes it (used to test :func:`quintic`)."""
+    if degree != 5:
+        raise ValueError(f"degree must be 5 (two points, two derivatives each), got {degree}")
+    powers = np.arange(degree, -1, -1)
+
+    def rows(t: float) -> np.ndarray:
+        value = t**powers
+        d1 = np.where(powers >= 1, powers * t ** np.maximum(powers - 1, 0), 0.0)
+        d2 = np.where(powers >= 2, powers * (powers - 1) * t ** np.maximum(powers - 2, 0), 0.0)
+        return np.stack([value, d1, d2])
+
+    H = np.vstack([rows(t0), rows(t1)])
+    c = np.array([z0, 0.0, 0.0, z1, 0.0, 0.0])
+    return np.linalg.solve(H, c)

@@ -1,0 +1,150 @@
+"""Step planner of thesis ch. 4: gait sequence, stability-margin target and body-height limits.
+
+Pure numpy on :mod:`bert_gym.kinematics` and :mod:`policies.equilibrium`; shared by the walking
+controller (:mod:`policies.gait`) and the workspace analysis (``benchmarks/workspace.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bert_gym import kinematics as kin
+from bert_gym import robot
+from policies import equilibrium as ve
+
+FR, FL, RL, RR = range(4)
+GAIT_SEQUENCE: tuple[int, ...] = (RR, FR, RL, FL)  # §4.2: Rr - Fr - Rl - Fl
+# Tab. 4.3: the support-triangle edge that decides the margin when a leg is lifted
+CRITICAL_EDGE: dict[int, tuple[int, int]] = {RR: (RL, FR), FR: (RR, FL), RL: (RR, FL), FL: (RL, FR)}
+_Z_STEP = 0.0005  # m, Alg. 3's search step for z_b,min
+
+
+def next_leg(current: int) -> int:
+    """The leg after ``current`` in the gait sequence Rr-Fr-Rl-Fl (§4.2)."""
+    return GAIT_SEQUENCE[(GAIT_SEQUENCE.index(current) + 1) % len(GAIT_SEQUENCE)]
+
+
+def support_margin(cog_xy: np.ndarray, soles_xy: np.ndarray, lifted: int) -> float:
+    """Eq. 4.4 with Alg. 2: margin of ``cog_xy`` in the triangle left when ``lifted`` is up,
+    measured to the edge of Tab. 4.3; soles in leg order (4, 2), m."""
+    a, b = CRITICAL_EDGE[lifted]
+    third = next(i for i in range(robot.N_LEGS) if i not in (lifted, a, b))
+    return kin.triangle_margin(cog_xy, (soles_xy[a], soles_xy[b]), soles_xy[third])
+
+
+def cog_of(
+    pose: ve.Pose, feet: np.ndarray, anchor_psi: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Centre of gravity (3, m in F) and foot centres (4, 3) with the trunk at ``pose`` and the
+    feet anchored at ``feet``; with ``anchor_psi`` the feet roll as the legs move (§ rolling in
+    :mod:`policies.equilibrium`)."""
+    rolling = None if anchor_psi is None else np.ones(robot.N_LEGS, dtype=bool)
+    q, body, centres, _ = ve.place_legs(pose, feet, anchor_psi, rolling)
+    cog = body + kin.trunk_rotation(pose.roll, pose.pitch) @ kin.center_of_mass_body(q)
+    return cog, centres
+
+
+def shift_for_margin(
+    feet: np.ndarray,
+    lifted: int,
+    x0: float,
+    z: float,
+    threshold: float,
+    anchor_psi: np.ndarray | None = None,
+    iterations: int = 3,
+) -> tuple[float, float]:
+    """Body x (m in F) that puts the CoG ``threshold`` m inside the support triangle (Move CoG,
+    §4.4.4), by secant iterations on eq. 4.4; returns ``(x, margin reached)``. The CoG can only
+    move along x (planar legs): the y of the feet fixes it sideways. The feet roll with the
+    legs when ``anchor_psi`` is given (the margin moves by up to 4 mm otherwise)."""
+
+    def margin(x: float) -> float:
+        cog, centres = cog_of(ve.Pose(x, z), feet, anchor_psi)
+        return support_margin(cog[:2], centres[:, :2], lifted)
+
+    xa, ma = x0, margin(x0)
+    xb = x0 + 0.01
+    mb = margin(xb)
+    for _ in range(iterations):
+        if abs(mb - ma) < 1e-12:
+            break
+        xc = xb + (threshold - mb) * (xb - xa) / (mb - ma)
+        xa, ma, xb, mb = xb, mb, xc, margin(xc)
+    return xb, mb
+
+
+@dataclass(frozen=True)
+class HeightLimits:
+    """Alg. 3: the band of body heights (m in F) where the planned CoG position is reachable
+    (``z_max``: legs at ``reach_fraction`` of full extension at the largest shoulder-foot x
+    distance, Fig. 4.19) without hitting a joint limit (``z_min``, Tab. 4.1 less a margin)."""
+
+    z_max: float
+    z_min: float
+
+    @property
+    def feasible(self) -> bool:
+        return self.z_max > self.z_min
+
+    @property
+    def middle(self) -> float:
+        """Where §4.4.4 puts the body: halfway between the limits."""
+        return 0.5 * (self.z_max + self.z_min)
+
+
+def joint_limits_hit(q: np.ndarray, margin: float) -> np.ndarray:
+    """Whether joint angles ``(..., 8)`` violate Tab. 4.1 shrunk by ``margin`` rad (per pose)."""
+    ql = np.asarray(q).reshape(q.shape[:-1] + (robot.N_LEGS, 2))
+    knee = ql[..., 1] - ql[..., 0]
+    hit = np.zeros(q.shape[:-1], dtype=bool)
+    for i in range(robot.N_LEGS):
+        lo, hi = robot.hip_range(i)
+        hit |= (ql[..., i, 0] < lo + margin) | (ql[..., i, 0] > hi - margin)
+        hit |= knee[..., i] < robot.KNEE_RANGE[0] + margin
+        hit |= knee[..., i] > robot.KNEE_RANGE[1] - margin
+    return hit
+
+
+def body_height_limits(
+    feet: np.ndarray,
+    x: float,
+    legs: tuple[int, ...] = tuple(range(robot.N_LEGS)),
+    reach_fraction: float = 0.97,
+    joint_margin: float = np.radians(3.0),
+    depth: float = 0.12,
+) -> HeightLimits:
+    """Alg. 3 ``BodyHeightLimits`` at body x ``x`` (m in F, zero attitude) for the feet ``legs``.
+
+    ``z_max = min_i (z_foot_i + sqrt((f L)^2 - SF_i^2))`` (the thesis writes ``SF_max`` for
+    ``SF_max^2`` and takes the largest distance; with feet at different heights each leg has
+    its own bound); ``z_min`` is lowered from ``z_max`` in 0.5 mm steps while no joint limit is
+    hit (searching at most ``depth`` m). ``z_max == z_min`` means infeasible: error code 1.
+    """
+    feet = np.asarray(feet, dtype=float)
+    idx = np.asarray(legs)
+    length = reach_fraction * (robot.L_THIGH + robot.L_SHANK)
+    sf = np.abs(x + robot.SHOULDER_POSITIONS[idx, 0] - feet[idx, 0])
+    if np.any(sf >= length):
+        z = float(np.max(feet[idx, 2]))
+        return HeightLimits(z, z)
+    z_max = float(np.min(feet[idx, 2] + np.sqrt(length**2 - sf**2)))
+    zs = z_max - _Z_STEP * np.arange(int(depth / _Z_STEP) + 1)
+    body_y = float(np.mean(feet[:, 1] - robot.SHOULDER_POSITIONS[:, 1]))
+    bodies = np.stack([np.full_like(zs, x), np.full_like(zs, body_y), zs], axis=-1)
+    rel = feet[None, :, :] - bodies[:, None, :]
+    q = kin.feet_ik(rel)
+    qs = q.reshape(len(zs), robot.N_LEGS, 2)[:, idx].reshape(len(zs), -1)
+    sub = np.zeros((len(zs), robot.N_JOINTS))
+    for k, i in enumerate(idx):
+        sub[:, 2 * i : 2 * i + 2] = qs[:, 2 * k : 2 * k + 2]
+    # legs not in ``legs`` get a mid-range pose so that they never count as a hit
+    for i in range(robot.N_LEGS):
+        if i not in idx:
+            lo, hi = robot.hip_range(i)
+            sub[:, 2 * i] = 0.5 * (lo + hi)
+            sub[:, 2 * i + 1] = sub[:, 2 * i]
+    hit = joint_limits_hit(sub, joint_margin)
+    first = int(np.argmax(hit)) if hit.any() else len(zs) - 1
+    return HeightLimits(z_max, float(zs[first]))
