@@ -334,22 +334,30 @@ class BertCrawlEnv(MujocoEnv):
         if self._fixed_terrain and self._heightmap is not None:
             return
         spec = dict(self._terrain_spec)
-        if "seed" not in spec:
+        if spec.get("seed") is None:  # a seed of its own, drawn from the episode's RNG
             spec["seed"] = int(self.np_random.integers(0, 2**31 - 1))
-        hm = terrains.from_spec(spec)
-        if (hm.nx, hm.ny) != (self._grid.nx, self._grid.ny):
-            raise ValueError(
-                f"terrain grid {hm.ny}x{hm.nx} does not match the model's "
-                f"{self._grid.ny}x{self._grid.nx}"
-            )
-        self._heightmap = hm
-        self._terrain_used = spec
-        self.set_heightfield(hm)
+        self.set_heightfield(terrains.from_spec(spec), spec)
 
-    def set_heightfield(self, heightmap: terrains.HeightMap) -> None:
+    def set_heightfield(
+        self, heightmap: terrains.HeightMap, spec: dict[str, Any] | None = None
+    ) -> None:
         """Write a height map into the MuJoCo heightfield (no recompile) and re-upload it to
         every open render context. Heights (m) are stored relative to the map's lowest point,
-        which becomes the hfield geom's z position."""
+        which becomes the hfield geom's z position. The map must be on the model's grid.
+        ``spec`` is what ``info["terrain"]`` reports (default ``{"kind": "custom"}``)."""
+        g = self._grid
+        same_grid = (heightmap.nx, heightmap.ny) == (g.nx, g.ny) and np.allclose(
+            [heightmap.resolution, heightmap.x_min, heightmap.y_min],
+            [g.resolution, g.x_min, g.y_min],
+            rtol=0.0,
+            atol=1e-12,
+        )
+        if not same_grid:
+            raise ValueError(
+                f"heightmap: grid {heightmap.ny}x{heightmap.nx} at {heightmap.resolution} m from "
+                f"({heightmap.x_min}, {heightmap.y_min}) does not match the model's "
+                f"{g.ny}x{g.nx} at {g.resolution} m from ({g.x_min}, {g.y_min})"
+            )
         h = np.asarray(heightmap.heights, dtype=np.float64)
         low = float(h.min())
         span = self._grid.height_span
@@ -357,7 +365,9 @@ class BertCrawlEnv(MujocoEnv):
             raise ValueError(f"terrain height range exceeds the heightfield's {span} m")
         self.model.hfield_data[:] = ((h - low) / span).ravel()
         self.model.geom_pos[self._terrain_geom, 2] = low
+        mujoco.mj_kinematics(self.model, self.data)  # geom_xpos of the moved hfield
         self._heightmap = heightmap
+        self._terrain_used = dict(spec) if spec is not None else {"kind": "custom"}
         renderer = getattr(self, "mujoco_renderer", None)
         for viewer in getattr(renderer, "_viewers", {}).values():
             viewer.make_context_current()
@@ -556,6 +566,14 @@ class BertCrawlEnv(MujocoEnv):
             "action_rate": -w["action_rate"] * float(np.sum((action - self._prev_action) ** 2)),
         }
 
+    def render(self) -> np.ndarray | None:
+        """Render in ``render_mode``; this env's GL context is made current first, so that
+        several environments in one process each show their own terrain."""
+        viewer = self.mujoco_renderer._get_viewer(self.render_mode)
+        if hasattr(viewer, "make_context_current"):
+            viewer.make_context_current()
+        return super().render()
+
     # --- lifecycle ----------------------------------------------------------------------------
     def close(self) -> None:
         if getattr(self, "_closed", True):
@@ -586,8 +604,7 @@ class BertCrawlEnv(MujocoEnv):
             self._np_random = np.random.Generator(np.random.PCG64())
             self._np_random.bit_generator.state = state["rng"]
         if state["heightmap"] is not None:
-            self.set_heightfield(state["heightmap"])
-        self._terrain_used = state["terrain_used"]
+            self.set_heightfield(state["heightmap"], state["terrain_used"])
         mujoco.mj_setState(
             self.model, self.data, state["physics"], mujoco.mjtState.mjSTATE_INTEGRATION
         )

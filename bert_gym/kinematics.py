@@ -21,6 +21,7 @@ or ``(..., 4, 2)``; foot positions are ``(..., 4, 3)`` in leg order Fr, Fl, Rl, 
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -63,6 +64,10 @@ def rot_y(angle: float | np.ndarray) -> np.ndarray:
 
 def trunk_rotation(roll: float, pitch: float) -> np.ndarray:
     """Trunk attitude ``R_x(roll) R_y(pitch)`` of thesis Tab. 2.1 (heading frame <- body)."""
+    if np.ndim(roll) == 0 and np.ndim(pitch) == 0:  # the controller's hot path: scalars
+        cr, sr = math.cos(roll), math.sin(roll)
+        cp, sp = math.cos(pitch), math.sin(pitch)
+        return np.array([[cp, 0.0, sp], [sr * sp, cr, -sr * cp], [-cr * sp, sr, cr * cp]])
     return rot_x(roll) @ rot_y(pitch)
 
 

@@ -40,6 +40,8 @@ _R = robot.FOOT_RADIUS
 _TANGENTIAL_WEIGHT = 1.0  # cost of tangential force components (x, y)
 _NORMAL_WEIGHT = 1e-6  # tiny cost on normal components: keeps the KKT system regular
 
+_W_INV = 1.0 / np.tile([_TANGENTIAL_WEIGHT, _TANGENTIAL_WEIGHT, _NORMAL_WEIGHT], robot.N_LEGS)
+
 # Status codes of a solution
 OK = 0
 SINGULAR = 1  # the contact-force system has no unique solution (e.g. collinear feet)
@@ -128,16 +130,16 @@ def place_legs(
     rel_y = robot.SHOULDER_POSITIONS[:, 1]
     q = np.zeros(robot.N_JOINTS)
     roll_mask = np.zeros(robot.N_LEGS, dtype=bool) if rolling is None else np.asarray(rolling)
-    for _ in range(iterations if roll_mask.any() else 1):
-        for _ in range(2):  # B's y and the planar IK depend weakly on each other
-            rel = (target - body) @ rot  # feet in B
-            rel[:, 1] = rel_y
-            body[1] = float(np.mean(target[:, 1] - (rel @ rot.T)[:, 1]))
-            rel = (target - body) @ rot
-            q = kin.feet_ik(rel)
-        if roll_mask.any():
+    for it in range(iterations if roll_mask.any() else 1):
+        if it > 0:  # roll the stance feet with the shank angles of the last solution
             rolled = rolled_feet(feet, anchor_psi, q, pose.pitch)
             target = np.where(roll_mask[:, None], rolled, feet)
+        # B's y: least-squares fit of the planar legs to the feet's y
+        rel = (target - body) @ rot  # feet in B
+        rel[:, 1] = rel_y
+        body[1] = float(np.mean(target[:, 1] - (rel @ rot.T)[:, 1]))
+        rel = (target - body) @ rot
+        q = kin.feet_ik(rel)
     rel = (target - body) @ rot - robot.SHOULDER_POSITIONS
     reach = kin.leg_reach(rel[:, 0], rel[:, 2])
     return q, body, target, bool(np.all(reach < robot.L_THIGH + robot.L_SHANK))
@@ -151,47 +153,37 @@ def contact_forces(
     Force and moment balance on the whole robot (6 equations) and, when ``selected`` is the
     index (into ``soles``) of the controlled leg, eq. 3.15's load row
     ``a sum(lambda) - (3 lambda_i - sum_{j != i} lambda_j) = 0``; among the solutions, the
-    smallest tangential forces (no internal tension, §3.1). Returns the forces and whether
-    the system was regular.
+    smallest tangential forces (no internal tension, §3.1): minimise ``f^T W f`` subject to
+    ``A f = b``, i.e. ``f = W^-1 A^T (A W^-1 A^T)^-1 b``. Returns the forces and whether the
+    system was regular (``A`` of full row rank).
     """
     soles = np.asarray(soles, dtype=float)
     n = len(soles)
-    rows = []
-    rhs = []
-    for axis in range(3):  # sum of forces = weight, upwards
-        row = np.zeros(3 * n)
-        row[axis::3] = 1.0
-        rows.append(row)
-        rhs.append(_WEIGHT if axis == 2 else 0.0)
-    arm = soles - cog
-    for axis in range(3):  # sum of moments about the CoG = 0
-        row = np.zeros(3 * n)
-        for i in range(n):
-            e = np.zeros(3)
-            e[axis] = 1.0
-            # (arm x f) . e = f . (e x arm)
-            row[3 * i : 3 * i + 3] = np.cross(e, arm[i])
-        rows.append(row)
-        rhs.append(0.0)
-    if selected is not None:
-        row = np.zeros(3 * n)
-        row[2::3] = a + 1.0
-        row[3 * selected + 2] = a - 3.0
-        rows.append(row)
-        rhs.append(0.0)
-    A = np.array(rows)
-    b = np.array(rhs)
-    weights = np.tile([_TANGENTIAL_WEIGHT, _TANGENTIAL_WEIGHT, _NORMAL_WEIGHT], n)
-    m = len(b)
-    kkt = np.zeros((3 * n + m, 3 * n + m))
-    kkt[: 3 * n, : 3 * n] = np.diag(2.0 * weights)
-    kkt[: 3 * n, 3 * n :] = A.T
-    kkt[3 * n :, : 3 * n] = A
-    rank = np.linalg.matrix_rank(A, tol=1e-9)
-    if rank < m:
+    ax, ay, az = (soles - cog).T
+    m = 7 if selected is not None else 6
+    A = np.zeros((m, 3 * n))
+    A[0, 0::3] = 1.0  # sum f_x = 0
+    A[1, 1::3] = 1.0  # sum f_y = 0
+    A[2, 2::3] = 1.0  # sum f_z = M g
+    A[3, 1::3], A[3, 2::3] = -az, ay  # moments about the CoG: (arm x f)_x = 0
+    A[4, 0::3], A[4, 2::3] = az, -ax  # (arm x f)_y = 0
+    A[5, 0::3], A[5, 1::3] = -ay, ax  # (arm x f)_z = 0
+    rhs = np.zeros(m)
+    rhs[2] = _WEIGHT
+    if selected is not None:  # eq. 3.15's load row
+        A[6, 2::3] = a + 1.0
+        A[6, 3 * selected + 2] = a - 3.0
+    w_inv = _W_INV[: 3 * n]
+    gram = (A * w_inv) @ A.T
+    try:
+        chol = np.linalg.cholesky(gram)
+    except np.linalg.LinAlgError:
         return np.zeros((n, 3)), False
-    sol = np.linalg.solve(kkt, np.concatenate([np.zeros(3 * n), b]))
-    return sol[: 3 * n].reshape(n, 3), True
+    diag = np.abs(np.diag(chol))
+    if diag.min() < 1e-7 * diag.max():  # (nearly) rank deficient: e.g. collinear feet
+        return np.zeros((n, 3)), False
+    mu = np.linalg.solve(gram, rhs)
+    return (w_inv * (A.T @ mu)).reshape(n, 3), True
 
 
 def solve(

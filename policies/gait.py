@@ -39,6 +39,7 @@ class Phase(IntEnum):
     STEP = 5
     LOAD = 6
     STOP = 7
+    BALANCE = 8  # a transition asked for through :meth:`CrawlController.balance` (Sims. 1-2)
 
 
 class Error(IntEnum):
@@ -62,17 +63,19 @@ class GaitParams:
 
     control_frequency: float = 50.0  # Hz, must match the environment's
     sm_threshold: float = 0.03  # m, SM_threshold of §4.4.4 (thesis: 3 cm)
-    step_length: float = 0.04  # m, how far a swing foot moves forward (S, Fig. 4.22)
+    sm_min: float = 0.02  # m, lowest margin accepted where Alg. 3's band is closed at 3 cm
+    step_length: float = 0.05  # m, how far a swing foot moves forward (S, Fig. 4.22)
     step_height: float = 0.025  # m, swing foot clearance above its lift-off height
     body_height: float = 0.14  # m, z_b after Init, above the mean sole height
     init_time: float = 1.0  # s, Init transition to the nominal pose
     stance_time: float = 0.2  # s, settling in Stance before the next leg
-    cog_speed: float = 0.03  # m/s, Move CoG speed (Fig. 3.1 uses 2 cm/s)
+    cog_speed: float = 0.1  # m/s, Move CoG speed (Fig. 3.1 uses 2 cm/s)
     min_move_time: float = 0.8  # s, shortest Move CoG transition
-    unload_time: float = 0.8  # s, a: a_k -> -1 (§4.4.5; Sim. 2 uses 2 s)
-    load_time: float = 0.8  # s, a: -1 -> 0 (§4.4.7)
-    step_time: float = 1.0  # s, nominal swing duration (lift, forward, lower)
-    contact_threshold: float = 1.0  # N, f_z of eq. 4.5 that ends the step
+    unload_time: float = 0.6  # s, a: a_k -> -1 (§4.4.5; Sim. 2 uses 2 s)
+    load_time: float = 0.6  # s, a: -1 -> 0 (§4.4.7)
+    step_time: float = 0.8  # s, nominal swing duration (lift, forward, lower)
+    contact_threshold: float = 0.3  # N, f_z of eq. 4.5 that ends the step
+    landing_depth: float = 0.005  # m, the swing ends this far below the lift-off height
     max_descent: float = 0.04  # m, how far below its lift-off height the foot searches
     descent_speed: float = 0.03  # m/s, speed of the search below the lift-off height
     reach_fraction: float = 0.97  # of l1 + l2, the longest leg Alg. 3 allows
@@ -83,6 +86,7 @@ class GaitParams:
         checks = {
             "control_frequency": (1.0, 2000.0),
             "sm_threshold": (0.0, 0.09),
+            "sm_min": (0.0, 0.09),
             "step_length": (0.0, 0.1),
             "step_height": (0.0, 0.06),
             "body_height": (0.05, 0.16),
@@ -150,9 +154,47 @@ class CrawlController:
         self._move_time = 1.0
         self._a_from = 0.0
         self._a_to = 0.0
+        self._map_blend: tuple | None = None
         self._swing: dict[str, np.ndarray | float] = {}
         self._last: ve.Solution | None = None
         self._error = Error.NONE
+        self._pending: tuple[np.ndarray, int | None, float | None, float] | None = None
+
+    def balance(
+        self,
+        displacement: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+        leg: int | None = None,
+        a: float | None = None,
+        duration: float = 1.5,
+    ) -> None:
+        """Ask for a balancing transition without stepping (thesis Sims. 1 and 2).
+
+        ``displacement`` moves the desired ``[x_b, z_b, roll, pitch]`` (m, m, rad, rad) from
+        where they are; ``leg`` and ``a`` drive the load coordinate of that leg (eq. 3.14) to
+        ``a`` (``-1`` unloads it, ``0`` gives it its balanced share). The transition is a
+        quintic of ``duration`` s (§3.4) and starts at the next tick in Stance, i.e. after
+        Init and while the speed command is zero.
+        """
+        if not duration > 0:
+            raise ValueError(f"duration must be > 0 s, got {duration!r}")
+        if leg is not None and leg not in range(robot.N_LEGS):
+            raise ValueError(f"leg must be in 0..3 (Fr, Fl, Rl, Rr), got {leg!r}")
+        if a is not None and not -1.0 <= a <= 1.0:
+            raise ValueError(f"a must be in [-1, 1], got {a!r}")
+        self._pending = (np.asarray(displacement, dtype=float), leg, a, float(duration))
+
+    def _start_balance(
+        self, displacement: np.ndarray, leg: int | None, a: float | None, duration: float
+    ) -> None:
+        self._pending = None
+        if leg is not None and leg != self._selected:  # Alg. 1: switch with theta continuous
+            self._switch_leg(leg)
+        self._pose_from = self._pose
+        self._pose_to = ve.Pose(*map(float, self._pose.as_array() + displacement))
+        self._a_from = self._a
+        self._a_to = self._a if a is None else float(a)
+        self._move_time = duration
+        self._enter(Phase.BALANCE)
 
     # --- sensing ----------------------------------------------------------------------------
     @staticmethod
@@ -197,9 +239,22 @@ class CrawlController:
             if elapsed >= p.init_time:
                 self._enter(Phase.STANCE)
         elif phase == Phase.STANCE:
-            if elapsed >= p.stance_time and command > 0.0:
+            if self._pending is not None:
+                self._start_balance(*self._pending)
+            elif elapsed >= p.stance_time and command > 0.0:
+                feet, psi = self._feet.copy(), self._psi.copy()
+                self._switch_leg(planner.next_leg(self._selected))  # Alg. 1 on the map in use
                 self._reestimate(q, roll, pitch, _ALL.copy())
-                self._next_leg()
+                self._plan_move()  # plans on the re-estimated map
+                if self._phase == Phase.MOVE_COG:  # and blends into it while the CoG moves
+                    measured = self._feet.copy(), self._psi.copy()
+                    self._feet, self._psi = feet, psi
+                    self._blend_map(*measured, self._move_time)
+        elif phase == Phase.BALANCE:
+            self._pose = self._interp_pose(elapsed, self._move_time)
+            self._a = float(quintic(elapsed, 0.0, self._move_time, self._a_from, self._a_to))
+            if elapsed >= self._move_time:
+                self._enter(Phase.STANCE)
         elif phase == Phase.MOVE_COG:
             self._pose = self._interp_pose(elapsed, self._move_time)
             self._a = float(quintic(elapsed, 0.0, self._move_time, self._a_from, self._a_to))
@@ -214,10 +269,12 @@ class CrawlController:
             self._swing_tick(elapsed, theta, q, roll, pitch)
         elif phase == Phase.LOAD:
             self._a = float(quintic(elapsed, 0.0, p.load_time, -1.0, 0.0))
+
             if elapsed >= p.load_time:
                 self.telemetry.step_count += 1
                 self._enter(Phase.STANCE)
 
+        self._apply_map_blend()
         sol = self._solve()
         if not sol.ok and self._phase != Phase.STOP:
             if self._last is not None:
@@ -232,6 +289,27 @@ class CrawlController:
         t.error = int(self._error)
         t.pose_des = self._pose.as_array()
         return (self._last if self._last is not None else sol).command.copy()
+
+    def _blend_map(self, feet: np.ndarray, psi: np.ndarray, duration: float) -> None:
+        """Move the feet map from what it is to ``feet``/``psi`` over ``duration`` s (quintic),
+        so that a re-estimation does not step theta (Figs. 4.16, 4.20)."""
+        self._map_blend = (
+            self._feet.copy(),
+            self._psi.copy(),
+            feet.copy(),
+            psi.copy(),
+            self._t,
+            duration,
+        )
+
+    def _apply_map_blend(self) -> None:
+        if self._map_blend is None:
+            return
+        feet0, psi0, feet1, psi1, t0, duration = self._map_blend
+        self._feet = quintic(self._t, t0, t0 + duration, feet0, feet1)
+        self._psi = quintic(self._t, t0, t0 + duration, psi0, psi1)
+        if self._t >= t0 + duration:
+            self._map_blend = None
 
     def _solve(self) -> ve.Solution:
         if self._phase == Phase.STOP and self._last is not None:
@@ -271,31 +349,32 @@ class CrawlController:
         self._pose = self._pose_from
         self._enter(Phase.INIT)
 
-    def _next_leg(self) -> None:
-        """Next leg (§4.4.3) with Alg. 1, then plan Move CoG (§4.4.4)."""
-        p = self.params
+    def _switch_leg(self, new: int) -> None:
+        """Next leg (§4.4.3), Alg. 1: the new leg's a^des is the load share it has now, so the
+        motor angles do not move when the selection flags change (Figs. 4.15-4.16)."""
         self._enter(Phase.NEXT_LEG)
         current = ve.solve(
-            self._pose, self._feet, _ALL, self._psi, self._selected, self._a, p.servo_kp
+            self._pose, self._feet, _ALL, self._psi, self._selected, self._a, self.params.servo_kp
         )
-        new = planner.next_leg(self._selected)
-        self._a = ve.load_coordinate(current.forces[:, 2], new)  # Alg. 1: theta stays put
+        self._a = ve.load_coordinate(current.forces[:, 2], new)
         self._selected = new
-        # Move CoG: the x that gives SM_threshold, at a body height inside Alg. 3's band
-        x_target, _ = planner.shift_for_margin(
-            self._feet, new, self._pose.x, self._pose.z, p.sm_threshold, self._psi
-        )
-        limits = planner.body_height_limits(
-            self._feet, x_target, reach_fraction=p.reach_fraction, joint_margin=p.joint_margin
-        )
-        self.telemetry.z_max, self.telemetry.z_min = limits.z_max, limits.z_min
-        if not limits.feasible:
+
+    def _plan_move(self) -> None:
+        """Move CoG (§4.4.4): the CoG target for lifting the selected leg."""
+        p = self.params
+        new = self._selected
+        # Move CoG: the x that gives SM_threshold, at a body height inside Alg. 3's band. Where
+        # the band is closed (uneven ground) the margin is lowered in 5 mm steps down to
+        # ``sm_min`` before giving up with error code 1 (docs/thesis-notes.md)
+        plan = None
+        threshold = p.sm_threshold
+        while plan is None and threshold >= p.sm_min - 1e-12:
+            plan = self._plan_shift(new, threshold)
+            threshold -= 0.005
+        if plan is None:
             self._stop(Error.HEIGHT_LIMITS)
             return
-        z_target = limits.middle
-        x_target, sm = planner.shift_for_margin(
-            self._feet, new, x_target, z_target, p.sm_threshold, self._psi
-        )
+        x_target, z_target, sm = plan
         self.telemetry.planned_sm = float(sm)
         self._pose_from = self._pose
         self._pose_to = ve.Pose(x_target, z_target, 0.0, 0.0)
@@ -308,10 +387,31 @@ class CrawlController:
         self._move_time = max(p.min_move_time, distance / p.cog_speed)
         self._enter(Phase.MOVE_COG)
 
+    def _plan_shift(self, leg: int, threshold: float) -> tuple[float, float, float] | None:
+        """Move CoG target for lifting ``leg`` with margin ``threshold`` (eq. 4.4, Alg. 3):
+        ``(x, z, margin planned)``, or None when Alg. 3's band is closed (z_max == z_min)."""
+        p = self.params
+        x_target, _ = planner.shift_for_margin(
+            self._feet, leg, self._pose.x, self._pose.z, threshold, self._psi
+        )
+        limits = planner.body_height_limits(
+            self._feet, x_target, reach_fraction=p.reach_fraction, joint_margin=p.joint_margin
+        )
+        self.telemetry.z_max, self.telemetry.z_min = limits.z_max, limits.z_min
+        if not limits.feasible:
+            return None
+        z_target = limits.middle
+        x_target, sm = planner.shift_for_margin(
+            self._feet, leg, x_target, z_target, threshold, self._psi
+        )
+        return x_target, z_target, sm
+
     def _start_step(self) -> None:
         """Step (§4.4.6): switch to three contacts (the leg carries nothing now, Fig. 4.20) and
-        plan the swing: up by ``step_height``, forward by ``step_length``, down to the lift-off
-        height, then on downwards until contact."""
+        plan the swing: up by ``step_height``, forward to where the periodic gait of
+        ``step_length`` puts this foot relative to its shoulder (Fig. 4.22 with one S per leg,
+        :func:`policies.planner.landing_offsets`), down to the lift-off height, then on
+        downwards until contact."""
         p = self.params
         leg = self._selected
         assert self._last is not None
@@ -319,7 +419,11 @@ class CrawlController:
         self._feet[leg] = start
         self._stance = _ALL.copy()
         self._stance[leg] = False
-        self._swing = {"start": start, "target_x": start[0] + p.step_length}
+        offsets = planner.landing_offsets(
+            p.step_length, p.sm_threshold, p.reach_fraction, p.joint_margin
+        )
+        target_x = self._pose.x + robot.SHOULDER_POSITIONS[leg, 0] + offsets[leg]
+        self._swing = {"start": start, "target_x": target_x}
         self._enter(Phase.STEP)
 
     def _swing_tick(
@@ -338,11 +442,10 @@ class CrawlController:
         if elapsed < t_lift:
             foot[2] = float(quintic(elapsed, 0.0, t_lift, start[2], start[2] + p.step_height))
         elif elapsed < p.step_time:
-            foot[2] = float(
-                quintic(elapsed, t_fwd, p.step_time, start[2] + p.step_height, start[2])
-            )
+            low = start[2] - p.landing_depth
+            foot[2] = float(quintic(elapsed, t_fwd, p.step_time, start[2] + p.step_height, low))
         else:  # no ground where it was: search downwards (Fig. 4.21), slowly
-            foot[2] = start[2] - p.descent_speed * (elapsed - p.step_time)
+            foot[2] = start[2] - p.landing_depth - p.descent_speed * (elapsed - p.step_time)
         self._feet[leg] = foot
         # contact detection from the spring torques, eq. 4.5 (after the foot has left)
         force = self._leg_force(theta, q, roll, pitch, leg)
@@ -362,11 +465,18 @@ class CrawlController:
         return float(f[2])
 
     def _touchdown(self, q: np.ndarray, roll: float, pitch: float) -> None:
-        """Contact: the foot's measured position becomes its new anchor; Load (§4.4.7)."""
+        """Contact: Load (§4.4.7). The foot's measured position becomes its anchor; the map
+        moves there from the commanded swing point (a few mm below, where the ground stopped
+        the foot) during Load, so that theta stays continuous at the framework switch."""
         leg = self._selected
+        feet, psi = self._feet.copy(), self._psi.copy()
         legs = np.zeros(robot.N_LEGS, dtype=bool)
         legs[leg] = True
         self._reestimate(q, roll, pitch, legs)
+        measured = self._feet.copy(), self._psi.copy()
+        self._feet, self._psi = feet, psi
+        self._psi[leg] = measured[1][leg]  # roll from the measured shank angle on
+        self._blend_map(*measured, self.params.load_time)
         self._stance = _ALL.copy()
         self._a = -1.0
         self._enter(Phase.LOAD)

@@ -7,6 +7,7 @@ controller (:mod:`policies.gait`) and the workspace analysis (``benchmarks/works
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -148,3 +149,87 @@ def body_height_limits(
     hit = joint_limits_hit(sub, joint_margin)
     first = int(np.argmax(hit)) if hit.any() else len(zs) - 1
     return HeightLimits(z_max, float(zs[first]))
+
+
+@dataclass(frozen=True)
+class PlannedStep:
+    """One step of :func:`simulate_gait`: the leg, the body x (m) and height (m) it was taken
+    at, the margin planned (m), Alg. 3's band, and where the foot landed relative to its
+    shoulder (m)."""
+
+    leg: int
+    body_x: float
+    body_z: float
+    margin: float
+    limits: HeightLimits
+    landing_offset: float
+
+
+def simulate_gait(
+    step_length: float,
+    sm_threshold: float,
+    body_height: float | None = None,
+    cycles: int = 8,
+    reach_fraction: float = 0.97,
+    joint_margin: float = np.radians(3.0),
+) -> list[PlannedStep] | None:
+    """The gait on flat ground from the kinematics and joint limits alone: every step moves its
+    foot ``step_length`` m forward, each Move CoG reaches ``sm_threshold`` (eq. 4.4) at the
+    height Alg. 3 allows (the middle of its band, or ``body_height`` if given and inside the
+    band). Returns the steps, or None as soon as one is infeasible (error code 1, or a foot
+    landing beyond the joint limits). Starts from the rectangular stance under the shoulders.
+    """
+    feet = robot.SHOULDER_POSITIONS.copy()
+    feet[:, 2] = robot.FOOT_RADIUS
+    x, z = 0.0, robot.NOMINAL_SHOULDER_HEIGHT + robot.FOOT_RADIUS
+    leg = FL
+    steps: list[PlannedStep] = []
+    for _ in range(cycles * robot.N_LEGS):
+        leg = next_leg(leg)
+        x, _ = shift_for_margin(feet, leg, x, z, sm_threshold)
+        limits = body_height_limits(
+            feet, x, reach_fraction=reach_fraction, joint_margin=joint_margin
+        )
+        if not limits.feasible:
+            return None
+        if body_height is None:
+            z = limits.middle
+        elif limits.z_min <= body_height <= limits.z_max:
+            z = body_height
+        else:
+            return None
+        x, margin = shift_for_margin(feet, leg, x, z, sm_threshold)
+        feet[leg, 0] += step_length
+        q, _, _, reachable = ve.place_legs(ve.Pose(x, z), feet)
+        if not reachable or joint_limits_hit(q[None], joint_margin)[0]:
+            return None
+        offset = feet[leg, 0] - (x + robot.SHOULDER_POSITIONS[leg, 0])
+        steps.append(PlannedStep(leg, x, z, margin, limits, float(offset)))
+    return steps
+
+
+@lru_cache(maxsize=64)
+def landing_offsets(
+    step_length: float, sm_threshold: float, reach_fraction: float, joint_margin: float
+) -> tuple[float, ...]:
+    """Where each foot lands relative to its shoulder in the periodic gait of
+    :func:`simulate_gait` (m, leg order). Landing there rather than ``step_length`` ahead of
+    the lift-off point keeps the stance on the periodic pattern: landing errors do not add
+    up from step to step (the thesis' rule of Fig. 4.22 with one S per leg).
+
+    Raises ``ValueError`` when the gait is infeasible for these parameters.
+    """
+    steps = simulate_gait(
+        step_length,
+        sm_threshold,
+        cycles=8,
+        reach_fraction=reach_fraction,
+        joint_margin=joint_margin,
+    )
+    if steps is None:
+        raise ValueError(
+            f"no periodic gait with step_length {step_length} m and sm_threshold "
+            f"{sm_threshold} m within Bert's joint limits (see benchmarks/workspace.py)"
+        )
+    last = {s.leg: s.landing_offset for s in steps[-robot.N_LEGS :]}
+    return tuple(last[i] for i in range(robot.N_LEGS))

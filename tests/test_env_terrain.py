@@ -28,12 +28,12 @@ THESIS_ROUGH = terrains.suite_entry("thesis_sim5_rough")  # seeded tiles: random
 
 ALL_SUITE_ENTRIES = [entry for name in terrains.SUITES for entry in terrains.suite(name)]
 ENTRY_IDS = [entry["name"] for entry in ALL_SUITE_ENTRIES]
-# Random-action rollout length per suite: the 2,000 steps on every entry. That is about
-# 100 s of this file's ~2 min on 2 cores (2 ms a step); should it grow too slow, 300 steps on the
-# graded `rough` entries keep the `thesis` and `smoke` cases at full length.
-ROLLOUT_STEPS = {"thesis": 2000, "smoke": 2000, "rough": 2000}
+# Random-action rollout length per suite: the 2,000 steps on every entry (23 of them).
+# At about 2 ms a step that is ~95 s of this file's ~1 min 45 s on 2 cores; should it grow too
+# slow, 300 steps on the graded `rough` entries keep the `thesis` and `smoke` cases at full length.
+ROLLOUT_STEPS = {"thesis": 2000, "smoke": 2000, "rough": 2000}  # suites not listed: 2000
 ROLLOUT_CASES = [
-    pytest.param(entry, ROLLOUT_STEPS[name], id=entry["name"])
+    pytest.param(entry, ROLLOUT_STEPS.get(name, 2000), id=entry["name"])
     for name in terrains.SUITES
     for entry in terrains.suite(name)
 ]

@@ -1,0 +1,77 @@
+"""``CrawlPolicy``: the thesis controller behind stable-baselines3's ``predict`` signature."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, replace
+from typing import Any
+
+import numpy as np
+
+from bert_gym import observation
+from policies.gait import CrawlController, GaitParams, Telemetry
+
+
+class CrawlPolicy:
+    """Deterministic reference policy: the static crawl gait of thesis ch. 4 on the virtual
+    equilibrium of ch. 3, acting on BertCrawl-v0 observations only.
+
+    ``predict(obs, state, episode_start, deterministic)`` follows stable-baselines3, so
+    ``evaluate_policy`` and dataset collectors take it as it is. ``obs`` may be one observation
+    ``(38,)`` or a batch ``(n, 38)``; ``state`` is the list of per-environment controllers the
+    previous call returned (``None`` starts fresh ones); ``episode_start`` (n bools) resets the
+    controllers of environments that just reset. The returned state is that same list, updated
+    in place. Telemetry of the last call: :attr:`telemetry` (one :class:`Telemetry` per env).
+
+    Keyword arguments override :class:`policies.gait.GaitParams` (thesis defaults, e.g.
+    ``sm_threshold=0.03`` m); ``actuation="ideal"`` drops the servo-compliance correction for
+    ``BertCrawl-v0(actuation="ideal")``.
+    """
+
+    def __init__(self, actuation: str = "sea", **params: Any) -> None:
+        if actuation not in ("sea", "ideal"):
+            raise ValueError(f"actuation must be 'sea' or 'ideal', got {actuation!r}")
+        base = GaitParams()
+        if actuation == "ideal":
+            base = replace(base, servo_kp=None)
+        unknown = set(params) - set(asdict(base))
+        if unknown:
+            raise ValueError(
+                f"unknown CrawlPolicy parameter(s) {sorted(unknown)}; known: {sorted(asdict(base))}"
+            )
+        self.params = replace(base, **params)
+        self.actuation = actuation
+        self.telemetry: list[Telemetry] = []
+
+    def new_controller(self) -> CrawlController:
+        """A fresh controller with this policy's parameters."""
+        return CrawlController(self.params)
+
+    def predict(
+        self,
+        observation_: np.ndarray,
+        state: list[CrawlController] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, list[CrawlController]]:
+        """Servo commands for ``observation_`` (rad, float32, same batch shape) and the state."""
+        obs = np.asarray(observation_, dtype=np.float64)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if batch.ndim != 2 or batch.shape[1] != observation.SIZE:
+            raise ValueError(
+                f"observation must have shape ({observation.SIZE},) or (n, {observation.SIZE}), "
+                f"got {obs.shape}"
+            )
+        n = batch.shape[0]
+        if state is None:
+            state = [self.new_controller() for _ in range(n)]
+        if len(state) != n:
+            raise ValueError(f"state holds {len(state)} controllers for a batch of {n}")
+        if episode_start is not None:
+            for i, start in enumerate(np.asarray(episode_start, dtype=bool).reshape(-1)):
+                if start:
+                    state[i].reset()
+        actions = np.stack([ctl.act(o) for ctl, o in zip(state, batch, strict=True)])
+        self.telemetry = [ctl.telemetry for ctl in state]
+        actions = actions.astype(np.float32)
+        return (actions[0] if single else actions), state

@@ -1,0 +1,135 @@
+"""Run a policy in BertCrawl-v0 and record what the thesis' figures show.
+
+One episode gives a :class:`Trajectory`: time, the controller's phase, the task coordinates
+(measured from the observation and desired by the controller), joint and motor angles, contact
+forces, the true stability margin at every lift-off (Def. 4.3, Figs. 5.6, 5.9, 5.13) and the
+episode's outcome. Used by the tests, the figure script (:mod:`policies.plots`) and evaluation.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import bert_gym  # noqa: F401  (registers BertCrawl-v0)
+from bert_gym import observation
+from policies.gait import Phase
+from policies.policy import CrawlPolicy
+
+
+@dataclass
+class Trajectory:
+    """Recorded episode. Arrays have one row per control step; units m, rad, N, s."""
+
+    time: np.ndarray
+    phase: np.ndarray
+    task: np.ndarray  # measured task coordinates [x_b, z_b, roll, pitch, d1..d4]
+    pose_des: np.ndarray  # controller's desired [x, z, roll, pitch] in its ground frame
+    trunk_position: np.ndarray  # true, world
+    joint_angles: np.ndarray
+    motor_angles: np.ndarray
+    contact_forces: np.ndarray
+    liftoffs: list[dict[str, Any]] = field(default_factory=list)
+    distance: float = 0.0
+    terminated: bool = False
+    truncated: bool = False
+    physics_warning: bool = False
+    error: int = 0
+    steps: int = 0
+    wall_time: float = 0.0
+    sim_time: float = 0.0
+    reward: float = 0.0
+
+    @property
+    def margins(self) -> np.ndarray:
+        """True stability margins at lift-off, m."""
+        return np.array([lo["margin"] for lo in self.liftoffs])
+
+    @property
+    def speed(self) -> float:
+        """Mean forward speed, m/s."""
+        return self.distance / self.sim_time if self.sim_time > 0 else 0.0
+
+
+def run_episode(
+    env: gym.Env,
+    policy: Any | None = None,
+    seed: int | None = 0,
+    until: Callable[[dict[str, Any]], bool] | None = None,
+) -> Trajectory:
+    """Run ``policy`` (default: the expert :class:`CrawlPolicy`) for one episode of ``env``.
+
+    ``until(info)`` may end the episode early (e.g. a goal distance reached). A lift-off is the
+    first control step of the Step phase in which the lifted foot has lost contact; its record
+    holds the true margin, the planned one and the leg.
+    """
+    policy = CrawlPolicy() if policy is None else policy
+    expert = isinstance(policy, CrawlPolicy)
+    obs, info = env.reset(seed=seed)
+    rows: dict[str, list] = {
+        k: [] for k in ("time", "phase", "task", "pose", "pos", "q", "theta", "forces")
+    }
+    liftoffs: list[dict[str, Any]] = []
+    state = None
+    lifted = False
+    terminated = truncated = False
+    total_reward = 0.0
+    sim = env.unwrapped
+    start = time.perf_counter()
+    t = 0.0
+    while not (terminated or truncated):
+        action, state = policy.predict(obs, state=state, deterministic=True)
+        tel = policy.telemetry[0] if expert else None
+        obs, reward, terminated, truncated, info = env.step(action)
+        total_reward += float(reward)
+        t += sim.dt
+        rows["time"].append(t)
+        rows["phase"].append(-1 if tel is None else tel.phase)
+        rows["task"].append(obs[observation.STRUCTURE["task_coordinates"]].copy())
+        rows["pose"].append(np.full(4, np.nan) if tel is None else tel.pose_des.copy())
+        rows["pos"].append(info["trunk_position"].copy())
+        rows["q"].append(obs[observation.STRUCTURE["joint_angles"]].copy())
+        rows["theta"].append(obs[observation.STRUCTURE["motor_angles"]].copy())
+        rows["forces"].append(info["contact_forces"].copy())
+        if tel is not None:
+            if tel.phase == Phase.STEP and not lifted and not info["contact"][tel.selected_leg]:
+                lifted = True
+                liftoffs.append(
+                    {
+                        "time": t,
+                        "leg": int(tel.selected_leg),
+                        "margin": float(info["stability_margin"]),
+                        "planned": float(tel.planned_sm),
+                    }
+                )
+            if tel.phase != Phase.STEP:
+                lifted = False
+        if until is not None and until(info):
+            break
+    wall = time.perf_counter() - start
+    last = policy.telemetry[0] if expert else None
+    return Trajectory(
+        time=np.array(rows["time"]),
+        phase=np.array(rows["phase"]),
+        task=np.array(rows["task"]),
+        pose_des=np.array(rows["pose"]),
+        trunk_position=np.array(rows["pos"]),
+        joint_angles=np.array(rows["q"]),
+        motor_angles=np.array(rows["theta"]),
+        contact_forces=np.array(rows["forces"]),
+        liftoffs=liftoffs,
+        distance=float(info["distance"]),
+        terminated=bool(terminated),
+        truncated=bool(truncated),
+        physics_warning=bool(info["physics_warning"]),
+        error=0 if last is None else int(last.error),
+        steps=0 if last is None else int(last.step_count),
+        wall_time=wall,
+        sim_time=t,
+        reward=total_reward,
+    )

@@ -1,0 +1,161 @@
+"""Workspace analysis: the largest stability margin Bert's crawl can keep at every lift-off.
+
+From the kinematics and the joint limits alone (thesis §4.3, Tab. 4.1, Alg. 3), for each step
+length and body height, the gait of :func:`policies.planner.simulate_gait` is run on flat ground
+for several cycles and the largest ``SM_threshold`` that stays feasible at every lift-off is
+found by bisection. The controller's defaults (``GaitParams.step_length``, ``sm_threshold``)
+come from this map::
+
+    python -m policies.workspace --out docs/img/workspace.png
+
+Trunk roll is not used: with planar legs and sticking feet it moves the CoG sideways by
+``z_b sin(roll)`` but also loads the roll mode that DESIGN's probe found lightly damped; the
+x-only gait already reaches the thesis' 3 cm (docs/thesis-notes.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from policies import planner
+
+MIDDLE = None  # body-height policy "middle of Alg. 3's band" (the thesis' choice)
+
+
+def max_margin(
+    step_length: float,
+    body_height: float | None = MIDDLE,
+    cycles: int = 6,
+    upper: float = 0.08,
+    tolerance: float = 2e-4,
+) -> float:
+    """Largest SM threshold (m) feasible at every lift-off of ``cycles`` gait cycles, or NaN.
+
+    Feasibility is not monotonic in the threshold (a smaller margin moves the CoG less, which
+    can put Alg. 3's band elsewhere), so a coarse scan from ``upper`` down finds the largest
+    feasible 5 mm level first, and bisection refines above it.
+    """
+
+    def feasible(threshold: float) -> bool:
+        return planner.simulate_gait(step_length, threshold, body_height, cycles) is not None
+
+    coarse = 0.005
+    levels = np.arange(upper, -1e-12, -coarse)
+    found = next((float(v) for v in levels if feasible(float(v))), None)
+    if found is None:
+        return float("nan")
+    lo, hi = found, min(found + coarse, upper)
+    if feasible(hi):
+        return hi
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        if not feasible(mid):
+            hi = mid
+        else:
+            lo = mid
+    return lo
+
+
+def margin_map(
+    step_lengths: Sequence[float],
+    body_heights: Sequence[float | None],
+    cycles: int = 6,
+    progress: bool = True,
+) -> np.ndarray:
+    """``max_margin`` over a grid: shape (len(body_heights), len(step_lengths)), m."""
+    cells = [(i, j) for i in range(len(body_heights)) for j in range(len(step_lengths))]
+    out = np.full((len(body_heights), len(step_lengths)), np.nan)
+    iterator = cells
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(cells, desc="workspace", unit="cell")
+    for i, j in iterator:
+        out[i, j] = max_margin(step_lengths[j], body_heights[i], cycles)
+    return out
+
+
+def plot(
+    step_lengths: Sequence[float],
+    body_heights: Sequence[float | None],
+    margins: np.ndarray,
+    path: Path | str,
+    chosen: tuple[float, float] | None = None,
+) -> Path:
+    """Heat map of the margins (cm) with the controller's choice marked; writes a PNG."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.5, 4.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    labels = ["Alg. 3 middle" if h is None else f"{100 * h:.1f}" for h in body_heights]
+    image = ax.imshow(100 * margins, origin="lower", aspect="auto", cmap="viridis")
+    ax.set_xticks(range(len(step_lengths)), [f"{100 * s:.1f}" for s in step_lengths])
+    ax.set_yticks(range(len(body_heights)), labels)
+    ax.set_xlabel("step length S (cm)")
+    ax.set_ylabel("body height z_b (cm)")
+    ax.set_title("Largest stability margin kept at every lift-off (cm), flat ground")
+    for i in range(margins.shape[0]):
+        for j in range(margins.shape[1]):
+            v = margins[i, j]
+            ax.text(
+                j,
+                i,
+                "-" if np.isnan(v) else f"{100 * v:.1f}",
+                ha="center",
+                va="center",
+                color="white",
+                fontsize=8,
+            )
+    if chosen is not None:
+        j = int(np.argmin(np.abs(np.asarray(step_lengths) - chosen[0])))
+        i = body_heights.index(None) if chosen[1] is None else 0
+        ax.add_patch(_rectangle(j, i))
+    fig.colorbar(image, ax=ax, label="SM (cm)")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def _rectangle(j: int, i: int):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, edgecolor="red", linewidth=2)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="docs/img/workspace.png", help="PNG to write")
+    parser.add_argument("--json", default=None, help="also write the map as JSON")
+    parser.add_argument("--cycles", type=int, default=6, help="gait cycles per evaluation")
+    args = parser.parse_args(argv)
+    from policies.gait import GaitParams
+
+    defaults = GaitParams()
+    steps = [0.02, 0.03, 0.04, 0.05, 0.06, 0.07]
+    heights: list[float | None] = [MIDDLE, 0.125, 0.13, 0.135, 0.14, 0.145, 0.15]
+    margins = margin_map(steps, heights, cycles=args.cycles)
+    plot(steps, heights, margins, args.out, chosen=(defaults.step_length, MIDDLE))
+    print(f"wrote {args.out}")
+    for h, row in zip(heights, margins, strict=True):
+        label = "middle" if h is None else f"{h:.3f}"
+        print(f"{label:>8}  " + "  ".join(f"{100 * v:5.2f}" for v in row))
+    if args.json:
+        Path(args.json).write_text(
+            json.dumps(
+                {"step_lengths": steps, "body_heights": heights, "margins": margins.tolist()},
+                indent=1,
+            )
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

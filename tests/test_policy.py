@@ -1,0 +1,270 @@
+"""The thesis controller in BertCrawl-v0: each test reproduces a result of thesis ch. 5-6."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import bert_gym  # noqa: F401
+from bert_gym import robot
+from policies import CrawlController, CrawlPolicy, Error, GaitParams, Phase
+from policies import equilibrium as ve
+from policies.hermite import hermite_coefficients, quintic, quintic_derivatives
+from policies.rollout import Trajectory, run_episode
+
+WEIGHT = robot.M_TOTAL * robot.GRAVITY
+
+
+def run_balance(env, ctl, seconds: float):
+    obs = env.unwrapped._last_obs.copy()
+    info = None
+    for _ in range(round(seconds / env.unwrapped.dt)):
+        obs, _, terminated, _, info = env.step(ctl.act(obs))
+        assert not terminated
+    return obs, info
+
+
+@pytest.fixture
+def standing():
+    env = gym.make("BertCrawl-v0", command_velocity=0.0, reset_noise_scale=0.0)
+    env.reset(seed=0)
+    ctl = CrawlController()
+    run_balance(env, ctl, 2.0)  # Init
+    yield env, ctl
+    env.close()
+
+
+# --- §3.4 ---------------------------------------------------------------------------------
+def test_quintic_matches_the_hermite_system_of_eq_3_17() -> None:
+    coeffs = hermite_coefficients(1.0, 3.0, 0.2, 0.5)
+    t = np.linspace(1.0, 3.0, 21)
+    np.testing.assert_allclose(quintic(t, 1.0, 3.0, 0.2, 0.5), np.polyval(coeffs, t), atol=1e-12)
+    for t_end in (1.0, 3.0):
+        vel, acc = quintic_derivatives(t_end, 1.0, 3.0, 0.2, 0.5)
+        assert vel == pytest.approx(0.0, abs=1e-12) and acc == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="t1"):
+        quintic(0.0, 1.0, 1.0, 0.0, 1.0)
+
+
+# --- ch. 3, statics ---------------------------------------------------------------------------
+def test_equilibrium_forces_balance_the_weight_and_honour_a() -> None:
+    feet = robot.SHOULDER_POSITIONS + [0.01, 0.0, robot.FOOT_RADIUS]
+    pose = ve.Pose(-0.02, 0.13, 0.02, -0.01)  # CoG towards the rear: Fr can be unloaded
+    for a in (-1.0, -0.5, 0.0):
+        sol = ve.solve(pose, feet, np.ones(4, bool), selected=0, a=a)
+        assert sol.ok
+        np.testing.assert_allclose(sol.forces.sum(axis=0), [0, 0, WEIGHT], atol=1e-9)
+        moment = np.cross(sol.feet - [0, 0, robot.FOOT_RADIUS] - sol.cog, sol.forces).sum(axis=0)
+        np.testing.assert_allclose(moment, 0.0, atol=1e-9)
+        assert ve.load_coordinate(sol.forces[:, 2], 0) == pytest.approx(a, abs=1e-9)
+    # at a = -1 the four-contact solution is the three-contact one (Fig. 4.20)
+    four = ve.solve(pose, feet, np.ones(4, bool), selected=0, a=-1.0)
+    three_feet = feet.copy()
+    three_feet[0] = four.feet[0]
+    three = ve.solve(pose, three_feet, np.array([False, True, True, True]))
+    np.testing.assert_allclose(three.command, four.command, atol=1e-4)
+
+
+def test_equilibrium_reports_singular_and_unreachable_requests() -> None:
+    feet = np.zeros((4, 3))
+    feet[:, 0] = [0.15, 0.15, -0.15, -0.15]
+    feet[:, 1] = [-0.09, 0.09, 0.09, -0.09]
+    sol = ve.solve(ve.Pose(0.0, 0.4), feet, np.ones(4, bool))  # legs far too short
+    assert sol.status == ve.UNREACHABLE and np.all(np.isfinite(sol.command))
+    collinear = feet.copy()
+    collinear[:, 1] = 0.0
+    sol = ve.solve(ve.Pose(0.0, 0.13), collinear, np.array([True, False, True, True]))
+    assert sol.status == ve.SINGULAR and np.all(np.isfinite(sol.command))
+
+
+# --- Sim. 1: goal reaching (Figs. 5.1-5.2) ----------------------------------------------------
+@pytest.mark.parametrize(
+    "displacement",
+    [
+        (0.02, 0.0, 0.0, 0.0),
+        (0.0, -0.015, 0.0, 0.0),
+        (0.0, 0.0, math.radians(3.0), 0.0),
+        (0.0, 0.0, 0.0, math.radians(-3.0)),
+        (-0.015, 0.01, math.radians(-2.0), math.radians(2.0)),
+    ],
+)
+def test_sim1_goal_reaching_within_3_mm_and_1_degree(standing, displacement) -> None:
+    env, ctl = standing
+    start_pos = env.unwrapped.data.qpos[:3].copy()
+    _, _info0 = run_balance(env, ctl, 0.1)
+    ctl.balance(displacement, duration=1.5)
+    _, info = run_balance(env, ctl, 4.0)
+    dx, dz, droll, dpitch = displacement
+    pos = info["trunk_position"]
+    assert pos[0] - start_pos[0] == pytest.approx(dx, abs=3e-3)
+    assert pos[2] - start_pos[2] == pytest.approx(dz, abs=3e-3)
+    assert math.degrees(info["trunk_rpy"][0] - droll) == pytest.approx(0.0, abs=1.0)
+    assert math.degrees(info["trunk_rpy"][1] - dpitch) == pytest.approx(0.0, abs=1.0)
+    assert info["contact"].all()
+
+
+# --- Sim. 2: unload and load the front-right leg (Fig. 5.3) -------------------------------------
+def test_sim2_unloading_and_loading_the_front_right_leg(standing) -> None:
+    env, ctl = standing
+    ctl.balance((-0.04, 0.0, 0.0, 0.0), duration=1.5)  # CoG away from Fr first
+    _, before = run_balance(env, ctl, 2.5)
+    ctl.balance(leg=0, a=-1.0, duration=2.0)  # t = 2 s .. 4 s in Fig. 5.3
+    _, unloaded = run_balance(env, ctl, 3.0)
+    forces = unloaded["contact_forces"]
+    assert forces[0] < 0.03 * WEIGHT
+    assert forces.sum() == pytest.approx(WEIGHT, rel=0.01)
+    assert max(abs(unloaded["trunk_rpy"][:2])) < math.radians(1.0)  # no tipping
+    # diagonal coupling: unloading Fr unloads its diagonal partner Rl (i + 2) too, and loads
+    # the other diagonal, Fl and Rr
+    assert forces[2] < before["contact_forces"][2] - 1.0
+    assert forces[1] > before["contact_forces"][1] + 1.0
+    assert forces[3] > before["contact_forces"][3] + 1.0
+    ctl.balance(leg=0, a=0.0, duration=2.0)  # t = 6 s .. 8 s
+    _, loaded = run_balance(env, ctl, 3.0)
+    share = loaded["contact_forces"] / loaded["contact_forces"].sum()
+    f = loaded["contact_forces"]
+    assert f[0] == pytest.approx((f[1] + f[2] + f[3]) / 3.0, rel=0.05)  # a = 0, eq. 3.14
+    assert share.min() > 0.1
+
+
+# --- Alg. 1 and Fig. 4.20: continuous motor angles ----------------------------------------------
+def test_motor_commands_have_no_jumps_at_leg_and_framework_switches() -> None:
+    """Figs. 4.15-4.16, 4.20: at every phase switch (leg switch with Alg. 1, 4CP <-> 3CP) the
+    servo commands change no more than in the ticks around it: no step in theta."""
+    env = gym.make("BertCrawl-v0", time_limit=40.0)
+    obs, _ = env.reset(seed=0)
+    policy = CrawlPolicy()
+    state = None
+    commands, phases = [], []
+    truncated = False
+    while not truncated:
+        cmd, state = policy.predict(obs, state)
+        commands.append(cmd)
+        phases.append(policy.telemetry[0].phase)
+        obs, _, terminated, truncated, _ = env.step(cmd)
+        assert not terminated
+    env.close()
+    assert policy.telemetry[0].step_count >= 6  # every kind of switch happened
+    change = np.abs(np.diff(np.array(commands, dtype=np.float64), axis=0)).max(axis=1)
+    phases = np.array(phases)
+    switches = np.flatnonzero(phases[1:] != phases[:-1])  # change[k] is the switch tick's
+    assert len(switches) >= 30
+    bound = math.radians(0.05)  # 0.05 deg on top of the neighbours' motion
+    for k in switches:
+        if k == 0 or k + 1 >= len(change):
+            continue
+        neighbours = max(change[k - 1], change[k + 1])
+        assert change[k] <= 1.5 * neighbours + bound, (k, phases[k], phases[k + 1])
+    # without Alg. 1 a leg switch would move the commands by degrees (Fig. 4.15)
+    leg_switches = [k for k in switches if phases[k + 1] in (Phase.MOVE_COG, Phase.NEXT_LEG)]
+    assert max(change[k] for k in leg_switches) < math.radians(0.1)
+
+
+# --- Sims. 3-5 and Exp. 1: walking ----------------------------------------------------------------
+def walk(terrain, seconds: float, seed: int = 0, until=None, **params) -> Trajectory:
+    env = gym.make("BertCrawl-v0", terrain=terrain, time_limit=seconds)
+    out = run_episode(env, CrawlPolicy(**params), seed=seed, until=until)
+    env.close()
+    return out
+
+
+def test_sim3_walks_on_flat_ground_ci_size() -> None:
+    out = walk("flat", 60.0)
+    assert not out.terminated and out.error == Error.NONE
+    assert out.distance >= 0.15  # 0.3 m per 120 s
+    assert len(out.margins) >= 12 and out.margins.min() >= 0.02
+    assert np.median(out.margins) == pytest.approx(0.03, abs=0.002)  # the thesis' 3 cm
+
+
+@pytest.mark.slow
+def test_sim3_walks_on_flat_ground_full() -> None:
+    out = walk("flat", 120.0)
+    assert not out.terminated and out.error == Error.NONE
+    assert out.distance >= 0.3
+    assert out.margins.min() >= 0.02
+
+
+@pytest.mark.parametrize("entry", ["thesis_sim4_uneven", "thesis_sim5_rough", "thesis_exp2_rough"])
+def test_sims_4_5_walk_over_unknown_obstacles_ci_size(entry: str) -> None:
+    import terrains
+
+    out = walk(terrains.suite_entry(entry), 60.0)
+    assert not out.terminated and out.error == Error.NONE
+    assert out.distance >= 0.15
+    if entry == "thesis_sim4_uneven":
+        assert out.margins.min() >= 0.02
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("entry", ["thesis_sim4_uneven", "thesis_sim5_rough", "thesis_exp2_rough"])
+def test_sims_4_5_walk_over_unknown_obstacles_full(entry: str) -> None:
+    import terrains
+
+    out = walk(terrains.suite_entry(entry), 120.0)
+    assert not out.terminated and out.error == Error.NONE
+    assert out.distance >= 0.3
+    if entry == "thesis_sim4_uneven":
+        assert out.margins.min() >= 0.02
+
+
+def test_exp1_crosses_a_step_of_8_percent_of_the_trunk_height() -> None:
+    step = {"kind": "step", "height_fraction": 0.08, "x": 0.4, "depth": None}
+    rear_feet_up = 0.4 + robot.L_HS / 2 + 0.05  # trunk x once the rear feet stand on top
+
+    out = walk(step, 240.0, until=lambda info: info["trunk_position"][0] > rear_feet_up)
+    assert not out.terminated and out.error == Error.NONE
+    assert out.trunk_position[-1, 0] > rear_feet_up
+    assert out.trunk_position[-1, 2] > 0.13 + 0.0104 - 0.01  # the trunk climbed with it
+
+
+def test_the_same_seed_gives_the_same_walk_to_the_bit() -> None:
+    a = walk({"kind": "tiles", "max_height": 0.01}, 15.0, seed=3)
+    b = walk({"kind": "tiles", "max_height": 0.01}, 15.0, seed=3)
+    np.testing.assert_array_equal(a.motor_angles, b.motor_angles)
+    np.testing.assert_array_equal(a.trunk_position, b.trunk_position)
+    assert a.distance == b.distance
+
+
+def test_an_unreachable_step_stops_with_error_1_and_keeps_standing() -> None:
+    """A 3 cm step is beyond Bert's joint limits at 2 cm of margin: the planner must stop
+    (Alg. 3, error code 1, thesis §4.4.4) and hold a stable stance instead of falling."""
+    wall = {"kind": "step", "height": 0.03, "x": 0.4, "depth": None}
+    out = walk(wall, 110.0)
+    assert out.error == Error.HEIGHT_LIMITS
+    assert not out.terminated
+    stopped = out.phase == Phase.STOP
+    assert stopped.sum() * 0.02 > 10.0  # stood for more than 10 s after the stop
+    assert np.all(out.contact_forces[stopped].min(axis=1) > 0.5)  # on all four feet
+    assert np.ptp(out.trunk_position[stopped], axis=0).max() < 2e-3  # and still
+
+
+# --- predict() -----------------------------------------------------------------------------------
+def test_predict_is_batched_and_resets_per_environment() -> None:
+    envs = gym.vector.SyncVectorEnv([lambda: gym.make("BertCrawl-v0")] * 2)
+    obs, _ = envs.reset(seed=[0, 1])
+    policy = CrawlPolicy()
+    single = CrawlPolicy()
+    actions, state = policy.predict(obs)
+    assert actions.shape == (2, 8) and actions.dtype == np.float32 and len(state) == 2
+    solo, _ = single.predict(obs[1])
+    np.testing.assert_array_equal(actions[1], solo)
+    for _ in range(5):
+        obs, *_ = envs.step(actions)
+        actions, state = policy.predict(obs, state, episode_start=np.array([False, True]))
+    assert state[1].telemetry.phase == Phase.INIT  # the reset controller starts over
+    assert len(policy.telemetry) == 2
+    with pytest.raises(ValueError, match="shape"):
+        policy.predict(np.zeros(7))
+    with pytest.raises(ValueError, match="sm_threshold"):
+        CrawlPolicy(sm_threshold=-1.0)
+    with pytest.raises(ValueError, match="unknown"):
+        CrawlPolicy(speed=3)
+    envs.close()
+
+
+def test_gait_params_reject_bad_values() -> None:
+    with pytest.raises(ValueError, match="step_time"):
+        GaitParams(step_time=0.0)
