@@ -1,19 +1,33 @@
 """The ``bert-crawl`` command line.
 
-    bert-crawl terrain KIND|ENTRY [--suite S] --out file.png   render a terrain or a suite
+    bert-crawl evaluate [--suite thesis] ...   the expert (or a saved policy) over a suite
+    bert-crawl bench                           env, expert and terrain speed, side by side
+    bert-crawl collect ...                     Minari dataset of expert episodes
+    bert-crawl train ...                       residual (or plain) RL with stable-baselines3
+    bert-crawl terrain KIND|ENTRY --out f.png  render a terrain or a suite
 
-Every subcommand has ``--help``. Bad input prints one line to stderr and exits with status 2.
+Every subcommand has ``--help``. Each lives in its own module, which provides
+``add_arguments(parser)`` and ``run(args) -> int``; it is imported only when used, so that
+``bert-crawl terrain`` does not pay for torch. Bad input prints one line to stderr and exits
+with status 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
-from collections.abc import Callable
-
-from terrains import cli as terrain_cli
 
 EXIT_USAGE = 2
+
+# name -> (module providing add_arguments/run, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "evaluate": ("policies.evaluate", "run a policy over a terrain suite: table, JSON, plots"),
+    "bench": ("policies.bench", "benchmark env, expert and terrain regeneration speed"),
+    "collect": ("policies.collect", "write a Minari dataset of expert episodes"),
+    "train": ("policies.train", "train a residual or plain policy with stable-baselines3"),
+    "terrain": ("terrains.cli", "render a terrain kind, suite entry or suite to PNG"),
+}
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -24,28 +38,26 @@ class _OneLineParser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``bert-crawl`` parser with one subparser per command."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``bert-crawl`` parser; only ``command``'s module is imported (none for ``None``)."""
     parser = _OneLineParser(
         prog="bert-crawl",
-        description="Bert, DLR's series-elastic quadruped: terrains, evaluation, benchmarks.",
+        description="Bert, DLR's series-elastic quadruped: evaluation, data, training, terrains.",
     )
     sub = parser.add_subparsers(dest="command", parser_class=_OneLineParser, required=True)
-    commands: dict[str, Callable[[argparse.Namespace], int]] = {}
-
-    terrain = sub.add_parser("terrain", help="render a terrain kind, suite entry or suite to PNG")
-    terrain_cli.add_arguments(terrain)
-    commands["terrain"] = terrain_cli.run
-
-    parser.set_defaults(_commands=commands)
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if name == command:
+            importlib.import_module(module).add_arguments(p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``bert-crawl`` console script; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    return int(args._commands[args.command](args))
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((a for a in argv if a in COMMANDS), None)
+    args = build_parser(command).parse_args(argv)
+    return int(importlib.import_module(COMMANDS[args.command][0]).run(args))
 
 
 if __name__ == "__main__":

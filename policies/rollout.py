@@ -18,8 +18,10 @@ import numpy as np
 
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from bert_gym import observation
-from policies.gait import Phase
 from policies.policy import CrawlPolicy
+
+
+LIFTOFF_DEBOUNCE = 0.1  # s a foot must stay off the ground for its lift-off to count
 
 
 @dataclass
@@ -64,9 +66,12 @@ def run_episode(
 ) -> Trajectory:
     """Run ``policy`` (default: the expert :class:`CrawlPolicy`) for one episode of ``env``.
 
-    ``until(info)`` may end the episode early (e.g. a goal distance reached). A lift-off is the
-    first control step of the Step phase in which the lifted foot has lost contact; its record
-    holds the true margin, the planned one and the leg.
+    ``until(info)`` may end the episode early (e.g. a goal distance reached). A lift-off is a
+    control step in which a foot that touched the ground has left it while the three others
+    stay down, and which stays up for ``LIFTOFF_DEBOUNCE`` s (an unloaded foot chatters on the
+    ground); it is read from ``info`` alone so that any policy is measured alike. Its record
+    holds the time, the leg, the true margin then (Def. 4.3) and, for the expert, the planned
+    one.
     """
     policy = CrawlPolicy() if policy is None else policy
     expert = isinstance(policy, CrawlPolicy)
@@ -76,7 +81,10 @@ def run_episode(
     }
     liftoffs: list[dict[str, Any]] = []
     state = None
-    lifted = False
+    in_contact = np.asarray(info["contact"], dtype=bool)
+    off_steps = np.full(len(in_contact), -1)  # control steps since a foot left, -1 if down
+    pending: dict[int, dict[str, Any]] = {}
+    debounce = max(1, round(LIFTOFF_DEBOUNCE / env.unwrapped.dt))
     terminated = truncated = False
     total_reward = 0.0
     sim = env.unwrapped
@@ -96,19 +104,24 @@ def run_episode(
         rows["q"].append(obs[observation.STRUCTURE["joint_angles"]].copy())
         rows["theta"].append(obs[observation.STRUCTURE["motor_angles"]].copy())
         rows["forces"].append(info["contact_forces"].copy())
-        if tel is not None:
-            if tel.phase == Phase.STEP and not lifted and not info["contact"][tel.selected_leg]:
-                lifted = True
-                liftoffs.append(
-                    {
-                        "time": t,
-                        "leg": int(tel.selected_leg),
-                        "margin": float(info["stability_margin"]),
-                        "planned": float(tel.planned_sm),
-                    }
-                )
-            if tel.phase != Phase.STEP:
-                lifted = False
+        contact = np.asarray(info["contact"], dtype=bool)
+        left = in_contact & ~contact
+        if left.sum() == 1 and contact.sum() == 3:  # a candidate lift-off
+            leg = int(np.flatnonzero(left)[0])
+            pending[leg] = {
+                "time": t,
+                "leg": leg,
+                "margin": float(info["stability_margin"]),
+                "planned": float("nan") if tel is None else float(tel.planned_sm),
+            }
+            off_steps[leg] = 0
+        off_steps = np.where(contact, -1, np.where(off_steps >= 0, off_steps + 1, -1))
+        for leg in np.flatnonzero(off_steps >= debounce):
+            if leg in pending:  # stayed up long enough: a step, not contact chatter
+                liftoffs.append(pending.pop(leg))
+        for leg in np.flatnonzero(contact):
+            pending.pop(int(leg), None)
+        in_contact = contact
         if until is not None and until(info):
             break
     wall = time.perf_counter() - start

@@ -177,6 +177,8 @@ def test_sim3_walks_on_flat_ground_ci_size() -> None:
     assert out.distance >= 0.15  # 0.3 m per 120 s
     assert len(out.margins) >= 12 and out.margins.min() >= 0.02
     assert np.median(out.margins) == pytest.approx(0.03, abs=0.002)  # the thesis' 3 cm
+    assert {lo["leg"] for lo in out.liftoffs} == {0, 1, 2, 3}
+    np.testing.assert_allclose([lo["planned"] for lo in out.liftoffs], 0.03, atol=1e-3)
 
 
 @pytest.mark.slow
