@@ -18,6 +18,7 @@ import numpy as np
 
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from bert_gym import observation
+from policies.gait import Phase
 from policies.policy import CrawlPolicy
 
 
@@ -46,6 +47,7 @@ class Trajectory:
     wall_time: float = 0.0
     sim_time: float = 0.0
     reward: float = 0.0
+    unplanned_contact_losses: int = 0  # expert only: a foot left the ground outside its Step
 
     @property
     def margins(self) -> np.ndarray:
@@ -69,9 +71,10 @@ def run_episode(
     ``until(info)`` may end the episode early (e.g. a goal distance reached). A lift-off is a
     control step in which a foot that touched the ground has left it while the three others
     stay down, and which stays up for ``LIFTOFF_DEBOUNCE`` s (an unloaded foot chatters on the
-    ground); it is read from ``info`` alone so that any policy is measured alike. Its record
-    holds the time, the leg, the true margin then (Def. 4.3) and, for the expert, the planned
-    one.
+    ground); it is read from ``info`` alone so that any policy is measured alike, except that
+    for the expert only the leg it is stepping with counts (other losses of contact, a foot
+    slipping off an edge, are counted in ``unplanned_contact_losses``). Its record holds the
+    time, the leg, the true margin then (Def. 4.3) and, for the expert, the planned one.
     """
     policy = CrawlPolicy() if policy is None else policy
     expert = isinstance(policy, CrawlPolicy)
@@ -84,6 +87,7 @@ def run_episode(
     in_contact = np.asarray(info["contact"], dtype=bool)
     off_steps = np.full(len(in_contact), -1)  # control steps since a foot left, -1 if down
     pending: dict[int, dict[str, Any]] = {}
+    unplanned = 0
     debounce = max(1, round(LIFTOFF_DEBOUNCE / env.unwrapped.dt))
     terminated = truncated = False
     total_reward = 0.0
@@ -106,8 +110,13 @@ def run_episode(
         rows["forces"].append(info["contact_forces"].copy())
         contact = np.asarray(info["contact"], dtype=bool)
         left = in_contact & ~contact
-        if left.sum() == 1 and contact.sum() == 3:  # a candidate lift-off
-            leg = int(np.flatnonzero(left)[0])
+        leg = int(np.flatnonzero(left)[0]) if left.sum() == 1 else -1
+        stepping = tel is None or (
+            tel.phase in (Phase.UNLOAD, Phase.STEP) and tel.selected_leg == leg
+        )
+        if leg >= 0 and contact.sum() == 3 and not stepping:
+            unplanned += 1  # the expert did not lift it: a foot slipping off an edge
+        elif leg >= 0 and contact.sum() == 3:  # a candidate lift-off
             pending[leg] = {
                 "time": t,
                 "leg": leg,
@@ -145,4 +154,5 @@ def run_episode(
         wall_time=wall,
         sim_time=t,
         reward=total_reward,
+        unplanned_contact_losses=unplanned,
     )

@@ -243,16 +243,14 @@ def noise_slope_bound(
     return field + amplitude * hm.PAD_WEIGHT_MAX_SLOPE
 
 
-def _interpolation_matrix(coords: np.ndarray, wavelength: float, phase: float) -> np.ndarray:
-    """Weights (len(coords), n_lattice) of the quintic-faded linear interpolation on a lattice."""
+def _lattice_weights(
+    coords: np.ndarray, wavelength: float, phase: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice cell index and quintic fade (in [0, 1]) of every coordinate, for the
+    interpolation ``(1 - fade) V[cell] + fade V[cell + 1]``."""
     u = (coords - coords[0]) / wavelength + phase
     cell = np.floor(u).astype(np.intp)
-    fade = hm.smootherstep(u - cell)
-    weights = np.zeros((coords.size, int(cell.max()) + 2))
-    rows = np.arange(coords.size)
-    weights[rows, cell] = 1.0 - fade
-    weights[rows, cell + 1] = fade
-    return weights
+    return cell, hm.smootherstep(u - cell)
 
 
 def _build_noise(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
@@ -261,11 +259,15 @@ def _build_noise(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
     for k in range(v["octaves"]):
         wavelength = v["wavelength"] / NOISE_LACUNARITY**k
         phase_x, phase_y = rng.random(2)
-        wx = _interpolation_matrix(hm.grid_xs(), wavelength, phase_x)
-        wy = _interpolation_matrix(hm.grid_ys(), wavelength, phase_y)
-        lattice = rng.uniform(-1.0, 1.0, size=(wy.shape[1], wx.shape[1]))
+        cx, fx = _lattice_weights(hm.grid_xs(), wavelength, phase_x)
+        cy, fy = _lattice_weights(hm.grid_ys(), wavelength, phase_y)
+        lattice = rng.uniform(-1.0, 1.0, size=(int(cy.max()) + 2, int(cx.max()) + 2))
+        # separable interpolation by gathers, along x on the lattice rows, then along y (no
+        # BLAS, whose threads made a matrix product 20-45 ms instead of 0.6 ms on 2 busy cores)
+        along_x = lattice[:, cx] * (1.0 - fx) + lattice[:, cx + 1] * fx
+        octave = along_x[cy] * (1.0 - fy)[:, None] + along_x[cy + 1] * fy[:, None]
         weight = v["persistence"] ** k
-        total += weight * (wy @ lattice @ wx.T)  # separable: sum_ij wy_i wx_j V_ij
+        total += weight * octave
         weight_sum += weight
     amplitude = v["amplitude"]
     return np.clip(total * (amplitude / weight_sum), -amplitude, amplitude)

@@ -17,6 +17,13 @@ def sim() -> tuple[mujoco.MjModel, mujoco.MjData]:
     return m, mujoco.MjData(m)
 
 
+def joint_angles(d: mujoco.MjData) -> np.ndarray:
+    """``[q1, q2 = q1 + knee]`` per leg from the joint encoders (8,), rad."""
+    hip = np.array([d.sensor(f"hip_{leg}").data[0] for leg in robot.LEG_NAMES])
+    knee = np.array([d.sensor(f"knee_{leg}").data[0] for leg in robot.LEG_NAMES])
+    return np.stack([hip, hip + knee], axis=1).ravel()
+
+
 def set_pose(m, d, q: np.ndarray, quat: np.ndarray, pos=(0.3, -0.2, 0.4)) -> None:
     mujoco.mj_resetDataKeyframe(m, d, 0)
     d.qpos[:3] = pos
@@ -97,15 +104,7 @@ def test_contact_forces_from_spring_torques_match_the_simulator() -> None:
     theta = np.array(
         [d.sensor(f"motor{s}_{leg}").data[0] for leg in robot.LEG_NAMES for s in (1, 2)]
     )
-    q = np.array(
-        [
-            [
-                d.sensor(f"hip_{leg}").data[0],
-                d.sensor(f"hip_{leg}").data[0] + d.sensor(f"knee_{leg}").data[0],
-            ]
-            for leg in robot.LEG_NAMES
-        ]
-    ).ravel()
+    q = joint_angles(d)
     rot = d.xmat[m.body("trunk").id].reshape(3, 3)
     roll, pitch = kin.roll_pitch_from_gravity(rot[2])
     tau = kin.spring_torques(theta, q) - kin.leg_gravity_torques(q, roll, pitch)
@@ -132,15 +131,7 @@ def test_task_coordinates_from_sensors_match_the_true_pose_on_flat_ground() -> N
     for _ in range(6000):
         mujoco.mj_step(m, d)
     mujoco.mj_forward(m, d)
-    q = np.array(
-        [
-            [
-                d.sensor(f"hip_{leg}").data[0],
-                d.sensor(f"hip_{leg}").data[0] + d.sensor(f"knee_{leg}").data[0],
-            ]
-            for leg in robot.LEG_NAMES
-        ]
-    ).ravel()
+    q = joint_angles(d)
     rot = d.xmat[m.body("trunk").id].reshape(3, 3)
     roll, pitch = kin.roll_pitch_from_gravity(rot[2])
     task = kin.task_coordinates(q, roll, pitch)
