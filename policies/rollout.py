@@ -21,7 +21,6 @@ from bert_gym import observation
 from policies.gait import Phase
 from policies.policy import CrawlPolicy
 
-
 LIFTOFF_DEBOUNCE = 0.1  # s a foot must stay off the ground for its lift-off to count
 
 

@@ -306,7 +306,7 @@ def test_render_context_reuploads_the_heightfield_at_reset(make_env) -> None:
 
 
 def test_two_render_envs_in_one_process_show_their_own_terrain(make_env) -> None:
-    """Regression (fixed in env.py): env A's second frame shows env B's terrain.
+    """Regression: env A's second frame shows env B's terrain.
 
     Gymnasium's MujocoRenderer makes a viewer's GL context current only when it holds more than
     one viewer; creating B's context (or B's set_heightfield) leaves B's context current, and
@@ -323,7 +323,7 @@ def test_two_render_envs_in_one_process_show_their_own_terrain(make_env) -> None
 
 
 def test_render_right_after_set_heightfield_places_the_terrain_at_its_height(make_env) -> None:
-    """Regression (fixed in env.py): set_heightfield moves model.geom_pos (the map's lowest point) but not data.geom_xpos.
+    """Regression: set_heightfield moved model.geom_pos but not data.geom_xpos.
 
     Until the next mj_forward/mj_step the renderer (and mj_ray) see the terrain at the previous
     map's z offset: 15 mm off here, as this noise map goes below 0.
@@ -340,9 +340,9 @@ def test_render_right_after_set_heightfield_places_the_terrain_at_its_height(mak
     assert mean_abs_diff(env.render(), frame) < 1.0
 
 
-# --- API robustness found while testing (bugs) ----------------------------------------------------
+# --- API robustness: regressions of bugs found while testing ------------------------------------
 def test_spec_with_null_seed_is_reproducible_from_the_reset_seed(make_env) -> None:
-    """Regression (fixed in env.py): ``{"seed": None}`` (JSON null) makes every reset draw the terrain from OS entropy.
+    """Regression: ``{"seed": None}`` made every reset draw the terrain from OS entropy.
 
     ``_draw_terrain`` only draws a seed when the key is absent (``"seed" not in spec``), and
     ``terrains.from_spec`` treats a None seed as "fresh entropy"; info["terrain"] then records
@@ -357,7 +357,7 @@ def test_spec_with_null_seed_is_reproducible_from_the_reset_seed(make_env) -> No
 
 
 def test_set_heightfield_keeps_mujoco_and_the_heightmap_consistent(make_env) -> None:
-    """Regression (fixed in env.py): set_heightfield accepts a map on another grid and ignores its resolution and origin.
+    """Regression: set_heightfield accepted a map on another grid, ignoring its origin.
 
     The samples are written as if on the model's grid, while env.heightmap (and so
     info["terrain_height"] and the trunk-clearance termination) use the map's own grid. Refusing
