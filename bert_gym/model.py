@@ -304,9 +304,9 @@ def scene_xml(
   </visual>
   <asset>
     <texture type="skybox" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.95 0.95 1" width="64" height="64"/>
-    <texture name="ground" type="2d" builtin="checker" rgb1="0.62 0.56 0.46" rgb2="0.50 0.45 0.37"
+    <texture name="ground" type="2d" builtin="checker" rgb1="0.62 0.57 0.48" rgb2="0.55 0.50 0.42"
              width="256" height="256" mark="edge" markrgb="0.35 0.32 0.27"/>
-    <material name="ground" texture="ground" texrepeat="{2 * hx / 0.1:.6g} {2 * hy / 0.1:.6g}" texuniform="false"/>
+    <material name="ground" texture="ground" texrepeat="{2 * hx / 0.4:.6g} {2 * hy / 0.4:.6g}" texuniform="false"/>
     <hfield name="terrain" nrow="{grid.ny}" ncol="{grid.nx}" size="{_fmt([hx, hy, grid.height_span, 0.05])}"/>
   </asset>
   <worldbody>

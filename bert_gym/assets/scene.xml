@@ -9,9 +9,9 @@
   </visual>
   <asset>
     <texture type="skybox" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.95 0.95 1" width="64" height="64"/>
-    <texture name="ground" type="2d" builtin="checker" rgb1="0.62 0.56 0.46" rgb2="0.50 0.45 0.37"
+    <texture name="ground" type="2d" builtin="checker" rgb1="0.62 0.57 0.48" rgb2="0.55 0.50 0.42"
              width="256" height="256" mark="edge" markrgb="0.35 0.32 0.27"/>
-    <material name="ground" texture="ground" texrepeat="40 12" texuniform="false"/>
+    <material name="ground" texture="ground" texrepeat="10 3" texuniform="false"/>
     <hfield name="terrain" nrow="121" ncol="401" size="2 0.6 0.5 0.05"/>
   </asset>
   <worldbody>
