@@ -46,7 +46,8 @@ class Trajectory:
     wall_time: float = 0.0
     sim_time: float = 0.0
     reward: float = 0.0
-    unplanned_contact_losses: int = 0  # expert only: a foot left the ground outside its Step
+    # expert only: feet that left the ground outside their own Unload/Step (records as liftoffs)
+    unplanned_contact_losses: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def margins(self) -> np.ndarray:
@@ -86,7 +87,7 @@ def run_episode(
     in_contact = np.asarray(info["contact"], dtype=bool)
     off_steps = np.full(len(in_contact), -1)  # control steps since a foot left, -1 if down
     pending: dict[int, dict[str, Any]] = {}
-    unplanned = 0
+    unplanned: list[dict[str, Any]] = []
     debounce = max(1, round(LIFTOFF_DEBOUNCE / env.unwrapped.dt))
     terminated = truncated = False
     total_reward = 0.0
@@ -113,20 +114,22 @@ def run_episode(
         stepping = tel is None or (
             tel.phase in (Phase.UNLOAD, Phase.STEP) and tel.selected_leg == leg
         )
-        if leg >= 0 and contact.sum() == 3 and not stepping:
-            unplanned += 1  # the expert did not lift it: a foot slipping off an edge
-        elif leg >= 0 and contact.sum() == 3:  # a candidate lift-off
+        if leg >= 0 and contact.sum() == 3:  # a candidate lift-off
             pending[leg] = {
                 "time": t,
                 "leg": leg,
                 "margin": float(info["stability_margin"]),
                 "planned": float("nan") if tel is None else float(tel.planned_sm),
+                "stepping": stepping,
             }
             off_steps[leg] = 0
         off_steps = np.where(contact, -1, np.where(off_steps >= 0, off_steps + 1, -1))
-        for leg in np.flatnonzero(off_steps >= debounce):
-            if leg in pending:  # stayed up long enough: a step, not contact chatter
-                liftoffs.append(pending.pop(leg))
+        for leg_up in np.flatnonzero(off_steps >= debounce):
+            record = pending.pop(int(leg_up), None)  # stayed up: a step, not contact chatter
+            if record is not None and record.pop("stepping"):
+                liftoffs.append(record)
+            elif record is not None:  # the expert did not lift it (a foot slipping off an edge)
+                unplanned.append(record)
         for leg in np.flatnonzero(contact):
             pending.pop(int(leg), None)
         in_contact = contact
