@@ -16,7 +16,8 @@ are read from the text's wording and scaled to what a 0.16 m leg walking statica
   joints limits" (joint limits were disabled): dense ``tiles`` (every 0.1 m tile) of 5-20 mm.
 * Exp. 1 (Figs. 6.2-6.5) "an obstacle which is 8 % the distance between the trunk and the floor":
   a ``step`` of ``height_fraction`` 0.08 of the nominal trunk height 0.13 m (10.4 mm), 0.3 m deep,
-  across the whole path, with a flat approach (the flat part of the walk).
+  across the whole path, 5 cm past the start pad so that the front feet meet it within a
+  120 s episode (the expert walks about 3.3 mm/s), with a flat approach.
 * Exp. 2 (Figs. 6.6-6.10) "a number of obstacles in a random disposition along the path",
   covered by a rubber carpet: ``tiles`` of 0.15 m, half of them raised, 5-15 mm. The carpet,
   which rounded the sharp tile edges, is not modelled: the edges stay sharp.
@@ -57,7 +58,7 @@ _THESIS: Final[tuple[_Spec, ...]] = (
         "kind": "step",
         "seed": 1,
         "height_fraction": 0.08,
-        "x": 0.6,
+        "x": 0.4,
         "depth": 0.3,
     },
     {
