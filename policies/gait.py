@@ -135,6 +135,15 @@ class CrawlController:
     def __init__(self, params: GaitParams | None = None) -> None:
         self.params = GaitParams() if params is None else params
         self.dt = 1.0 / self.params.control_frequency
+        p = self.params
+        # where the feet land (Fig. 4.22): the periodic gait's pattern, computed once (cached)
+        self._landing_offsets, self.pattern_margin = planner.feasible_landing_offsets(
+            p.step_length,
+            p.sm_threshold,
+            min(p.sm_min, p.sm_threshold),
+            p.reach_fraction,
+            p.joint_margin,
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -419,9 +428,7 @@ class CrawlController:
         self._feet[leg] = start
         self._stance = _ALL.copy()
         self._stance[leg] = False
-        offsets = planner.landing_offsets(
-            p.step_length, p.sm_threshold, p.reach_fraction, p.joint_margin
-        )
+        offsets = self._landing_offsets
         target_x = self._pose.x + robot.SHOULDER_POSITIONS[leg, 0] + offsets[leg]
         self._swing = {"start": start, "target_x": target_x}
         self._enter(Phase.STEP)

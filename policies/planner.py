@@ -229,7 +229,32 @@ def landing_offsets(
     if steps is None:
         raise ValueError(
             f"no periodic gait with step_length {step_length} m and sm_threshold "
-            f"{sm_threshold} m within Bert's joint limits (see benchmarks/workspace.py)"
+            f"{sm_threshold} m within Bert's joint limits (see python -m policies.workspace)"
         )
     last = {s.leg: s.landing_offset for s in steps[-robot.N_LEGS :]}
     return tuple(last[i] for i in range(robot.N_LEGS))
+
+
+def feasible_landing_offsets(
+    step_length: float,
+    sm_threshold: float,
+    sm_min: float,
+    reach_fraction: float,
+    joint_margin: float,
+) -> tuple[tuple[float, ...], float]:
+    """:func:`landing_offsets` for the largest margin from ``sm_threshold`` down to ``sm_min``
+    (5 mm steps) whose periodic gait exists; returns the offsets and that margin (m). Raises
+    ``ValueError`` when even ``sm_min`` has none."""
+    levels = np.arange(sm_threshold, sm_min - 1e-9, -0.005)
+    for level in [*levels, sm_min]:
+        try:
+            offsets = landing_offsets(
+                step_length, round(float(level), 6), reach_fraction, joint_margin
+            )
+        except ValueError:
+            continue
+        return offsets, float(level)
+    raise ValueError(
+        f"no periodic gait with step_length {step_length} m for any margin in "
+        f"[{sm_min}, {sm_threshold}] m within Bert's joint limits (python -m policies.workspace)"
+    )

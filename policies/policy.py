@@ -40,6 +40,7 @@ class CrawlPolicy:
             )
         self.params = replace(base, **params)
         self.actuation = actuation
+        CrawlController(self.params)  # a gait must exist for these parameters (ValueError)
         self.telemetry: list[Telemetry] = []
 
     def new_controller(self) -> CrawlController:

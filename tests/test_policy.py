@@ -264,3 +264,12 @@ def test_predict_is_batched_and_resets_per_environment() -> None:
 def test_gait_params_reject_bad_values() -> None:
     with pytest.raises(ValueError, match="step_time"):
         GaitParams(step_time=0.0)
+
+
+def test_a_margin_beyond_the_periodic_gait_falls_back_or_is_refused() -> None:
+    """4 cm has no periodic gait at S = 5 cm (workspace map): the landing pattern falls back to
+    the largest feasible margin (3.5 cm) instead of failing mid-walk; 8 cm is refused."""
+    controller = CrawlPolicy(sm_threshold=0.04).new_controller()
+    assert controller.pattern_margin == pytest.approx(0.035)
+    with pytest.raises(ValueError, match="no periodic gait"):
+        CrawlPolicy(sm_threshold=0.08, sm_min=0.08)
