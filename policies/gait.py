@@ -421,7 +421,6 @@ class CrawlController:
         ``step_length`` puts this foot relative to its shoulder (Fig. 4.22 with one S per leg,
         :func:`policies.planner.landing_offsets`), down to the lift-off height, then on
         downwards until contact."""
-        p = self.params
         leg = self._selected
         assert self._last is not None
         start = self._last.feet[leg].copy()  # where the rolled foot is now
