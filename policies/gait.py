@@ -127,6 +127,7 @@ class Telemetry:
     step_count: int = 0
     contact_force: float = 0.0  # N, eq. 4.5 estimate on the swing leg
     pose_des: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    task_des: np.ndarray = field(default_factory=lambda: np.zeros(4))  # [x_b, z_b, roll, pitch]
 
 
 class CrawlController:
@@ -297,6 +298,7 @@ class CrawlController:
         t.a_des = float(self._a) if self._stance.all() else -1.0
         t.error = int(self._error)
         t.pose_des = self._pose.as_array()
+        t.task_des = self._task_coordinates_des()
         return (self._last if self._last is not None else sol).command.copy()
 
     def _blend_map(self, feet: np.ndarray, psi: np.ndarray, duration: float) -> None:
@@ -319,6 +321,15 @@ class CrawlController:
         self._psi = quintic(self._t, t0, t0 + duration, psi0, psi1)
         if self._t >= t0 + duration:
             self._map_blend = None
+
+    def _task_coordinates_des(self) -> np.ndarray:
+        """Desired ``[x_b, z_b, roll, pitch]`` as the observation defines them (§3.1): x_b from
+        the diagonal intersection W of the mapped feet, z_b above their mean sole height."""
+        feet = self._feet if self._last is None else self._last.feet  # rolled centres
+        w = kin.diagonal_intersection(feet[:, :2])
+        ground = float(np.mean(feet[:, 2])) - robot.FOOT_RADIUS
+        pose = self._pose
+        return np.array([pose.x - w[0], pose.z - ground, pose.roll, pose.pitch])
 
     def _solve(self) -> ve.Solution:
         if self._phase == Phase.STOP and self._last is not None:

@@ -32,6 +32,7 @@ class Trajectory:
     phase: np.ndarray
     task: np.ndarray  # measured task coordinates [x_b, z_b, roll, pitch, d1..d4]
     pose_des: np.ndarray  # controller's desired [x, z, roll, pitch] in its ground frame
+    task_des: np.ndarray  # controller's desired [x_b, z_b, roll, pitch] as in ``task``
     trunk_position: np.ndarray  # true, world
     joint_angles: np.ndarray
     motor_angles: np.ndarray
@@ -80,7 +81,7 @@ def run_episode(
     expert = isinstance(policy, CrawlPolicy)
     obs, info = env.reset(seed=seed)
     rows: dict[str, list] = {
-        k: [] for k in ("time", "phase", "task", "pose", "pos", "q", "theta", "forces")
+        k: [] for k in ("time", "phase", "task", "pose", "task_des", "pos", "q", "theta", "forces")
     }
     liftoffs: list[dict[str, Any]] = []
     state = None
@@ -104,6 +105,7 @@ def run_episode(
         rows["phase"].append(-1 if tel is None else tel.phase)
         rows["task"].append(obs[observation.STRUCTURE["task_coordinates"]].copy())
         rows["pose"].append(np.full(4, np.nan) if tel is None else tel.pose_des.copy())
+        rows["task_des"].append(np.full(4, np.nan) if tel is None else tel.task_des.copy())
         rows["pos"].append(info["trunk_position"].copy())
         rows["q"].append(obs[observation.STRUCTURE["joint_angles"]].copy())
         rows["theta"].append(obs[observation.STRUCTURE["motor_angles"]].copy())
@@ -142,6 +144,7 @@ def run_episode(
         phase=np.array(rows["phase"]),
         task=np.array(rows["task"]),
         pose_des=np.array(rows["pose"]),
+        task_des=np.array(rows["task_des"]),
         trunk_position=np.array(rows["pos"]),
         joint_angles=np.array(rows["q"]),
         motor_angles=np.array(rows["theta"]),
