@@ -52,7 +52,7 @@ DEFAULT_EPISODES = 1  # per terrain
 DEFAULT_TIME_LIMIT = 90.0  # s of simulated time per episode (the expert needs ~70 s to the goal)
 DEFAULT_GOAL = 0.35  # m along +x that count as a success: the front feet start 0.2 m before the
 # end of the terrains' level start pad (terrains.heightmap.PAD_X), so 0.35 m puts them 0.15 m
-# into the features (the Exp. 1 step at x = 0.6 m needs --goal 0.6 --time-limit 150)
+# into the features (onto the Exp. 1 step at x = 0.4 m; over it: --goal 0.6 --time-limit 200)
 DEFAULT_WORKERS = 2  # parallel episode processes (1: in this process)
 DEFAULT_OUT = "evaluation"  # output folder
 DEFAULT_ENV_ID = "BertCrawl-v0"  # env of the expert
