@@ -154,7 +154,7 @@ def run_episode(
         terminated=bool(terminated),
         truncated=bool(truncated),
         physics_warning=bool(info["physics_warning"]),
-        error=0 if last is None else int(last.error),
+        error=int(info.get("expert_error", 0)) if last is None else int(last.error),
         steps=0 if last is None else int(last.step_count),
         wall_time=wall,
         sim_time=t,

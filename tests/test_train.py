@@ -1,0 +1,136 @@
+"""``bert-crawl train``: short PPO and SAC runs train, save with a sidecar, load, predict and
+evaluate through ``bert-crawl evaluate``; bad arguments fail with one line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from bert_gym import cli
+from policies import train
+
+TINY = {
+    "ppo": {"n_steps": 256, "batch_size": 128, "n_epochs": 1, "net_arch": [16]},
+    "sac": {"batch_size": 64, "learning_starts": 200, "buffer_size": 5000, "net_arch": [16]},
+}
+STEPS = {"ppo": 1024, "sac": 600}
+
+
+def _train(out: Path, algo: str, *extra: str) -> int:
+    return cli.main(
+        [
+            "train",
+            "--algo",
+            algo,
+            "--suite",
+            "smoke",
+            "--timesteps",
+            str(STEPS[algo]),
+            "--time-limit",
+            "3",
+            "--checkpoint-every",
+            "512",
+            "--eval-entries",
+            "1",
+            "--hp",
+            json.dumps(TINY[algo]),
+            "--out",
+            str(out),
+            "--no-progress",
+            *extra,
+        ]
+    )
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_short_run_trains_saves_loads_predicts_and_evaluates(algo: str, tmp_path: Path) -> None:
+    out = tmp_path / algo
+    # PPO: one env and the curriculum; SAC: two envs in subprocesses
+    extra = ("--curriculum",) if algo == "ppo" else ("--envs", "2")
+    assert _train(out, algo, *extra) == 0
+    sidecar = json.loads((out / "model.json").read_text())
+    assert sidecar == {
+        "algo": algo,
+        "env_id": "BertCrawlResidual-v0",
+        "env_kwargs": train.env_kwargs_for(True, 3.0),
+    }
+    assert (out / "checkpoints" / "step_512.json").is_file()
+    progress = (out / "progress.csv").read_text().splitlines()
+    assert len(progress) >= 2 and "time/total_timesteps" in progress[0]
+    assert ("train/max_difficulty" in progress[0]) == (algo == "ppo")
+    assert len((out / "monitor.csv").read_text().splitlines()) > 2  # header + episodes
+    evaluation = json.loads((out / "eval.json").read_text())
+    assert set(evaluation["summary"]) == {"expert", f"{algo} residual"}
+
+    model, meta = train.load_model(out / "model.zip")
+    env = gym.make(meta["env_id"], terrain="flat", **meta["env_kwargs"])
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (8,) and env.action_space.contains(action)
+
+    if algo == "ppo":  # one evaluation through the other CLI is enough for both algorithms
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "bert_gym.cli",
+                "evaluate",
+                "--policy",
+                str(out / "model.zip"),
+                "--suite",
+                "smoke",
+                "--time-limit",
+                "2",
+                "--out",
+                str(tmp_path / "eval"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert result.returncode == 0, result.stderr[-2000:]
+        summary = json.loads((tmp_path / "eval" / "summary.json").read_text())
+        assert summary
+
+
+def test_residual_policy_starts_at_zero_and_plain_policy_at_the_standing_pose() -> None:
+    for residual, env_id in ((True, "BertCrawlResidual-v0"), (False, "BertCrawl-v0")):
+        vec = train.make_vec_env(env_id, train.env_kwargs_for(residual, 1.0), "smoke", 1, 0)
+        try:
+            for algo in ("ppo", "sac"):
+                model = train.build_model(
+                    algo, vec, residual, 0, {"learning_starts": 0} if algo == "sac" else None
+                )
+                obs = vec.reset()
+                action, _ = model.predict(obs, deterministic=True)
+                target = np.zeros(8) if residual else train._standing_command()
+                np.testing.assert_allclose(action[0], target, atol=2e-3)
+        finally:
+            vec.close()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--timesteps", "0"], "--timesteps"),
+        (["--suite", "nope"], "unknown terrain suite"),
+        (["--hp", "not json"], "--hp"),
+        (["--hp", '{"bogus": 1}'], "unknown ppo setting"),
+        (["--algo", "dqn"], "invalid choice"),
+        (["--envs", "0"], "--envs"),
+    ],
+)
+def test_bad_arguments_fail_with_one_line(argv, message, tmp_path, capsys) -> None:
+    try:
+        code = cli.main(["train", "--out", str(tmp_path / "x"), *argv])
+    except SystemExit as exit_:  # argparse's own errors
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_USAGE
+    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
