@@ -429,17 +429,19 @@ class BertCrawlEnv(MujocoEnv):
         obs = self._get_obs()
         x = float(self.data.qpos[self._root_qpos])
         rpy = self._trunk_rpy()
+        ground = self._terrain_under_trunk()
+        clearance = self.data.qpos[self._root_qpos + 2] - ground - 0.5 * robot.TRUNK_SIZE[2]
         terminated = (
             self._trunk_on_ground()
             or max(abs(rpy[0]), abs(rpy[1])) > self._max_tilt
-            or self._trunk_clearance() < _MIN_TRUNK_CLEARANCE
+            or clearance < _MIN_TRUNK_CLEARANCE
         )
         terms = self._reward_terms(x, rpy, a, terminated)
         self._x_prev = x
         self._prev_action = a
         self._last_obs = obs
         truncated = (not terminated) and self.data.time >= self._time_limit - 1e-9
-        info = self._get_info(terms, physics_warning=physics_warning)
+        info = self._get_info(terms, physics_warning=physics_warning, rpy=rpy, ground=ground)
         if self.render_mode == "human":
             self.render()
         return obs.copy(), float(sum(terms.values())), bool(terminated), bool(truncated), info
@@ -453,7 +455,7 @@ class BertCrawlEnv(MujocoEnv):
 
     # --- readings ---------------------------------------------------------------------------
     def _read_warnings(self) -> np.ndarray:
-        return np.array([w.number for w in self.data.warning], dtype=np.int64)
+        return np.array(self.data.warning.number, dtype=np.int64)  # vectorised view, ~1 us
 
     def _trunk_rpy(self) -> np.ndarray:
         """Roll, pitch (Tab. 2.1: R = R_z(yaw) R_x(roll) R_y(pitch)) and yaw of the trunk, rad."""
@@ -488,10 +490,12 @@ class BertCrawlEnv(MujocoEnv):
         obs = np.concatenate([theta, q, dq, imu, task, [self._command]]).astype(np.float32)
         return np.clip(obs, self.observation_space.low, self.observation_space.high)
 
-    def _trunk_clearance(self) -> float:
-        """Height of the trunk's centre above the terrain under it, minus its half thickness, m."""
-        x, y, z = self.data.qpos[self._root_qpos : self._root_qpos + 3]
-        return float(z - self._heightmap.height_at(x, y)) - 0.5 * robot.TRUNK_SIZE[2]
+    def _terrain_under_trunk(self) -> float:
+        """Terrain height under the trunk's centre, m (0 if the state is not finite)."""
+        x, y = self.data.qpos[self._root_qpos : self._root_qpos + 2]
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return 0.0
+        return float(self._heightmap.height_at(x, y))
 
     def _trunk_on_ground(self) -> bool:
         geoms = self.data.contact.geom[: self.data.ncon]
@@ -524,7 +528,12 @@ class BertCrawlEnv(MujocoEnv):
         return kinematics.stability_margin(cog[:2], points[in_contact, :2])
 
     def _get_info(
-        self, terms: dict[str, float], physics_warning: bool, diverged: bool = False
+        self,
+        terms: dict[str, float],
+        physics_warning: bool,
+        diverged: bool = False,
+        rpy: np.ndarray | None = None,
+        ground: float | None = None,
     ) -> dict[str, Any]:
         pos = self.data.qpos[self._root_qpos : self._root_qpos + 3].copy()
         if diverged:
@@ -535,10 +544,8 @@ class BertCrawlEnv(MujocoEnv):
         else:
             in_contact, forces, points = self.foot_contacts()
             margin = self.true_stability_margin(in_contact, points)
-            rpy = self._trunk_rpy()
-        ground = (
-            float(self._heightmap.height_at(pos[0], pos[1])) if np.all(np.isfinite(pos)) else 0.0
-        )
+            rpy = self._trunk_rpy() if rpy is None else rpy
+        ground = self._terrain_under_trunk() if ground is None else ground
         info: dict[str, Any] = {
             "trunk_position": pos,
             "trunk_rpy": rpy,
