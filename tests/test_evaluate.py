@@ -247,3 +247,14 @@ def test_bad_arguments_one_line_error(tmp_path: Path, args: list[str], message: 
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr
     assert message in lines[0]
+
+
+def test_video_writes_a_readable_mp4(tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    summary = ev.evaluate(SUITE, time_limit=2.0, workers=1, out=tmp_path, plots=False, video=True)
+    videos = [e["video"] for e in summary["episodes"] if e["video"]]
+    assert len(videos) == 1  # the first episode only
+    frames = iio.imread(tmp_path / videos[0])
+    assert frames.ndim == 4 and frames.shape[0] >= 2 and frames.shape[-1] == 3
+    assert frames.std() > 5  # a picture, not a blank frame
