@@ -201,7 +201,7 @@ def test_sims_4_5_walk_over_unknown_obstacles(entry: str, seconds: float) -> Non
 
     out = walk(terrains.suite_entry(entry), seconds)
     assert not out.terminated and out.error == Error.NONE
-    assert out.distance >= 0.3 * seconds / 120.0 - 0.02 * (seconds < 120.0)
+    assert out.distance >= 0.3 * seconds / 120.0  # 0.3 m per 120 s, as on flat ground
     if entry == "thesis_sim4_uneven":
         assert out.margins.min() >= 0.02
 
