@@ -2,14 +2,14 @@
 
     python benchmarks/bench.py [--quick] [--steps 1500] [--rounds 3]
 
-See :mod:`policies.bench` for what is measured.
+See :mod:`policies.evaluation.bench` for what is measured.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from policies import bench
+from policies.evaluation import bench
 
 
 def main() -> int:

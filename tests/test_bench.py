@@ -28,7 +28,7 @@ def _run(*cmd: str) -> subprocess.CompletedProcess:
 
 
 def test_cli_bench_quick_prints_all_fields() -> None:
-    proc = _run(sys.executable, "-m", "bert_gym.cli", "bench", "--quick")
+    proc = _run(sys.executable, "-m", "policies.cli", "bench", "--quick")
     assert proc.returncode == 0, proc.stderr
     for field in FIELDS:
         assert field in proc.stdout, field
@@ -40,6 +40,6 @@ def test_benchmark_script_and_bad_input() -> None:
     proc = _run(sys.executable, script, "--steps", "20", "--rounds", "1")
     assert proc.returncode == 0, proc.stderr
     assert "expert tick" in proc.stdout
-    bad = _run(sys.executable, "-m", "bert_gym.cli", "bench", "--rounds", "0")
+    bad = _run(sys.executable, "-m", "policies.cli", "bench", "--rounds", "0")
     assert bad.returncode == 2
     assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.stderr

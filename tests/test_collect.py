@@ -14,8 +14,8 @@ import minari
 import numpy as np
 import pytest
 
-from bert_gym import cli
-from policies import bc, collect, train
+from policies import cli
+from policies.learning import bc, collect, train
 
 DATASET = "bert/crawl-smoke/expert-v0"
 EPISODES = 3
@@ -119,7 +119,7 @@ def test_interrupted_collection_leaves_no_dataset(tmp_path: Path, sig, monkeypat
             [
                 sys.executable,
                 "-m",
-                "bert_gym.cli",
+                "policies.cli",
                 "collect",
                 "--suite",
                 "smoke",

@@ -13,7 +13,7 @@ from typing import Any
 import jsonschema
 import pytest
 
-from policies import evaluate as ev
+from policies.evaluation import evaluate as ev
 
 TIME_LIMIT = 10.0  # s of simulated time per test episode
 SUITE = "smoke"  # two terrains: flat and 5 mm tiles
@@ -22,7 +22,7 @@ N_TERRAINS = 2
 
 def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "bert_gym.cli", *args],
+        [sys.executable, "-m", "policies.cli", *args],
         capture_output=True,
         text=True,
         cwd=cwd,

@@ -10,8 +10,8 @@ import pytest
 
 from bert_gym import kinematics as kin
 from bert_gym import robot
-from policies import equilibrium as ve
-from policies import planner, workspace
+from policies.crawl import equilibrium as ve
+from policies.crawl import planner, workspace
 
 
 def rectangle_feet() -> np.ndarray:

@@ -11,9 +11,9 @@ import pytest
 import bert_gym  # noqa: F401
 from bert_gym import robot
 from policies import CrawlController, CrawlPolicy, Error, GaitParams, Phase
-from policies import equilibrium as ve
-from policies.hermite import hermite_coefficients, quintic, quintic_derivatives
-from policies.rollout import Trajectory, run_episode
+from policies.crawl import equilibrium as ve
+from policies.crawl.hermite import hermite_coefficients, quintic, quintic_derivatives
+from policies.harness import Trajectory, run_episode
 
 WEIGHT = robot.M_TOTAL * robot.GRAVITY
 

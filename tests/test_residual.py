@@ -13,8 +13,8 @@ from gymnasium.utils.env_checker import check_env
 import bert_gym  # noqa: F401  (registers the envs)
 import terrains
 from bert_gym import observation
-from policies.residual import N_PHASES, ResidualCrawlWrapper, make_residual_env
-from policies.rollout import run_episode
+from policies.harness import run_episode
+from policies.learning.residual import N_PHASES, ResidualCrawlWrapper, make_residual_env
 
 TERRAIN = {"kind": "tiles", "seed": 5, "max_height": 0.005, "tile_size": 0.1}
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import terrains
+from policies.terrain_cli import terrain_command
 from terrains import generators
-from terrains.cli import terrain_command
 from terrains.heightmap import grid_xs, grid_ys, pad_mask
 
 RANDOM_KINDS = ("tiles", "noise")

@@ -12,8 +12,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from bert_gym import cli
-from policies import train
+from policies import cli
+from policies.learning import train
 
 TINY = {
     "ppo": {"n_steps": 256, "batch_size": 128, "n_epochs": 1, "net_arch": [16]},
@@ -79,7 +79,7 @@ def test_short_run_trains_saves_loads_predicts_and_evaluates(algo: str, tmp_path
             [
                 sys.executable,
                 "-m",
-                "bert_gym.cli",
+                "policies.cli",
                 "evaluate",
                 "--policy",
                 str(out / "model.zip"),

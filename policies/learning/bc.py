@@ -1,6 +1,7 @@
-"""Behavioural cloning of the thesis controller from a Minari dataset (:mod:`policies.collect`).
+"""Behavioural cloning of the thesis controller from a Minari dataset
+(:mod:`policies.learning.collect`).
 
-    from policies import bc
+    from policies.learning import bc
     model = bc.train_bc("bert/crawl-rough/expert-v0", epochs=30)
     bc.save_bc(model, "runs/bc/model")           # runs/bc/model.zip + model.json
     action, _ = model.predict(obs, deterministic=True)
@@ -124,7 +125,7 @@ def train_bc(dataset_id: str, seed: int = 0, **overrides: Any):
 
 def save_bc(model, path: str | Path) -> Path:
     """Save the cloned policy as ``path.zip`` + sidecar for ``bert-crawl evaluate --policy``."""
-    from policies.train import PLAIN_ENV, save_model
+    from policies.learning.train import PLAIN_ENV, save_model
 
     kwargs = {"time_limit": float(getattr(model, "bc_time_limit", 120.0))}
     return save_model(model, Path(path), "ppo", PLAIN_ENV, kwargs)

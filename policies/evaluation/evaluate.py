@@ -8,7 +8,7 @@ and plots.
 
 For every terrain spec of the suite and every episode it builds
 ``gym.make(env_id, terrain=spec, time_limit=..., **env_kwargs)``, runs the policy with
-:func:`policies.rollout.run_episode` until the goal distance is reached (or a fall, a controller
+:func:`policies.harness.run_episode` until the goal distance is reached (or a fall, a controller
 stop, the time limit), and records the outcome. Episode seeds derive from ``--seed``, the terrain
 index and the episode index (:func:`episode_seed`), so every record in ``summary.json`` holds
 what it takes to replay it (:func:`replay`). Results are appended to ``episodes.jsonl`` as they
@@ -43,8 +43,8 @@ from typing import Any
 import numpy as np
 
 import terrains
-from policies.gait import Error, Phase
-from policies.rollout import Trajectory, run_episode
+from policies.crawl.gait import Error, Phase
+from policies.harness import Trajectory, run_episode
 
 SCHEMA_VERSION = 1  # of summary.json; bump on incompatible changes
 DEFAULT_SUITE = "thesis"  # the thesis' flat, uneven, rough and step cases (5 terrains)
@@ -657,7 +657,7 @@ def _processes(tasks: list[EpisodeTask], workers: int, out: Path) -> Iterator[Ep
         marked = [dataclasses.replace(t, marker_dir=str(marker_dir)) for t in pending]
         broken: list[EpisodeTask] = []
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["policies.evaluate"])  # workers start with it imported
+        ctx.set_forkserver_preload(["policies.evaluation.evaluate"])  # workers start with it imported
         with ProcessPoolExecutor(
             max_workers=workers,
             mp_context=ctx,
@@ -851,7 +851,7 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
 
 def write_outputs(summary: dict[str, Any], out: Path) -> list[Path]:
     """PNG plots and ``report.md`` from ``summary`` and the saved trajectories; their paths."""
-    from policies import plots
+    from policies.evaluation import plots
 
     paths: list[Path] = []
     plot_dir = out / "plots"

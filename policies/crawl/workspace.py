@@ -1,12 +1,12 @@
 """Workspace analysis: the largest stability margin Bert's crawl can keep at every lift-off.
 
 From the kinematics and the joint limits alone (thesis §4.3, Tab. 4.1, Alg. 3), for each step
-length and body height, the gait of :func:`policies.planner.simulate_gait` is run on flat ground
-for several cycles and the largest ``SM_threshold`` that stays feasible at every lift-off is
-found by bisection. The controller's defaults (``GaitParams.step_length``, ``sm_threshold``)
+length and body height, the gait of :func:`policies.crawl.planner.simulate_gait` is run on flat
+ground for several cycles and the largest ``SM_threshold`` that stays feasible at every
+lift-off is found by bisection. The controller's defaults (``GaitParams.step_length``, ``sm_threshold``)
 come from this map::
 
-    python -m policies.workspace --out docs/img/workspace.png
+    python -m policies.crawl.workspace --out docs/img/workspace.png
 
 Trunk roll is not used: with planar legs and sticking feet it moves the CoG sideways by
 ``z_b sin(roll)`` but also loads the roll mode that DESIGN's probe found lightly damped; the
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from policies import planner
+from policies.crawl import planner
 
 MIDDLE = None  # body-height policy "middle of Alg. 3's band" (the thesis' choice)
 
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=None, help="also write the map as JSON")
     parser.add_argument("--cycles", type=int, default=6, help="gait cycles per evaluation")
     args = parser.parse_args(argv)
-    from policies.gait import GaitParams
+    from policies.crawl.gait import GaitParams
 
     defaults = GaitParams()
     steps = [0.02, 0.03, 0.04, 0.05, 0.06, 0.07]

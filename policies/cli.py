@@ -18,15 +18,18 @@ import argparse
 import importlib
 import sys
 
-EXIT_USAGE = 2
+from policies.usage import EXIT_USAGE
 
 # name -> (module providing add_arguments/run, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "evaluate": ("policies.evaluate", "run a policy over a terrain suite: table, JSON, plots"),
-    "bench": ("policies.bench", "benchmark env, expert and terrain regeneration speed"),
-    "collect": ("policies.collect", "write a Minari dataset of expert episodes"),
-    "train": ("policies.train", "train a residual or plain policy with stable-baselines3"),
-    "terrain": ("terrains.cli", "render a terrain kind, suite entry or suite to PNG"),
+    "evaluate": (
+        "policies.evaluation.evaluate",
+        "run a policy over a terrain suite: table, JSON, plots",
+    ),
+    "bench": ("policies.evaluation.bench", "benchmark env, expert and terrain regeneration speed"),
+    "collect": ("policies.learning.collect", "write a Minari dataset of expert episodes"),
+    "train": ("policies.learning.train", "train a residual or plain policy with stable-baselines3"),
+    "terrain": ("policies.terrain_cli", "render a terrain kind, suite entry or suite to PNG"),
 }
 
 

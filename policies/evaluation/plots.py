@@ -1,11 +1,11 @@
 """Figures of an episode like the thesis' Figs. 5.4-5.6, and a bar chart across terrains.
 
-    from policies import plots
+    from policies.evaluation import plots
     plots.plot_task_coordinates(traj, "task.png")     # x_b, z_b, roll, pitch, d_i over time
     plots.plot_joint_angles(traj, "joints.png")       # q and theta per leg over time
     plots.plot_margins(traj, "margins.png")           # true SM at every lift-off
 
-``traj`` is a :class:`policies.rollout.Trajectory`. Every function draws on its own
+``traj`` is a :class:`policies.harness.Trajectory`. Every function draws on its own
 :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot, no global state), writes a PNG
 to ``path`` and returns the figure, so that notebooks can show it as well.
 """
@@ -21,7 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from bert_gym import robot
-from policies.rollout import Trajectory
+from policies.harness import Trajectory
 
 DPI = 110  # dots per inch of the PNGs
 SM_THRESHOLD = 0.03  # m, the thesis' SM_threshold (§4.4.4), drawn as a reference line

@@ -14,12 +14,10 @@ import argparse
 import sys
 from typing import Any, NoReturn
 
+from policies.usage import EXIT_OK, EXIT_USAGE
 from terrains.generators import KINDS
 from terrains.render import render_image, render_suite
 from terrains.suites import SUITES, suite_entry
-
-EXIT_OK = 0  # picture written
-EXIT_USAGE = 2  # bad input: one-line message on stderr
 
 
 class _UsageError(Exception):

@@ -1,6 +1,6 @@
 """The README's figures: the expert in BertCrawl-v0, drawn like the thesis' Figs. 5.4-5.6.
 
-    python -m policies.figures [--out docs/img] [--seconds 60]
+    python -m policies.evaluation.figures [--out docs/img] [--seconds 60]
 
 Runs the thesis controller on flat ground (Sim. 3) and on the unknown tiles of Sim. 5, and
 writes for each the trunk task coordinates, the joint and motor angles, the true stability
@@ -15,8 +15,8 @@ from pathlib import Path
 import gymnasium as gym
 
 import terrains
-from policies import plots
-from policies.rollout import run_episode
+from policies.evaluation import plots
+from policies.harness import run_episode
 
 CASES: dict[str, str | dict] = {
     "sim3_flat": "flat",

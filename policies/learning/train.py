@@ -5,14 +5,14 @@
 
 **Environments.** ``--residual`` (default): ``BertCrawlResidual-v0`` (the thesis controller
 inside, a normalised residual in [-1, 1]^8 scaled by ``--residual-scale`` rad, the expert's
-action and phase in the observation; :mod:`policies.residual`). ``--no-residual``: plain
+action and phase in the observation; :mod:`policies.learning.residual`). ``--no-residual``: plain
 ``BertCrawl-v0``, the policy outputs the desired motor angles in rad directly. That action box
 is not normalised, but it spans only about ±3 rad (O(1), what SB3's Gaussian handles); instead
 of rescaling it (a policy that could then not be evaluated on ``BertCrawl-v0`` as it is), the
 Gaussian's mean is initialised at the standing pose (bias of the last layer, zero weights) with
 a small std, so the untrained policy stands rather than collapses. For SAC the tanh-squashed
 mean is initialised at the same pose. Either way, each episode's terrain is drawn from
-``--suite`` with a fresh terrain seed (:class:`policies.residual.SuiteTerrainWrapper`); the
+``--suite`` with a fresh terrain seed (:class:`bert_gym.wrappers.SuiteTerrainWrapper`); the
 suite's own seeded entries stay held out for the final evaluation. ``--curriculum`` raises the
 suite's difficulty ceiling linearly from 0.25 to 1 over the first 60 % of the steps.
 
@@ -51,7 +51,7 @@ import numpy as np
 
 import terrains
 from bert_gym import model as bert_model
-from bert_gym.cli import EXIT_USAGE
+from policies.usage import EXIT_USAGE
 
 ALGOS = ("ppo", "sac")
 RESIDUAL_ENV = "BertCrawlResidual-v0"
@@ -109,7 +109,7 @@ def make_env_fn(
 
     def thunk() -> gym.Env:
         import bert_gym  # noqa: F401  (registers the ids in a fresh subprocess)
-        from policies.residual import make_suite_env
+        from bert_gym.wrappers import make_suite_env
 
         if env_id == RESIDUAL_ENV:
             return gym.make(
@@ -258,11 +258,11 @@ def evaluate_on_suite(
     seed: int = 0,
 ) -> list[dict[str, Any]]:
     """Run ``policy`` (an SB3 model, or None for the expert on plain BertCrawl-v0) once on each
-    suite entry with :func:`policies.rollout.run_episode`; one row per entry. A quick check for
+    suite entry with :func:`policies.harness.run_episode`; one row per entry. A quick check for
     the end of training: *success* here means the time limit was reached without a fall and
     with forward progress (``bert-crawl evaluate`` uses a goal distance instead)."""
     import bert_gym  # noqa: F401
-    from policies.rollout import run_episode
+    from policies.harness import run_episode
 
     rows = []
     for entry in entries:

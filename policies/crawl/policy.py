@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from bert_gym import observation
-from policies.gait import CrawlController, GaitParams, Telemetry
+from policies.crawl.gait import CrawlController, GaitParams, Telemetry
 
 
 class CrawlPolicy:
@@ -22,7 +22,7 @@ class CrawlPolicy:
     controllers of environments that just reset. The returned state is that same list, updated
     in place. Telemetry of the last call: :attr:`telemetry` (one :class:`Telemetry` per env).
 
-    Keyword arguments override :class:`policies.gait.GaitParams` (thesis defaults, e.g.
+    Keyword arguments override :class:`policies.crawl.gait.GaitParams` (thesis defaults, e.g.
     ``sm_threshold=0.03`` m); ``actuation="ideal"`` drops the servo-compliance correction for
     ``BertCrawl-v0(actuation="ideal")``.
     """

@@ -1,7 +1,8 @@
 """Step planner of thesis ch. 4: gait sequence, stability-margin target and body-height limits.
 
-Pure numpy on :mod:`bert_gym.kinematics` and :mod:`policies.equilibrium`; shared by the walking
-controller (:mod:`policies.gait`) and the workspace analysis (``benchmarks/workspace.py``).
+Pure numpy on :mod:`bert_gym.kinematics` and :mod:`policies.crawl.equilibrium`; shared by the
+walking controller (:mod:`policies.crawl.gait`) and the workspace analysis
+(:mod:`policies.crawl.workspace`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot
-from policies import equilibrium as ve
+from policies.crawl import equilibrium as ve
 
 FR, FL, RL, RR = range(4)
 GAIT_SEQUENCE: tuple[int, ...] = (RR, FR, RL, FL)  # §4.2: Rr - Fr - Rl - Fl
@@ -40,7 +41,7 @@ def cog_of(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Centre of gravity (3, m in F) and foot centres (4, 3) with the trunk at ``pose`` and the
     feet anchored at ``feet``; with ``anchor_psi`` the feet roll as the legs move (§ rolling in
-    :mod:`policies.equilibrium`)."""
+    :mod:`policies.crawl.equilibrium`)."""
     rolling = None if anchor_psi is None else np.ones(robot.N_LEGS, dtype=bool)
     q, body, centres, _ = ve.place_legs(pose, feet, anchor_psi, rolling)
     cog = body + kin.trunk_rotation(pose.roll, pose.pitch) @ kin.center_of_mass_body(q)
@@ -229,7 +230,7 @@ def landing_offsets(
     if steps is None:
         raise ValueError(
             f"no periodic gait with step_length {step_length} m and sm_threshold "
-            f"{sm_threshold} m within Bert's joint limits (see python -m policies.workspace)"
+            f"{sm_threshold} m within Bert's joint limits (see python -m policies.crawl.workspace)"
         )
     last = {s.leg: s.landing_offset for s in steps[-robot.N_LEGS :]}
     return tuple(last[i] for i in range(robot.N_LEGS))
@@ -256,5 +257,6 @@ def feasible_landing_offsets(
         return offsets, float(level)
     raise ValueError(
         f"no periodic gait with step_length {step_length} m for any margin in "
-        f"[{sm_min}, {sm_threshold}] m within Bert's joint limits (python -m policies.workspace)"
+        f"[{sm_min}, {sm_threshold}] m within Bert's joint limits "
+        "(python -m policies.crawl.workspace)"
     )

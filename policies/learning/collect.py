@@ -7,7 +7,7 @@
     env = dataset.recover_environment()          # BertCrawl-v0 with the suite's terrains
 
 **Environment.** The dataset's env spec is ``BertCrawlSuite-v0`` with entry point
-:func:`policies.residual.make_suite_env` and kwargs ``{"terrain_suite": SUITE,
+:func:`policies.learning.residual.make_suite_env` and kwargs ``{"terrain_suite": SUITE,
 "resample_terrain_seed": True, "time_limit": S}``: plain BertCrawl-v0 (actions = desired motor
 angles, rad) whose terrain is one suite entry per episode. Episode ``i`` is reset with seed
 ``seed + i`` and ``options={"terrain_index": i % len(suite)}`` (both stored in the episode
@@ -47,10 +47,10 @@ from typing import Any
 import numpy as np
 
 import terrains
-from bert_gym.cli import EXIT_USAGE
+from policies.usage import EXIT_USAGE
 
 SUITE_ENV_ID = "BertCrawlSuite-v0"  # id of the dataset's env spec (not in gym's registry)
-SUITE_ENTRY_POINT = "policies.residual:make_suite_env"
+SUITE_ENTRY_POINT = "bert_gym.wrappers:make_suite_env"
 ALGORITHM_NAME = "CrawlPolicy (thesis controller, Federigi 2017)"
 
 
@@ -74,7 +74,7 @@ def collect_episode(job: tuple[dict[str, Any], int, int]) -> dict[str, Any]:
     arrays of a :class:`minari.data_collector.EpisodeBuffer` plus the terrain spec."""
     import gymnasium as gym
 
-    from policies.policy import CrawlPolicy
+    from policies.crawl.policy import CrawlPolicy
 
     env_kwargs, seed, index = job
     spec = env_spec_for(env_kwargs["terrain_suite"], env_kwargs["time_limit"])

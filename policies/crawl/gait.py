@@ -20,9 +20,9 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import observation, robot
-from policies import equilibrium as ve
-from policies import planner
-from policies.hermite import quintic
+from policies.crawl import equilibrium as ve
+from policies.crawl import planner
+from policies.crawl.hermite import quintic
 
 _STRUCT = observation.STRUCTURE
 _ALL = np.ones(robot.N_LEGS, dtype=bool)
@@ -430,7 +430,7 @@ class CrawlController:
         """Step (§4.4.6): switch to three contacts (the leg carries nothing now, Fig. 4.20) and
         plan the swing: up by ``step_height``, forward to where the periodic gait of
         ``step_length`` puts this foot relative to its shoulder (Fig. 4.22 with one S per leg,
-        :func:`policies.planner.landing_offsets`), down to the lift-off height, then on
+        :func:`policies.crawl.planner.landing_offsets`), down to the lift-off height, then on
         downwards until contact."""
         leg = self._selected
         assert self._last is not None

@@ -3,7 +3,8 @@
 One episode gives a :class:`Trajectory`: time, the controller's phase, the task coordinates
 (measured from the observation and desired by the controller), joint and motor angles, contact
 forces, the true stability margin at every lift-off (Def. 4.3, Figs. 5.6, 5.9, 5.13) and the
-episode's outcome. Used by the tests, the figure script (:mod:`policies.plots`) and evaluation.
+episode's outcome. Used by the tests, the figure script (:mod:`policies.evaluation.plots`) and
+evaluation.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ import numpy as np
 
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from bert_gym import observation
-from policies.gait import Phase
-from policies.policy import CrawlPolicy
+from policies.crawl.gait import Phase
+from policies.crawl.policy import CrawlPolicy
 
 LIFTOFF_DEBOUNCE = 0.1  # s a foot must stay off the ground for its lift-off to count
 

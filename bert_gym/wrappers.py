@@ -1,0 +1,114 @@
+"""Env wrappers of BertCrawl-v0 that need no controller.
+
+:class:`SuiteTerrainWrapper` draws a terrain from a :func:`terrains.suite` per episode, from the
+episode's RNG: it writes the height map through the base env's public
+:meth:`~bert_gym.env.BertCrawlEnv.set_heightfield` *before* the base reset, with the base env
+built with ``fixed_terrain=True`` so that its reset keeps that map. The initial state and the
+reset ``info`` are therefore computed on the chosen terrain. ``BertCrawlSuite-v0`` is
+:func:`make_suite_env`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import terrains
+from bert_gym.env import BertCrawlEnv
+
+
+def _difficulty(entry: dict[str, Any]) -> float:
+    """Difficulty of a suite entry in [0, 1]; entries without one (flat ground) count as 0."""
+    return float(entry.get("difficulty", 0.0))
+
+
+class SuiteTerrainWrapper(gym.Wrapper):
+    """Draw each episode's terrain from a terrain suite (uniformly among the entries whose
+    difficulty is at most ``max_difficulty``), from the wrapper's RNG seeded at ``reset(seed)``.
+
+    ``resample_seed=True`` keeps each entry's kind and parameters but draws a fresh terrain
+    seed per episode (training), so the suite's own seeded entries stay held out for evaluation;
+    ``False`` uses the entries as they are. :meth:`set_max_difficulty` moves a curriculum on
+    (callable through ``VecEnv.env_method``). ``reset(options={"terrain_index": i})`` takes
+    entry ``i`` of the suite instead (whatever the ceiling), e.g. to cover a suite evenly when
+    collecting data. The chosen spec is ``info["terrain"]``.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        suite: str | Sequence[dict[str, Any]],
+        resample_seed: bool = True,
+        max_difficulty: float = 1.0,
+    ) -> None:
+        super().__init__(env)
+        if not isinstance(env.unwrapped, BertCrawlEnv):
+            raise ValueError("SuiteTerrainWrapper needs a BertCrawl-v0 environment inside")
+        self._entries = (
+            terrains.suite(suite) if isinstance(suite, str) else [dict(e) for e in suite]
+        )
+        if not self._entries:
+            raise ValueError("terrain suite is empty")
+        if not isinstance(resample_seed, bool):
+            raise ValueError(f"resample_seed must be a bool, got {resample_seed!r}")
+        self._resample = resample_seed
+        self._rng = np.random.default_rng()
+        self.set_max_difficulty(max_difficulty)
+
+    def set_max_difficulty(self, max_difficulty: float) -> None:
+        """Allow only entries with difficulty <= ``max_difficulty`` (in [0, 1]) from now on."""
+        if not isinstance(max_difficulty, int | float) or not 0.0 <= max_difficulty <= 1.0:
+            raise ValueError(f"max_difficulty must be a number in [0, 1], got {max_difficulty!r}")
+        self._max_difficulty = float(max_difficulty)
+        self._allowed = [e for e in self._entries if _difficulty(e) <= self._max_difficulty + 1e-12]
+        if not self._allowed:  # always keep the easiest entries
+            easiest = min(_difficulty(e) for e in self._entries)
+            self._allowed = [e for e in self._entries if _difficulty(e) == easiest]
+
+    @property
+    def max_difficulty(self) -> float:
+        """The curriculum's current difficulty ceiling, in [0, 1]."""
+        return self._max_difficulty
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        options = dict(options or {})
+        index = options.pop("terrain_index", None)
+        if index is None:
+            spec = dict(self._allowed[int(self._rng.integers(len(self._allowed)))])
+        elif isinstance(index, int | np.integer) and 0 <= index < len(self._entries):
+            spec = dict(self._entries[int(index)])
+        else:
+            raise ValueError(
+                f"options['terrain_index'] must be an int in [0, {len(self._entries)}), "
+                f"got {index!r}"
+            )
+        if self._resample:
+            spec["seed"] = int(self._rng.integers(0, 2**31 - 1))
+        self.env.unwrapped.set_heightfield(terrains.from_spec(spec), spec)
+        return self.env.reset(seed=seed, options=options or None)
+
+
+def make_suite_env(
+    terrain_suite: str | None = None,
+    resample_terrain_seed: bool = True,
+    max_difficulty: float = 1.0,
+    **base_kwargs: Any,
+) -> gym.Env:
+    """``BertCrawlEnv(**base_kwargs)``, with a :class:`SuiteTerrainWrapper` if ``terrain_suite``
+    names a suite (then ``terrain`` and ``fixed_terrain`` must not be given)."""
+    if terrain_suite is None:
+        return BertCrawlEnv(**base_kwargs)
+    for clash in ("terrain", "fixed_terrain"):
+        if clash in base_kwargs:
+            raise ValueError(f"give either terrain_suite or {clash}, not both")
+    # validate the suite name before building the MuJoCo model
+    entries = terrains.suite(terrain_suite)
+    env = BertCrawlEnv(terrain=entries[0], fixed_terrain=True, **base_kwargs)
+    return SuiteTerrainWrapper(env, entries, resample_terrain_seed, max_difficulty)
