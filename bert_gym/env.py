@@ -12,7 +12,7 @@ from gymnasium import spaces
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 import terrains
-from bert_gym import kinematics, model, observation, robot
+from bert_gym import kinematics, model, observation, robot, terrain_boxes
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
 DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
@@ -139,9 +139,11 @@ class BertCrawlEnv(MujocoEnv):
     **Arguments** (all plain JSON values): ``terrain`` (kind name, dict with ``kind`` and
     parameters, or a :func:`terrains.suite` entry; default ``"flat"``), ``fixed_terrain``
     (keep the first episode's terrain for all resets), ``command_velocity`` (m/s in [-0.2,
-    0.2], default 0.01), ``control_frequency`` (Hz, must divide 2000, default 50),
-    ``actuation`` (``"sea"`` rotor + spring model, default; ``"ideal"`` position source
-    behind each spring), ``reward_weights`` (dict overriding the defaults),
+    0.2], default 0.01), ``control_frequency`` (Hz, must divide the physics rate, 1000 Hz
+    under the default ``physics``; default 50), ``actuation`` (``"sea"`` rotor + spring
+    model, default; ``"ideal"`` position source behind each spring), ``physics`` (numerical
+    preset of :data:`bert_gym.model.PHYSICS`: ``"fast"``, default, or ``"thesis"``;
+    docs/model.md), ``reward_weights`` (dict overriding the defaults),
     ``reset_noise_scale`` (rad, uniform noise on the initial motor angles, default 0.01),
     ``time_limit`` (s, default 120), ``max_tilt`` (rad, default 35°), ``render_mode``
     (``"human"``, ``"rgb_array"``, ``"depth_array"``), ``width``/``height`` (pixels),
@@ -159,6 +161,7 @@ class BertCrawlEnv(MujocoEnv):
         command_velocity: float = 0.01,
         control_frequency: float = DEFAULT_CONTROL_FREQUENCY,
         actuation: str = "sea",
+        physics: str = model.DEFAULT_PHYSICS,
         reward_weights: dict[str, float] | None = None,
         reset_noise_scale: float = 0.01,
         time_limit: float = DEFAULT_TIME_LIMIT,
@@ -174,6 +177,7 @@ class BertCrawlEnv(MujocoEnv):
             command_velocity=command_velocity,
             control_frequency=control_frequency,
             actuation=actuation,
+            physics=physics,
             reward_weights=copy.deepcopy(reward_weights),
             reset_noise_scale=reset_noise_scale,
             time_limit=time_limit,
@@ -194,11 +198,14 @@ class BertCrawlEnv(MujocoEnv):
         _check_number(
             "command_velocity", command_velocity, -observation.MAX_COMMAND, observation.MAX_COMMAND
         )
-        _check_number("control_frequency", control_frequency, 1.0, 1.0 / robot.TIMESTEP)
-        frame_skip = round(1.0 / (float(control_frequency) * robot.TIMESTEP))
-        if abs(frame_skip * float(control_frequency) * robot.TIMESTEP - 1.0) > 1e-9:
+        if physics not in model.PHYSICS:
+            raise ValueError(f"physics must be one of {tuple(model.PHYSICS)}, got {physics!r}")
+        timestep = model.PHYSICS[physics].timestep  # s
+        _check_number("control_frequency", control_frequency, 1.0, 1.0 / timestep)
+        frame_skip = round(1.0 / (float(control_frequency) * timestep))
+        if abs(frame_skip * float(control_frequency) * timestep - 1.0) > 1e-9:
             raise ValueError(
-                f"control_frequency must divide the physics rate {1 / robot.TIMESTEP:.0f} Hz "
+                f"control_frequency must divide the physics rate {1 / timestep:.0f} Hz "
                 f"(e.g. 25, 50, 100, 200), got {control_frequency!r}"
             )
         if actuation not in model.ACTUATIONS:
@@ -232,6 +239,7 @@ class BertCrawlEnv(MujocoEnv):
         self._fixed_terrain = fixed_terrain
         self._command = float(command_velocity)
         self._actuation = actuation
+        self._physics = physics
         self._weights = weights
         self._noise = float(reset_noise_scale)
         self._time_limit = float(time_limit)
@@ -270,7 +278,7 @@ class BertCrawlEnv(MujocoEnv):
 
     # --- construction helpers -------------------------------------------------------------
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        mj_model = model.build_model(self._actuation, self._grid)
+        mj_model = model.build_model(self._actuation, self._grid, physics_name=self._physics)
         mj_model.vis.global_.offwidth = max(mj_model.vis.global_.offwidth, self.width)
         mj_model.vis.global_.offheight = max(mj_model.vis.global_.offheight, self.height)
         return mj_model, mujoco.MjData(mj_model)
@@ -314,6 +322,8 @@ class BertCrawlEnv(MujocoEnv):
         self._trunk_geom = m.geom("trunk").id
         self._terrain_geom = m.geom("terrain").id
         self._hfield = m.hfield("terrain").id
+        pool = model.PHYSICS[self._physics].terrain_boxes
+        self._boxes = terrain_boxes.BoxTerrain(m, self._terrain_geom) if pool else None
         self._foot_geoms = np.array([m.geom(f"foot_{leg}").id for leg in legs])
         self._geom_to_foot = -np.ones(m.ngeom, dtype=int)
         self._geom_to_foot[self._foot_geoms] = np.arange(robot.N_LEGS)
@@ -365,6 +375,10 @@ class BertCrawlEnv(MujocoEnv):
             raise ValueError(f"terrain height range exceeds the heightfield's {span} m")
         self.model.hfield_data[:] = ((h - low) / span).ravel()
         self.model.geom_pos[self._terrain_geom, 2] = low
+        if self._boxes is not None:  # level patches as boxes: one contact per foot (model.md)
+            kind = None if spec is None else spec.get("kind")
+            flat = kind in terrain_boxes.PIECEWISE_FLAT_KINDS
+            self._boxes.place(h if flat else None, g.x_min, g.y_min, g.resolution)
         mujoco.mj_kinematics(self.model, self.data)  # geom_xpos of the moved hfield
         self._heightmap = heightmap
         self._terrain_used = dict(spec) if spec is not None else {"kind": "custom"}

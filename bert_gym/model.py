@@ -14,20 +14,25 @@ The model (see ``docs/model.md`` for every choice):
 * ``actuation="ideal"``: no rotors; a position actuator with ``kp = k`` on the hip and one on the
   tendon ``q2_<leg> = hip + knee`` (an ideal motor behind each spring);
 * a heightfield floor ``terrain`` whose elevation data the environment fills at reset;
-* contact as in thesis ch. 5: spring-damper ground, friction 0.3 (mapping in docs/model.md).
+* contact as in thesis ch. 5: a 1e6 N/m, 2000 N s/m spring-damper and friction 0.3 per contact
+  (:func:`contact_parameters`; derivation and measurements in docs/model.md);
+* numerical settings (timestep, cone, solver) from a named physics preset, :data:`PHYSICS`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
-from typing import Literal
+from types import MappingProxyType
+from typing import Final, Literal
 
 import mujoco
 import numpy as np
 
-from bert_gym import kinematics, robot
+from bert_gym import kinematics, robot, terrain_boxes
 
 Actuation = Literal["sea", "ideal"]
 ACTUATIONS: tuple[str, ...] = ("sea", "ideal")
@@ -119,20 +124,119 @@ def _camera_xyaxes(position: np.ndarray, target: np.ndarray) -> str:
     return _fmt(np.concatenate([right, up]))
 
 
-def contact_solref() -> tuple[float, float]:
-    """MuJoCo direct ``solref`` (-stiffness, -damping) per unit effective mass from the thesis'
-    1e6 N/m and 2000 N s/m ground (ch. 5), divided by the static load per foot, M/4."""
-    m = robot.CONTACT_EFFECTIVE_MASS
-    return (-robot.CONTACT_STIFFNESS / m, -robot.CONTACT_DAMPING / m)
+@dataclass(frozen=True)
+class Physics:
+    """Numerical settings of a physics preset; the physical contact law is the same in all.
+
+    ``timestep`` s; ``contact_mass`` kg, the numerical inertia each contact carries along its
+    normal (MuJoCo's regulariser, see :func:`contact_parameters`): it must grow with the
+    timestep for the 2000 N s/m damper to stay stable; ``cone`` MuJoCo's friction cone;
+    ``impratio`` friction-to-normal impedance ratio (friction creeps at ``F_t / (impratio *
+    CONTACT_DAMPING)`` m/s under a tangential load ``F_t`` below the cone); ``iterations``,
+    ``ls_iterations`` and ``tolerance`` of the Newton solver.
+    """
+
+    description: str
+    timestep: float
+    contact_mass: float
+    cone: Literal["elliptic", "pyramidal"] = "elliptic"
+    impratio: float = 100.0
+    iterations: int = 100
+    ls_iterations: int = 50
+    tolerance: float = 1e-8
+    terrain_boxes: bool = True  # piecewise-flat terrains as boxes (bert_gym.terrain_boxes)
 
 
-def robot_xml(actuation: Actuation = "sea", fixed_base: bool = False) -> str:
-    """The ``<mujoco>`` body of Bert (defaults, trunk, legs, tendons, actuators, sensors).
+PHYSICS: Final[Mapping[str, Physics]] = MappingProxyType(
+    {
+        "thesis": Physics(
+            description="the thesis' contact at the project's original 0.5 ms step, MuJoCo's "
+            "default solver settings, level terrain as boxes (one contact per foot)",
+            timestep=0.0005,
+            contact_mass=1.0,
+            terrain_boxes=True,
+        ),
+        "fast": Physics(
+            description="the same contact law at 1 ms (the largest step that leaves the "
+            "expert's walk unchanged, docs/model.md)",
+            timestep=0.001,
+            contact_mass=1.75,
+            terrain_boxes=True,
+        ),
+    }
+)
+DEFAULT_PHYSICS: Final[str] = "fast"
+
+
+def physics(name: str) -> Physics:
+    """The preset ``name`` (one of :data:`PHYSICS`); ``ValueError`` names the choices."""
+    if name not in PHYSICS:
+        raise ValueError(f"physics must be one of {tuple(PHYSICS)}, got {name!r}")
+    return PHYSICS[name]
+
+
+def contact_parameters(inverse_mass: float, contact_mass: float) -> tuple[list[float], list[float]]:
+    """MuJoCo ``solref`` (direct form) and ``solimp`` that make a contact the thesis' ground.
+
+    MuJoCo's soft contact with a constant impedance ``d`` obeys, along the normal (penetration
+    ``r``, its rate ``v`` and acceleration ``a``; docs/model.md derives it from MuJoCo's
+    ``R f = a_ref - a``, ``R = (1 - d) / d * A``, ``a_ref = -(b v + k r)``):
+
+        f = K r + C v + M a,   K = s / ((1 - d) A),  C = c / ((1 - d) A),  M = d / ((1 - d) A)
+
+    with ``solref = (-s, -c)`` and ``A`` (1/kg) MuJoCo's approximate inverse inertia of the
+    contact, ``inverse_mass`` (``body_invweight0`` of the colliding body). So ``d`` is chosen
+    for the numerical contact mass ``M = contact_mass`` kg, then ``s`` and ``c`` for the
+    thesis' ``K = 1e6 N/m`` and ``C = 2000 N s/m`` (``robot.CONTACT_STIFFNESS``, ``_DAMPING``).
+    """
+    ma = contact_mass * inverse_mass
+    d = ma / (1.0 + ma)
+    scale = (1.0 - d) * inverse_mass
+    solref = [-robot.CONTACT_STIFFNESS * scale, -robot.CONTACT_DAMPING * scale]
+    solimp = [d, d, 0.001, 0.5, 2.0]
+    return solref, solimp
+
+
+@cache
+def _inverse_masses(actuation: Actuation, fixed_base: bool) -> dict[str, float]:
+    """MuJoCo's translational ``body_invweight0`` (1/kg) of every colliding body, by name."""
+    m = mujoco.MjModel.from_xml_string(
+        f"<mujoco>{_robot_xml(actuation, fixed_base, DEFAULT_PHYSICS, None)}</mujoco>"
+    )
+    names = ["trunk"] + [f"{part}_{leg}" for leg in robot.LEG_NAMES for part in ("thigh", "shank")]
+    return {name: float(m.body_invweight0[m.body(name).id, 0]) for name in names}
+
+
+def robot_xml(
+    actuation: Actuation = "sea", fixed_base: bool = False, physics_name: str = DEFAULT_PHYSICS
+) -> str:
+    """The ``<mujoco>`` body of Bert (options, defaults, trunk, legs, tendons, actuators,
+    sensors) under the physics preset ``physics_name``.
 
     ``fixed_base=True`` welds the trunk to the world at its home height (for servo tests).
+    Every colliding geom gets the contact of :func:`contact_parameters` for its own body.
     """
     if actuation not in ACTUATIONS:
         raise ValueError(f"actuation must be one of {ACTUATIONS}, got {actuation!r}")
+    physics(physics_name)
+    return _robot_xml(actuation, fixed_base, physics_name, _inverse_masses(actuation, fixed_base))
+
+
+def _robot_xml(
+    actuation: Actuation,
+    fixed_base: bool,
+    physics_name: str,
+    inverse_masses: dict[str, float] | None,
+) -> str:
+    """:func:`robot_xml`; without ``inverse_masses`` (the first pass) no contact parameters."""
+    preset = PHYSICS[physics_name]
+
+    def contact(body: str) -> str:
+        if inverse_masses is None:
+            return ""
+        solref, solimp = contact_parameters(inverse_masses[body], preset.contact_mass)
+        return f' solref="{_fmt(solref)}" solimp="{_fmt(solimp)}"'
+
     sea = actuation == "sea"
     pose = standing_pose()
     sx, sy, sz = robot.TRUNK_SIZE
@@ -142,7 +246,6 @@ def robot_xml(actuation: Actuation = "sea", fixed_base: bool = False) -> str:
         m_trunk / 12.0 * (sx**2 + sz**2),
         m_trunk / 12.0 * (sx**2 + sy**2),
     ]
-    solref = _fmt(contact_solref())
     r_leg = 0.007  # m, capsule radius of thigh and shank (visual and collision)
     l1, l2 = robot.L_THIGH, robot.L_SHANK
 
@@ -172,14 +275,16 @@ def robot_xml(actuation: Actuation = "sea", fixed_base: bool = False) -> str:
             f'        <joint name="hip_{leg}" class="output" range="{_fmt([lo, hi])}"/>\n'
             f'        <inertial pos="0 0 {-l1 / 2}" mass="{robot.M_THIGH}" '
             f'diaginertia="{seg_inertia(robot.M_THIGH, l1)}"/>\n'
-            f'        <geom name="thigh_{leg}" class="leg" fromto="0 0 0 0 0 {-l1}" size="{r_leg}"/>\n'
+            f'        <geom name="thigh_{leg}" class="leg" fromto="0 0 0 0 0 {-l1}" size="{r_leg}"'
+            f"{contact(f'thigh_{leg}')}/>\n"
             f'        <body name="shank_{leg}" pos="0 0 {-l1}">\n'
             f'          <joint name="knee_{leg}" class="output" range="{_fmt([kmin, kmax])}"/>\n'
             f'          <inertial pos="0 0 {-l2 / 2}" mass="{robot.M_SHANK}" '
             f'diaginertia="{seg_inertia(robot.M_SHANK, l2)}"/>\n'
             f'          <geom name="shank_{leg}" class="leg" fromto="0 0 0 0 0 {-l2 + robot.FOOT_RADIUS}" '
-            f'size="{r_leg * 0.8}"/>\n'
-            f'          <geom name="foot_{leg}" class="foot" pos="0 0 {-l2}" size="{robot.FOOT_RADIUS}"/>\n'
+            f'size="{r_leg * 0.8}"{contact(f"shank_{leg}")}/>\n'
+            f'          <geom name="foot_{leg}" class="foot" pos="0 0 {-l2}" size="{robot.FOOT_RADIUS}"'
+            f"{contact(f'shank_{leg}')}/>\n"
             f'          <site name="foot_{leg}" pos="0 0 {-l2}" size="0.004"/>\n'
             f"        </body>\n"
             f"      </body>\n"
@@ -238,12 +343,14 @@ def robot_xml(actuation: Actuation = "sea", fixed_base: bool = False) -> str:
         home_qpos += [pose.q[2 * i], pose.knee[i]]
     home_ctrl = pose.servo_command if sea else pose.theta
     return f"""  <compiler angle="radian" autolimits="true"/>
-  <option timestep="{robot.TIMESTEP}" integrator="implicitfast" cone="elliptic"/>
+  <option timestep="{preset.timestep}" integrator="implicitfast" cone="{preset.cone}"
+          impratio="{preset.impratio}" iterations="{preset.iterations}"
+          ls_iterations="{preset.ls_iterations}" tolerance="{preset.tolerance}"/>
   <default>
     <default class="bert">
       <joint type="hinge" axis="0 1 0"/>
       <geom contype="1" conaffinity="0" condim="3" friction="{robot.FRICTION} 0.005 0.0001"
-            solref="{solref}" solimp="0.99 0.99 0.001 0.5 2" group="3"/>
+            priority="1" group="3"/>
       <site group="4" rgba="1 0.3 0.1 1"/>
 {position_default}      <default class="rotor">
         <joint damping="{robot.SERVO_DAMPING:.10g}" armature="{robot.SERVO_ROTOR_INERTIA}"/>
@@ -255,7 +362,7 @@ def robot_xml(actuation: Actuation = "sea", fixed_base: bool = False) -> str:
         <geom type="capsule" rgba="0.25 0.27 0.30 1" group="2"/>
       </default>
       <default class="foot">
-        <geom type="sphere" rgba="0.1 0.1 0.1 1" group="2" priority="1"/>
+        <geom type="sphere" rgba="0.1 0.1 0.1 1" group="2"/>
       </default>
     </default>
     <default class="spring">
@@ -265,7 +372,7 @@ def robot_xml(actuation: Actuation = "sea", fixed_base: bool = False) -> str:
   <worldbody>
     <body name="trunk" pos="0 0 {body_z:.10g}" childclass="bert">
 {root}      <inertial pos="0 0 0" mass="{m_trunk:.10g}" diaginertia="{_fmt(inertia)}"/>
-      <geom name="trunk" type="box" size="{_fmt([sx / 2, sy / 2, sz / 2])}" rgba="0.80 0.82 0.85 1" group="2"/>
+      <geom name="trunk" type="box" size="{_fmt([sx / 2, sy / 2, sz / 2])}" rgba="0.80 0.82 0.85 1" group="2"{contact("trunk")}/>
       <site name="imu" pos="0 0 0" size="0.01"/>
       <camera name="track" mode="trackcom" pos="0.55 -0.75 0.25" xyaxes="{_camera_xyaxes(np.array([0.55, -0.75, 0.25]), np.array([0.0, 0.0, -0.05]))}"/>
       <camera name="side" mode="trackcom" pos="0 -0.9 0.0" xyaxes="1 0 0 0 0 1"/>
@@ -291,13 +398,17 @@ def scene_xml(
     actuation: Actuation = "sea",
     grid: HeightfieldGrid | None = None,
     fixed_base: bool = False,
+    physics_name: str = DEFAULT_PHYSICS,
 ) -> str:
     """Complete MJCF of Bert on the terrain heightfield (flat: every sample at height 0)."""
     grid = HeightfieldGrid() if grid is None else grid
     hx, hy = grid.half_size
     cx, cy = grid.center
+    boxes = ""
+    if physics(physics_name).terrain_boxes:  # a pool the environment places at reset
+        boxes = terrain_boxes.pool_xml(grid.x_min, grid.y_min, grid.resolution, grid.nx, grid.ny)
     return f"""<mujoco model="bert_scene">
-{robot_xml(actuation, fixed_base)}  <visual>
+{robot_xml(actuation, fixed_base, physics_name)}  <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.35 0.35 0.35" specular="0 0 0"/>
     <global offwidth="1280" offheight="960" azimuth="120" elevation="-20"/>
     <map znear="0.01" zfar="20"/>
@@ -312,9 +423,8 @@ def scene_xml(
   <worldbody>
     <light name="sun" pos="0 -1 3" dir="0 0.3 -1" directional="true" diffuse="0.5 0.5 0.5"/>
     <geom name="terrain" type="hfield" hfield="terrain" pos="{_fmt([cx, cy, 0.0])}"
-          material="ground" contype="0" conaffinity="1" condim="3" friction="{robot.FRICTION} 0.005 0.0001"
-          solref="{_fmt(contact_solref())}" solimp="0.99 0.99 0.001 0.5 2"/>
-  </worldbody>
+          material="ground" contype="0" conaffinity="1" condim="3"/>
+{boxes}  </worldbody>
 </mujoco>
 """
 
@@ -323,9 +433,11 @@ def build_model(
     actuation: Actuation = "sea",
     grid: HeightfieldGrid | None = None,
     fixed_base: bool = False,
+    physics_name: str = DEFAULT_PHYSICS,
 ) -> mujoco.MjModel:
-    """Compile the scene; the heightfield starts flat at height 0 (all samples 0)."""
-    return mujoco.MjModel.from_xml_string(scene_xml(actuation, grid, fixed_base))
+    """Compile the scene under the physics preset ``physics_name`` (:data:`PHYSICS`); the
+    heightfield starts flat at height 0 (all samples 0)."""
+    return mujoco.MjModel.from_xml_string(scene_xml(actuation, grid, fixed_base, physics_name))
 
 
 def export_assets(directory: Path | str = ASSETS_DIR) -> tuple[Path, Path]:

@@ -5,7 +5,7 @@ with its unit and its source. Sources:
 
 * thesis: Y. Federigi, *Balancing and Static Walking Control for a Compliantly Actuated
   Quadruped Exploiting System Inherent Elasticities*, DLR-IB-RM-OP-2017-229 (2017).
-* DESIGN: ``shared/DESIGN.md`` (servo and contact facts measured while planning).
+* DESIGN: the project's planning measurements (servo datasheet figures, a contact probe).
 * choice: a modelling decision of this project, explained in ``docs/model.md``.
 
 Conventions (thesis Tab. 2.1-2.2, checked against MuJoCo in ``tests/test_kinematics_sim.py``):
@@ -87,16 +87,14 @@ SERVO_KP: Final[float] = 40.0  # Nm/rad, servo position gain (choice: not publis
 SERVO_ROTOR_INERTIA: Final[float] = 2e-4  # kg m^2, reflected rotor inertia (choice)
 
 # --- contact, thesis ch. 5 ----------------------------------------------------------------------
-CONTACT_STIFFNESS: Final[float] = 1e6  # N/m, ground spring (thesis ch. 5)
-CONTACT_DAMPING: Final[float] = 2000.0  # N s/m, ground damper (thesis ch. 5)
+# The thesis' ground: a unilateral spring-damper per foot plus Coulomb friction. How MuJoCo's
+# solref/solimp are derived from these numbers: bert_gym.model.contact_parameters, docs/model.md.
+CONTACT_STIFFNESS: Final[float] = 1e6  # N/m, ground spring per foot (thesis ch. 5)
+CONTACT_DAMPING: Final[float] = 2000.0  # N s/m, ground damper per foot (thesis ch. 5)
 FRICTION: Final[float] = 0.3  # Coulomb friction coefficient (thesis ch. 5)
-# MuJoCo's direct solref is per unit effective mass (1/s^2, 1/s): we divide the thesis' N/m and
-# N s/m by the static load per foot, M_TOTAL / 4 (choice, docs/model.md).
-CONTACT_EFFECTIVE_MASS: Final[float] = M_TOTAL / N_LEGS  # kg
-TIMESTEP: Final[float] = 0.0005  # s (DESIGN: stable <= 0.7 ms with these contacts)
-# Initial overlap of feet and ground so that the contacts exist from the first step; the
-# static depth under M g / 4 is about 2e-7 m in the simulator (choice, docs/model.md).
-SPAWN_PENETRATION: Final[float] = 1e-7  # m
+# Initial overlap of feet and ground: the static depth of the thesis' spring under M g / 4, so
+# that the contacts exist from the first step and the robot starts near equilibrium, m (6.2e-6).
+SPAWN_PENETRATION: Final[float] = M_TOTAL * GRAVITY / N_LEGS / CONTACT_STIFFNESS
 
 # --- nominal stance (DESIGN, thesis ch. 6) ------------------------------------------------------
 NOMINAL_SHOULDER_HEIGHT: Final[float] = 0.12  # m, shoulders above the foot centres at reset

@@ -71,7 +71,7 @@ def test_exported_scene_compiles_to_the_built_model() -> None:
         "hfield_data",
     ):
         np.testing.assert_array_equal(getattr(loaded, field), getattr(built, field), field)
-    assert loaded.opt.timestep == built.opt.timestep == robot.TIMESTEP
+    assert loaded.opt.timestep == built.opt.timestep == bm.PHYSICS[bm.DEFAULT_PHYSICS].timestep
 
 
 @pytest.mark.parametrize("actuation", ["sea", "ideal"])
@@ -155,7 +155,7 @@ def test_spring_torques_equal_k_times_deflection() -> None:
 
 def test_trunk_oscillation_decays_after_a_disturbance() -> None:
     _, _, z = settle("sea", 6.0, kick=0.1)
-    n = int(1.0 / robot.TIMESTEP)
+    n = int(1.0 / bm.PHYSICS[bm.DEFAULT_PHYSICS].timestep)
     first = np.ptp(z[:n])
     last = np.ptp(z[-n:])
     assert first > 1e-3  # the disturbance did excite the trunk

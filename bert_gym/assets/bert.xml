@@ -2,12 +2,14 @@
      Bert, DLR's series-elastic quadruped (Federigi 2017). See docs/model.md. -->
 <mujoco model="bert">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0005" integrator="implicitfast" cone="elliptic"/>
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic"
+          impratio="100.0" iterations="100"
+          ls_iterations="50" tolerance="1e-08"/>
   <default>
     <default class="bert">
       <joint type="hinge" axis="0 1 0"/>
       <geom contype="1" conaffinity="0" condim="3" friction="0.3 0.005 0.0001"
-            solref="-1587301.587 -3174.603175" solimp="0.99 0.99 0.001 0.5 2" group="3"/>
+            priority="1" group="3"/>
       <site group="4" rgba="1 0.3 0.1 1"/>
       <position kp="40.0" forcerange="-3.43 3.43" ctrlrange="-6.283185307 6.283185307"/>
       <default class="rotor">
@@ -20,7 +22,7 @@
         <geom type="capsule" rgba="0.25 0.27 0.30 1" group="2"/>
       </default>
       <default class="foot">
-        <geom type="sphere" rgba="0.1 0.1 0.1 1" group="2" priority="1"/>
+        <geom type="sphere" rgba="0.1 0.1 0.1 1" group="2"/>
       </default>
     </default>
     <default class="spring">
@@ -28,10 +30,10 @@
     </default>
   </default>
   <worldbody>
-    <body name="trunk" pos="0 0 0.1299999" childclass="bert">
+    <body name="trunk" pos="0 0 0.1299938197" childclass="bert">
       <freejoint name="root"/>
       <inertial pos="0 0 0" mass="2.1992" diaginertia="0.004050193333 0.02164379333 0.02477765333"/>
-      <geom name="trunk" type="box" size="0.17 0.07 0.025" rgba="0.80 0.82 0.85 1" group="2"/>
+      <geom name="trunk" type="box" size="0.17 0.07 0.025" rgba="0.80 0.82 0.85 1" group="2" solref="-240053.214 -480.106428" solimp="0.4200931245 0.4200931245 0.001 0.5 2"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
       <camera name="track" mode="trackcom" pos="0.55 -0.75 0.25" xyaxes="0.8064049959 0.5913636636 -0 -0.1815407832 0.2475556134 0.9517138027"/>
       <camera name="side" mode="trackcom" pos="0 -0.9 0.0" xyaxes="1 0 0 0 0 1"/>
@@ -46,12 +48,12 @@
       <body name="thigh_Fr" pos="0.15 -0.09 0">
         <joint name="hip_Fr" class="output" range="-2.094395102 1.047197551"/>
         <inertial pos="0 0 -0.04" mass="0.05" diaginertia="2.727916667e-05 2.727916667e-05 1.225e-06"/>
-        <geom name="thigh_Fr" class="leg" fromto="0 0 0 0 0 -0.08" size="0.007"/>
+        <geom name="thigh_Fr" class="leg" fromto="0 0 0 0 0 -0.08" size="0.007" solref="-492685.7245 -985.371449" solimp="0.8622000179 0.8622000179 0.001 0.5 2"/>
         <body name="shank_Fr" pos="0 0 -0.08">
           <joint name="knee_Fr" class="output" range="-2.094395102 2.094395102"/>
           <inertial pos="0 0 -0.04" mass="0.03" diaginertia="1.63675e-05 1.63675e-05 7.35e-07"/>
-          <geom name="shank_Fr" class="leg" fromto="0 0 0 0 0 -0.07" size="0.005600000000000001"/>
-          <geom name="foot_Fr" class="foot" pos="0 0 -0.08" size="0.01"/>
+          <geom name="shank_Fr" class="leg" fromto="0 0 0 0 0 -0.07" size="0.005600000000000001" solref="-541776.2156 -1083.552431" solimp="0.9481083773 0.9481083773 0.001 0.5 2"/>
+          <geom name="foot_Fr" class="foot" pos="0 0 -0.08" size="0.01" solref="-541776.2156 -1083.552431" solimp="0.9481083773 0.9481083773 0.001 0.5 2"/>
           <site name="foot_Fr" pos="0 0 -0.08" size="0.004"/>
         </body>
       </body>
@@ -66,12 +68,12 @@
       <body name="thigh_Fl" pos="0.15 0.09 0">
         <joint name="hip_Fl" class="output" range="-2.094395102 1.047197551"/>
         <inertial pos="0 0 -0.04" mass="0.05" diaginertia="2.727916667e-05 2.727916667e-05 1.225e-06"/>
-        <geom name="thigh_Fl" class="leg" fromto="0 0 0 0 0 -0.08" size="0.007"/>
+        <geom name="thigh_Fl" class="leg" fromto="0 0 0 0 0 -0.08" size="0.007" solref="-492685.7245 -985.371449" solimp="0.8622000179 0.8622000179 0.001 0.5 2"/>
         <body name="shank_Fl" pos="0 0 -0.08">
           <joint name="knee_Fl" class="output" range="-2.094395102 2.094395102"/>
           <inertial pos="0 0 -0.04" mass="0.03" diaginertia="1.63675e-05 1.63675e-05 7.35e-07"/>
-          <geom name="shank_Fl" class="leg" fromto="0 0 0 0 0 -0.07" size="0.005600000000000001"/>
-          <geom name="foot_Fl" class="foot" pos="0 0 -0.08" size="0.01"/>
+          <geom name="shank_Fl" class="leg" fromto="0 0 0 0 0 -0.07" size="0.005600000000000001" solref="-541776.2156 -1083.552431" solimp="0.9481083773 0.9481083773 0.001 0.5 2"/>
+          <geom name="foot_Fl" class="foot" pos="0 0 -0.08" size="0.01" solref="-541776.2156 -1083.552431" solimp="0.9481083773 0.9481083773 0.001 0.5 2"/>
           <site name="foot_Fl" pos="0 0 -0.08" size="0.004"/>
         </body>
       </body>
@@ -86,12 +88,12 @@
       <body name="thigh_Rl" pos="-0.15 0.09 0">
         <joint name="hip_Rl" class="output" range="-1.047197551 2.094395102"/>
         <inertial pos="0 0 -0.04" mass="0.05" diaginertia="2.727916667e-05 2.727916667e-05 1.225e-06"/>
-        <geom name="thigh_Rl" class="leg" fromto="0 0 0 0 0 -0.08" size="0.007"/>
+        <geom name="thigh_Rl" class="leg" fromto="0 0 0 0 0 -0.08" size="0.007" solref="-492685.7245 -985.371449" solimp="0.8622000179 0.8622000179 0.001 0.5 2"/>
         <body name="shank_Rl" pos="0 0 -0.08">
           <joint name="knee_Rl" class="output" range="-2.094395102 2.094395102"/>
           <inertial pos="0 0 -0.04" mass="0.03" diaginertia="1.63675e-05 1.63675e-05 7.35e-07"/>
-          <geom name="shank_Rl" class="leg" fromto="0 0 0 0 0 -0.07" size="0.005600000000000001"/>
-          <geom name="foot_Rl" class="foot" pos="0 0 -0.08" size="0.01"/>
+          <geom name="shank_Rl" class="leg" fromto="0 0 0 0 0 -0.07" size="0.005600000000000001" solref="-541776.2156 -1083.552431" solimp="0.9481083773 0.9481083773 0.001 0.5 2"/>
+          <geom name="foot_Rl" class="foot" pos="0 0 -0.08" size="0.01" solref="-541776.2156 -1083.552431" solimp="0.9481083773 0.9481083773 0.001 0.5 2"/>
           <site name="foot_Rl" pos="0 0 -0.08" size="0.004"/>
         </body>
       </body>
@@ -106,12 +108,12 @@
       <body name="thigh_Rr" pos="-0.15 -0.09 0">
         <joint name="hip_Rr" class="output" range="-1.047197551 2.094395102"/>
         <inertial pos="0 0 -0.04" mass="0.05" diaginertia="2.727916667e-05 2.727916667e-05 1.225e-06"/>
-        <geom name="thigh_Rr" class="leg" fromto="0 0 0 0 0 -0.08" size="0.007"/>
+        <geom name="thigh_Rr" class="leg" fromto="0 0 0 0 0 -0.08" size="0.007" solref="-492685.7245 -985.371449" solimp="0.8622000179 0.8622000179 0.001 0.5 2"/>
         <body name="shank_Rr" pos="0 0 -0.08">
           <joint name="knee_Rr" class="output" range="-2.094395102 2.094395102"/>
           <inertial pos="0 0 -0.04" mass="0.03" diaginertia="1.63675e-05 1.63675e-05 7.35e-07"/>
-          <geom name="shank_Rr" class="leg" fromto="0 0 0 0 0 -0.07" size="0.005600000000000001"/>
-          <geom name="foot_Rr" class="foot" pos="0 0 -0.08" size="0.01"/>
+          <geom name="shank_Rr" class="leg" fromto="0 0 0 0 0 -0.07" size="0.005600000000000001" solref="-541776.2156 -1083.552431" solimp="0.9481083773 0.9481083773 0.001 0.5 2"/>
+          <geom name="foot_Rr" class="foot" pos="0 0 -0.08" size="0.01" solref="-541776.2156 -1083.552431" solimp="0.9481083773 0.9481083773 0.001 0.5 2"/>
           <site name="foot_Rr" pos="0 0 -0.08" size="0.004"/>
         </body>
       </body>
@@ -196,6 +198,6 @@
     <framepos name="trunk_pos" objtype="site" objname="imu"/>
   </sensor>
   <keyframe>
-    <key name="home" qpos="0 0 0.1299999 1 0 0 0 0.5521739997 -0.540308939 0.7227342478 -1.445468496 0.5521739997 -0.540308939 0.7227342478 -1.445468496 -0.5521739997 0.540308939 -0.7227342478 1.445468496 -0.5521739997 0.540308939 -0.7227342478 1.445468496" ctrl="0.5447119889 -0.5323278317 0.5447119889 -0.5323278317 -0.5447119889 0.5323278317 -0.5447119889 0.5323278317"/>
+    <key name="home" qpos="0 0 0.1299938197 1 0 0 0 0.5521739997 -0.540308939 0.7227342478 -1.445468496 0.5521739997 -0.540308939 0.7227342478 -1.445468496 -0.5521739997 0.540308939 -0.7227342478 1.445468496 -0.5521739997 0.540308939 -0.7227342478 1.445468496" ctrl="0.5447119889 -0.5323278317 0.5447119889 -0.5323278317 -0.5447119889 0.5323278317 -0.5447119889 0.5323278317"/>
   </keyframe>
 </mujoco>
