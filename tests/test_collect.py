@@ -14,8 +14,8 @@ import minari
 import numpy as np
 import pytest
 
-from policies import cli
-from policies.learning import bc, collect, train
+from policies import cli, saved
+from policies.learning import bc, collect
 
 DATASET = "bert/crawl-smoke/expert-v0"
 EPISODES = 3
@@ -171,7 +171,7 @@ def test_behavioural_cloning_fits_saves_and_loads(root: Path, tmp_path: Path) ->
     model = bc.train_bc(DATASET, epochs=3, net_arch=[32])
     assert model.bc_losses[-1] < model.bc_losses[0]
     path = bc.save_bc(model, tmp_path / "bc" / "model")
-    loaded, sidecar = train.load_model(path)
+    loaded, sidecar = saved.load_model(path)
     assert sidecar == {
         "algo": "ppo",
         "env_id": "BertCrawl-v0",

@@ -3,17 +3,21 @@ bad input. Small on purpose: the two-terrain ``smoke`` suite, 10 s episodes, 1 e
 
 from __future__ import annotations
 
+import functools
 import json
+import os
 import subprocess
 import sys
 import zipfile
 from pathlib import Path
 from typing import Any
 
+import faults
 import jsonschema
 import pytest
 
 from policies.evaluation import evaluate as ev
+from policies.evaluation.episodes import run_task
 
 TIME_LIMIT = 10.0  # s of simulated time per test episode
 SUITE = "smoke"  # two terrains: flat and 5 mm tiles
@@ -27,7 +31,7 @@ def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
         text=True,
         cwd=cwd,
         timeout=300,
-        env={**__import__("os").environ, "MUJOCO_GL": "egl"},
+        env={**os.environ, "MUJOCO_GL": "egl"},
     )
 
 
@@ -105,7 +109,7 @@ def test_workers_and_ray_give_the_serial_summary(cli_run: Path, tmp_path: Path) 
     assert parallel["execution"]["backend"] == "processes"
     assert _strip(parallel) == serial
     try:
-        import ray  # noqa: F401
+        import ray
     except ImportError:
         pytest.skip("ray is not installed (optional extra bert-gym[ray])")
     try:
@@ -123,6 +127,9 @@ def test_workers_and_ray_give_the_serial_summary(cli_run: Path, tmp_path: Path) 
         raise
     assert remote["execution"]["backend"] == "ray"
     assert _strip(remote) == serial
+    import ray
+
+    ray.cloudpickle.register_pickle_by_value(faults)  # Ray's workers cannot import tests/
     crashed = ev.evaluate(
         SUITE,
         time_limit=2.0,
@@ -130,7 +137,7 @@ def test_workers_and_ray_give_the_serial_summary(cli_run: Path, tmp_path: Path) 
         ray_address="local",
         out=tmp_path / "rc",
         plots=False,
-        _crash_episode="1:0",
+        runner=functools.partial(faults.faulty, crash="1:0", parent=os.getpid()),
     )
     assert [e["status"] for e in crashed["episodes"]][1] == "crashed"
     assert crashed["complete"] and crashed["episodes"][0]["status"] in ("success", "timeout")
@@ -144,8 +151,7 @@ def test_killed_worker_and_diverging_episode_are_reported(tmp_path: Path) -> Non
         workers=2,
         out=tmp_path,
         plots=False,
-        _crash_episode="1:0",
-        _diverge_episode="0:1",
+        runner=functools.partial(faults.faulty, crash="1:0", diverge="0:1", parent=os.getpid()),
     )
     jsonschema.validate(summary, ev.SUMMARY_SCHEMA)
     assert summary["complete"]
@@ -159,24 +165,22 @@ def test_killed_worker_and_diverging_episode_are_reported(tmp_path: Path) -> Non
     assert len((tmp_path / ev.EPISODES_FILE).read_text().splitlines()) == 4
 
 
-def test_resume_finishes_without_redoing_episodes(
-    cli_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_resume_finishes_without_redoing_episodes(cli_run: Path, tmp_path: Path) -> None:
     partial = ev.evaluate(
-        SUITE, time_limit=TIME_LIMIT, workers=1, out=tmp_path, plots=False, _max_episodes=1
+        SUITE, time_limit=TIME_LIMIT, workers=1, out=tmp_path, plots=False, max_episodes=1
     )
     assert not partial["complete"] and len(partial["episodes"]) == 1
     with open(tmp_path / ev.EPISODES_FILE, "a") as f:
         f.write('{"terrain": "smoke_tiles", "cut sho')  # a line torn by the interruption
     calls = []
-    real = ev.run_episode
 
-    def counting(*args: Any, **kwargs: Any) -> Any:
-        calls.append(1)
-        return real(*args, **kwargs)
+    def counting(task: Any) -> Any:
+        calls.append(task.key)
+        return run_task(task)
 
-    monkeypatch.setattr(ev, "run_episode", counting)
-    done = ev.evaluate(SUITE, time_limit=TIME_LIMIT, workers=1, out=tmp_path, resume=True)
+    done = ev.evaluate(
+        SUITE, time_limit=TIME_LIMIT, workers=1, out=tmp_path, resume=True, runner=counting
+    )
     assert len(calls) == N_TERRAINS - 1
     assert done["complete"]
     serial = json.loads((cli_run / "summary.json").read_text())

@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from policies import cli
+from policies import cli, saved
 from policies.learning import train
 
 TINY = {
@@ -68,7 +68,7 @@ def test_short_run_trains_saves_loads_predicts_and_evaluates(algo: str, tmp_path
     evaluation = json.loads((out / "eval.json").read_text())
     assert set(evaluation["summary"]) == {"expert", f"{algo} residual"}
 
-    model, meta = train.load_model(out / "model.zip")
+    model, meta = saved.load_model(out / "model.zip")
     env = gym.make(meta["env_id"], terrain="flat", **meta["env_kwargs"])
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)

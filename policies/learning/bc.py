@@ -125,7 +125,8 @@ def train_bc(dataset_id: str, seed: int = 0, **overrides: Any):
 
 def save_bc(model, path: str | Path) -> Path:
     """Save the cloned policy as ``path.zip`` + sidecar for ``bert-crawl evaluate --policy``."""
-    from policies.learning.train import PLAIN_ENV, save_model
+    from policies.learning.train import PLAIN_ENV
+    from policies.saved import save_model
 
     kwargs = {"time_limit": float(getattr(model, "bc_time_limit", 120.0))}
     return save_model(model, Path(path), "ppo", PLAIN_ENV, kwargs)

@@ -1,7 +1,7 @@
 """Residual RL on top of the thesis controller: the expert runs inside the environment.
 
     import gymnasium as gym
-    import bert_gym                                     # registers BertCrawlResidual-v0
+    import policies                                     # registers BertCrawlResidual-v0
     env = gym.make("BertCrawlResidual-v0", terrain="tiles", residual_scale=0.05)
     obs, info = env.reset(seed=0)
     obs, r, terminated, truncated, info = env.step(env.action_space.sample())

@@ -51,9 +51,9 @@ import numpy as np
 
 import terrains
 from bert_gym import model as bert_model
+from policies.saved import ALGOS, save_model
 from policies.usage import EXIT_USAGE
 
-ALGOS = ("ppo", "sac")
 RESIDUAL_ENV = "BertCrawlResidual-v0"
 PLAIN_ENV = "BertCrawl-v0"
 PPO_LOG_STD_INIT = -1.5  # initial log std of PPO's Gaussian (normalised residual units)
@@ -185,26 +185,6 @@ def build_model(algo: str, env, residual: bool, seed: int, overrides: dict[str, 
         actor.log_std.weight.zero_()
         actor.log_std.bias.fill_(SAC_LOG_STD_BIAS)
     return m
-
-
-def save_model(model, path: Path, algo: str, env_id: str, env_kwargs: dict[str, Any]) -> Path:
-    """Save ``model`` to ``path`` (.zip) with its sidecar ``path.with_suffix('.json')``."""
-    path = Path(path).with_suffix(".zip")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(path)
-    sidecar = {"algo": algo, "env_id": env_id, "env_kwargs": env_kwargs}
-    path.with_suffix(".json").write_text(json.dumps(sidecar, indent=2) + "\n")
-    return path
-
-
-def load_model(path: str | Path):
-    """Load a model saved by :func:`save_model`; returns ``(model, sidecar dict)``."""
-    from stable_baselines3 import PPO, SAC
-
-    path = Path(path).with_suffix(".zip")
-    sidecar = json.loads(path.with_suffix(".json").read_text())
-    cls = {"ppo": PPO, "sac": SAC}[sidecar["algo"]]
-    return cls.load(path, device="cpu"), sidecar
 
 
 # --- callbacks --------------------------------------------------------------------------------

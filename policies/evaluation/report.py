@@ -1,0 +1,229 @@
+"""Aggregate episode records into ``summary.json``, the per-terrain table, ``report.md`` and the
+plots."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from policies.evaluation.records import load_trajectory
+from policies.evaluation.schema import FAILED_STATUSES, SCHEMA_VERSION
+
+_RAD2DEG = 180.0 / math.pi
+
+
+def _mean(values: list[float | None]) -> float | None:
+    xs = [v for v in values if v is not None]
+    return float(np.mean(xs)) if xs else None
+
+
+def terrain_summary(index: int, spec: dict[str, Any], episodes: list[dict]) -> dict[str, Any]:
+    """Aggregate one terrain's episode records (units m, m/s, rad, s)."""
+    failed = [e for e in episodes if e["status"] in FAILED_STATUSES]
+    ran = [e for e in episodes if e["status"] not in FAILED_STATUSES]  # means over valid episodes
+    margins = [m for e in ran for m in e["margins"]]
+    stop_errors: dict[str, int] = {}
+    for e in episodes:
+        if e["stop"]:
+            label = f"{e['error_code']} {e['error_name']}"
+            stop_errors[label] = stop_errors.get(label, 0) + 1
+    mins = [e["sm_min"] for e in ran if e["sm_min"] is not None]
+    return {
+        "name": spec["name"],
+        "index": index,
+        "spec": spec,
+        "episodes": len(episodes),
+        "successes": sum(e["success"] for e in episodes),
+        "success_rate": (sum(e["success"] for e in episodes) / len(episodes)) if episodes else None,
+        "distance_mean": _mean([e["distance"] for e in ran]),
+        "speed_mean": _mean([e["speed"] for e in ran]),
+        "sm_min": min(mins) if mins else None,
+        "sm_median": float(np.median(margins)) if margins else None,
+        "falls": sum(e["fall"] for e in episodes),
+        "stops": sum(e["stop"] for e in episodes),
+        "stop_errors": stop_errors,
+        "failures": len(failed),
+        "spring_deflection_mean": _mean([e["spring_deflection_mean"] for e in ran]),
+        "wall_time_mean": _mean([e["wall_time"] for e in ran]),
+        "real_time_factor_mean": _mean([e["real_time_factor"] for e in ran]),
+    }
+
+
+def build_summary(
+    config: dict[str, Any],
+    specs: list[dict[str, Any]],
+    records: list[dict[str, Any]],
+    execution: dict[str, Any],
+    complete: bool,
+) -> dict[str, Any]:
+    """The ``summary.json`` document (validates against :data:`SUMMARY_SCHEMA`)."""
+    records = sorted(records, key=lambda r: (r["terrain_index"], r["episode"]))
+    terrains_ = [
+        terrain_summary(i, spec, [r for r in records if r["terrain_index"] == i])
+        for i, spec in enumerate(specs)
+    ]
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "config": config,
+        "execution": execution,
+        "complete": complete,
+        "terrains": terrains_,
+        "episodes": records,
+    }
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write atomically (a reader never sees half a file)."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, allow_nan=False))
+    os.replace(tmp, path)
+
+
+def _fmt(value: float | None, scale: float = 1.0, digits: int = 1) -> str:
+    return "-" if value is None else f"{value * scale:.{digits}f}"
+
+
+TABLE_COLUMNS = (
+    "terrain",
+    "success",
+    "dist [m]",
+    "speed [mm/s]",
+    "SM min [mm]",
+    "SM med [mm]",
+    "falls",
+    "stops (error)",
+    "failed",
+    "defl [deg]",
+    "wall [s]",
+    "RTF",
+)
+
+
+def table_rows(summary: dict[str, Any]) -> list[list[str]]:
+    """One row of strings per terrain, in :data:`TABLE_COLUMNS` order."""
+    rows = []
+    for t in summary["terrains"]:
+        stops = str(t["stops"])
+        if t["stop_errors"]:
+            stops += " (" + ", ".join(f"{k}: {n}" for k, n in t["stop_errors"].items()) + ")"
+        rows.append(
+            [
+                t["name"],
+                f"{t['successes']}/{t['episodes']}",
+                _fmt(t["distance_mean"], 1.0, 3),
+                _fmt(t["speed_mean"], 1e3, 2),
+                _fmt(t["sm_min"], 1e3, 1),
+                _fmt(t["sm_median"], 1e3, 1),
+                str(t["falls"]),
+                stops,
+                str(t["failures"]),
+                _fmt(t["spring_deflection_mean"], _RAD2DEG, 1),
+                _fmt(t["wall_time_mean"], 1.0, 1),
+                _fmt(t["real_time_factor_mean"], 1.0, 1),
+            ]
+        )
+    return rows
+
+
+def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
+    """The per-terrain table as aligned text (or a Markdown table)."""
+    rows = [list(TABLE_COLUMNS), *table_rows(summary)]
+    if markdown:
+        lines = ["| " + " | ".join(r) + " |" for r in rows]
+        lines.insert(1, "|" + "|".join("---" for _ in TABLE_COLUMNS) + "|")
+        return "\n".join(lines)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(TABLE_COLUMNS))]
+    lines = [
+        "  ".join(
+            c.ljust(w) if i == 0 else c.rjust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        )
+        for r in rows
+    ]
+    lines.insert(1, "-" * len(lines[0]))
+    return "\n".join(lines)
+
+
+def write_outputs(summary: dict[str, Any], out: Path) -> list[Path]:
+    """PNG plots and ``report.md`` from ``summary`` and the saved trajectories; their paths."""
+    from policies.evaluation import plots
+
+    paths: list[Path] = []
+    plot_dir = out / "plots"
+    plot_dir.mkdir(exist_ok=True)
+    sections = []
+    for t in summary["terrains"]:
+        rec = next(
+            (e for e in summary["episodes"] if e["terrain"] == t["name"] and e["trajectory"]),
+            None,
+        )
+        if rec is None:
+            continue
+        traj = load_trajectory(out / rec["trajectory"])
+        title = f"{t['name']} (episode {rec['episode']}, seed {rec['seed']})"
+        figs = {
+            "margins": plots.plot_margins,
+            "task": plots.plot_task_coordinates,
+            "joints": plots.plot_joint_angles,
+        }
+        made = []
+        for kind, fn in figs.items():
+            path = plot_dir / f"{t['name']}_{kind}.png"
+            fn(traj, path, title=title)
+            paths.append(path)
+            made.append(path)
+        sections.append((t["name"], rec, made))
+    bars = plot_dir / "terrains.png"
+    plots.plot_terrain_bars(summary, bars)
+    paths.append(bars)
+
+    cfg = summary["config"]
+    lines = [
+        "# bert-crawl evaluate",
+        "",
+        f"Policy `{cfg['policy']}` on `{cfg['env_id']}`, suite `{cfg['suite']}`, "
+        f"{cfg['episodes']} episode(s) per terrain, seed {cfg['seed']}, time limit "
+        f"{cfg['time_limit']:g} s, goal {cfg['goal']:g} m. "
+        f"Backend {summary['execution']['backend']} with {summary['execution']['workers']} "
+        f"worker(s), {summary['execution']['wall_time']:.1f} s wall time"
+        + ("." if summary["complete"] else " (**incomplete run**: use `--resume`)."),
+        "",
+        "Success: the goal distance reached without a fall or a controller stop. SM: the true "
+        "stability margin at lift-off (thesis Def. 4.3). defl: mean |motor - joint angle| "
+        "(spring deflection). RTF: simulated / wall time.",
+        "",
+        format_table(summary, markdown=True),
+        "",
+        f"![across terrains]({bars.relative_to(out).as_posix()})",
+        "",
+    ]
+    failed = [e for e in summary["episodes"] if e["status"] != "success"]
+    if failed:
+        lines += ["## Episodes that did not succeed", ""]
+        lines += [
+            f"- `{e['terrain']}` episode {e['episode']} (seed {e['seed']}): "
+            f"**{e['status']}**, {e['reason']}"
+            for e in failed
+        ]
+        lines.append("")
+    for name, rec, made in sections:
+        lines += [
+            f"## {name}",
+            "",
+            f"Episode {rec['episode']}, seed {rec['seed']}: {rec['status']}, {rec['reason']}.",
+            "",
+        ]
+        lines += [f"![{p.stem}]({p.relative_to(out).as_posix()})" for p in made]
+        lines.append("")
+    videos = [e["video"] for e in summary["episodes"] if e["video"]]
+    if videos:
+        lines += ["## Video", "", *[f"[{v}]({v})" for v in videos], ""]
+    report = out / "report.md"
+    report.write_text("\n".join(lines))
+    paths.append(report)
+    return paths

@@ -1,0 +1,121 @@
+"""Saved policies: a stable-baselines3 ``.zip`` with a JSON sidecar naming its algorithm and env.
+
+The sidecar ``model.json`` beside ``model.zip`` is ``{"algo": "ppo"|"sac", "env_id": ...,
+"env_kwargs": {...}}``: what it takes to rebuild the env the model was trained in.
+:func:`save_model` writes both, :func:`load_model` reads both, :func:`resolve_policy` turns a
+``--policy`` argument (``"expert"`` or a path) into a :class:`PolicySpec` and
+:func:`load_policy` into an object with stable-baselines3's ``predict``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+from pathlib import Path
+from typing import Any
+
+from policies.usage import UsageError
+
+ALGOS = ("ppo", "sac")  # stable-baselines3 algorithms a sidecar may name
+EXPERT_ENV_ID = "BertCrawl-v0"  # env of the expert and default env of a sidecar
+
+
+def algo_class(algo: str) -> Any:
+    """The stable-baselines3 class of ``algo`` (one of :data:`ALGOS`)."""
+    import stable_baselines3
+
+    if algo not in ALGOS:
+        raise UsageError(f"algo must be one of {ALGOS}, got {algo!r}")
+    return {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC}[algo]
+
+
+def save_model(model: Any, path: Path, algo: str, env_id: str, env_kwargs: dict[str, Any]) -> Path:
+    """Save ``model`` to ``path`` (.zip) with its sidecar ``path.with_suffix('.json')``."""
+    path = Path(path).with_suffix(".zip")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    model.save(path)
+    sidecar = {"algo": algo, "env_id": env_id, "env_kwargs": env_kwargs}
+    path.with_suffix(".json").write_text(json.dumps(sidecar, indent=2) + "\n")
+    return path
+
+
+def load_model(path: str | Path) -> tuple[Any, dict[str, Any]]:
+    """Load a model saved by :func:`save_model`; returns ``(model, sidecar dict)``."""
+    path = Path(path).with_suffix(".zip")
+    sidecar = json.loads(path.with_suffix(".json").read_text())
+    return algo_class(sidecar["algo"]).load(path, device="cpu"), sidecar
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicySpec:
+    """What to run: ``"expert"`` or a saved stable-baselines3 model and its sidecar JSON."""
+
+    name: str  # "expert" or the model path
+    algo: str | None = None  # "ppo" | "sac" for a saved model
+    env_id: str = EXPERT_ENV_ID
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def is_expert(self) -> bool:
+        return self.algo is None
+
+
+def resolve_policy(policy: str) -> PolicySpec:
+    """``"expert"`` or a path to an SB3 ``.zip`` with a sidecar ``.json``
+    (``{"algo": "ppo"|"sac", "env_id": ..., "env_kwargs": {...}}``) -> :class:`PolicySpec`.
+
+    Raises :class:`UsageError` (one line) if the files are missing or unreadable."""
+    if policy == "expert":
+        return PolicySpec("expert")
+    path = Path(policy)
+    if not path.is_file():
+        raise UsageError(f"policy file {policy!r} does not exist (or use 'expert')")
+    sidecar = path.with_suffix(".json")
+    if not sidecar.is_file():
+        raise UsageError(f"policy {policy!r} has no sidecar {sidecar.name!r}")
+    try:
+        meta = json.loads(sidecar.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise UsageError(f"cannot read policy sidecar {str(sidecar)!r}: {err}") from None
+    if not isinstance(meta, dict) or meta.get("algo") not in ALGOS:
+        raise UsageError(f"policy sidecar {str(sidecar)!r} needs 'algo' in {ALGOS}")
+    env_id = meta.get("env_id", EXPERT_ENV_ID)
+    env_kwargs = meta.get("env_kwargs", {})
+    if not isinstance(env_id, str) or not isinstance(env_kwargs, dict):
+        raise UsageError(
+            f"policy sidecar {str(sidecar)!r}: 'env_id' must be a string, 'env_kwargs' a dict"
+        )
+    import gymnasium
+
+    import bert_gym  # noqa: F401  (registers the envs)
+
+    if env_id not in gymnasium.registry:
+        raise UsageError(f"policy sidecar {str(sidecar)!r}: unknown env_id {env_id!r}")
+    spec = PolicySpec(str(path.resolve()), meta["algo"], env_id, dict(env_kwargs))
+    try:
+        load_policy(spec)
+    except ImportError as err:
+        raise UsageError(f"cannot load policy {policy!r}: {err}") from None
+    except Exception as err:  # a corrupt zip raises anything from zipfile to torch
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise UsageError(f"cannot load policy {policy!r}: {reason}") from None
+    return spec
+
+
+def load_policy(spec: PolicySpec) -> Any:
+    """The policy object (``predict`` with stable-baselines3's signature)."""
+    if spec.is_expert:
+        from policies import CrawlPolicy
+
+        return CrawlPolicy()
+    return _load_sb3(spec.name, spec.algo)
+
+
+@functools.lru_cache(maxsize=4)
+def _load_sb3(path: str, algo: str) -> Any:
+    """A saved stable-baselines3 model, loaded once per process (on the CPU, one thread)."""
+    import torch
+
+    torch.set_num_threads(1)
+    return algo_class(algo).load(path, device="cpu")
