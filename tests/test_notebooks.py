@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import os
+import base64
+import struct
 from pathlib import Path
 
 import pytest
@@ -38,4 +39,8 @@ def test_notebook_runs(name: str, tmp_path: Path) -> None:
     assert not [o for o in outputs if o.output_type == "error"]
     images = [o for o in outputs if "image/png" in o.get("data", {})]
     assert len(images) >= 2
-    assert os.environ["BERT_GYM_NOTEBOOK_SMALL"] == "1"
+    for image in images:  # every figure is a readable, non-empty PNG
+        png = base64.b64decode(image["data"]["image/png"])
+        assert png[:8] == b"\x89PNG\r\n\x1a\n"
+        width, height = struct.unpack(">II", png[16:24])
+        assert width >= 100 and height >= 100

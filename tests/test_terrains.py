@@ -366,10 +366,8 @@ def test_docstrings_state_every_parameter_with_its_range(kind: str) -> None:
 
 
 def test_nominal_trunk_height_matches_the_robot() -> None:
-    try:
-        from bert_gym import robot
-    except Exception:  # bert_gym is built in parallel: check whenever it imports
-        pytest.skip("bert_gym.robot not importable")
+    from bert_gym import robot  # the test may import it; terrains itself must not
+
     expected = robot.NOMINAL_SHOULDER_HEIGHT + robot.FOOT_RADIUS
     assert terrains.NOMINAL_TRUNK_HEIGHT == pytest.approx(expected, abs=1e-12)
 

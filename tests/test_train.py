@@ -96,7 +96,11 @@ def test_short_run_trains_saves_loads_predicts_and_evaluates(algo: str, tmp_path
         )
         assert result.returncode == 0, result.stderr[-2000:]
         summary = json.loads((tmp_path / "eval" / "summary.json").read_text())
-        assert summary
+        assert summary["config"]["policy"] == str((out / "model.zip").resolve())
+        assert summary["config"]["env_id"] == "BertCrawlResidual-v0" and summary["complete"]
+        episodes = summary["episodes"]
+        assert len(episodes) == 2 and all(e["sim_time"] > 0 for e in episodes)
+        assert all(e["status"] in ("success", "timeout") for e in episodes)
 
 
 def test_residual_policy_starts_at_zero_and_plain_policy_at_the_standing_pose() -> None:

@@ -51,6 +51,7 @@ import numpy as np
 
 import terrains
 from bert_gym import model as bert_model
+from policies.learning.residual import DEFAULT_RESIDUAL_SCALE
 from policies.saved import ALGOS, save_model
 from policies.usage import EXIT_USAGE
 
@@ -90,7 +91,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
 
 # --- environments ---------------------------------------------------------------------------
 def env_kwargs_for(
-    residual: bool, time_limit: float, residual_scale: float = 0.05
+    residual: bool, time_limit: float, residual_scale: float = DEFAULT_RESIDUAL_SCALE
 ) -> dict[str, Any]:
     """The env kwargs stored in the sidecar: what a saved model needs, without the terrain
     (evaluation chooses that)."""
@@ -108,7 +109,7 @@ def make_env_fn(
     """A picklable thunk building ``env_id`` with per-episode terrains from ``suite``."""
 
     def thunk() -> gym.Env:
-        import bert_gym  # noqa: F401  (registers the ids in a fresh subprocess)
+        import policies  # noqa: F401  (registers the residual id in a fresh subprocess)
         from bert_gym.wrappers import make_suite_env
 
         if env_id == RESIDUAL_ENV:
@@ -320,7 +321,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="training seed")
     parser.add_argument("--curriculum", action="store_true", help="difficulty curriculum")
     parser.add_argument(
-        "--residual-scale", type=float, default=0.05, help="rad per unit residual (default 0.05)"
+        "--residual-scale",
+        type=float,
+        default=DEFAULT_RESIDUAL_SCALE,
+        help=f"rad per unit residual (default {DEFAULT_RESIDUAL_SCALE:g})",
     )
     parser.add_argument(
         "--time-limit", type=float, default=30.0, help="episode length, s (default 30)"
