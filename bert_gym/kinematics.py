@@ -33,10 +33,6 @@ _L2 = robot.L_SHANK
 _SHOULDERS = robot.SHOULDER_POSITIONS
 _KNEE_SIGN = np.asarray(robot.KNEE_INSIDE_SIGN, dtype=float)
 
-# Segment masses and their centres, used for the centre of gravity (thesis §1.3).
-_SEGMENT_MASSES = np.array([robot.M_THIGH, robot.M_SHANK])
-
-
 def _as_legs(q: np.ndarray) -> np.ndarray:
     """Reshape ``(..., 8)`` joint angles to ``(..., 4, 2)``; pass ``(..., 4, 2)`` through."""
     q = np.asarray(q, dtype=float)
@@ -151,15 +147,6 @@ def sole_jacobians(q: np.ndarray, roll: float = 0.0, pitch: float = 0.0) -> np.n
     return jac
 
 
-def body_to_world(
-    points_body: np.ndarray, position: np.ndarray, roll: float, pitch: float
-) -> np.ndarray:
-    """Map body-frame points to a yaw-free frame: ``p + R_x(roll) R_y(pitch) r`` (Tab. 2.1)."""
-    return (
-        np.asarray(position, dtype=float) + np.asarray(points_body) @ trunk_rotation(roll, pitch).T
-    )
-
-
 def feet_heading(q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
     """Foot centres in the heading frame (origin B, z up), ``(4, 3)`` m, from sensors (§4.4.2)."""
     return feet_body(q) @ trunk_rotation(roll, pitch).T
@@ -247,6 +234,18 @@ def spring_torques(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
     return robot.SPRING_STIFFNESS * (np.asarray(theta, dtype=float) - np.asarray(q, dtype=float))
 
 
+def motor_angles(
+    q: np.ndarray, tau: np.ndarray, servo_kp: float | None = robot.SERVO_KP
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 3.9: the motor angles ``theta = q + K^-1 tau`` that hold the joints at ``q`` against
+    the shaft torques ``tau`` (Nm), and the servo set-points ``theta + tau / kp`` that reach them
+    through the servo's own compliance (``servo_kp`` Nm/rad; None: ideal motors). Both rad."""
+    q = np.asarray(q, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    theta = q + tau / robot.SPRING_STIFFNESS
+    return theta, (theta + tau / servo_kp if servo_kp else theta.copy())
+
+
 def foot_forces_from_torques(
     q: np.ndarray, tau: np.ndarray, roll: float = 0.0, pitch: float = 0.0
 ) -> np.ndarray:
@@ -261,6 +260,18 @@ def foot_forces_from_torques(
     jac = sole_jacobians(q, roll, pitch)
     tau_l = _as_legs(tau)
     return -np.linalg.solve(np.swapaxes(jac, -1, -2), tau_l[..., None])[..., 0]
+
+
+def ground_forces(theta: np.ndarray, q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
+    """Eq. 4.5 from Bert's encoders and IMU: ground reaction on each foot, ``(4, 3)`` N in the
+    heading frame (z up; y is 0, the legs are planar). The spring torques ``K (theta - q)``
+    less the legs' own weight (:func:`leg_gravity_torques`) through the contact-point Jacobians
+    (:func:`foot_forces_from_torques`); used for the contact detection of §4.4.6."""
+    tau = spring_torques(theta, q) - leg_gravity_torques(q, roll, pitch)
+    f = foot_forces_from_torques(q, tau, roll, pitch)
+    body = np.zeros((robot.N_LEGS, 3))
+    body[:, 0], body[:, 2] = f[:, 0], f[:, 1]
+    return body @ trunk_rotation(roll, pitch).T
 
 
 def torques_from_foot_forces(

@@ -99,13 +99,13 @@ def standing_pose(shoulder_height: float = robot.NOMINAL_SHOULDER_HEIGHT) -> Sta
     q = kinematics.feet_ik(feet)
     force = np.tile([0.0, robot.M_TOTAL * robot.GRAVITY / robot.N_LEGS], (robot.N_LEGS, 1))
     tau = kinematics.torques_from_foot_forces(q, force) + kinematics.leg_gravity_torques(q)
-    theta = q + tau / robot.SPRING_STIFFNESS
+    theta, command = kinematics.motor_angles(q, tau)
     ql = q.reshape(4, 2)
     return StandingPose(
         q=q,
         knee=ql[:, 1] - ql[:, 0],
         theta=theta,
-        servo_command=theta + tau / robot.SERVO_KP,
+        servo_command=command,
         trunk_height=shoulder_height + robot.FOOT_RADIUS - robot.SPAWN_PENETRATION,
         spring_torque=tau,
     )

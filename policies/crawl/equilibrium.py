@@ -221,8 +221,7 @@ def solve(
     f_body = forces @ rot  # in B
     tau = kin.torques_from_foot_forces(q, f_body[:, [0, 2]], pose.roll, pose.pitch)
     tau = tau + kin.leg_gravity_torques(q, pose.roll, pose.pitch)
-    theta = q + tau / robot.SPRING_STIFFNESS
-    command = theta + tau / servo_kp if servo_kp else theta.copy()
+    theta, command = kin.motor_angles(q, tau, servo_kp)
     status = OK
     if not reachable:
         status = UNREACHABLE
