@@ -7,7 +7,7 @@ import gymnasium
 
 def register_envs() -> None:
     """Register ``BertCrawl-v0`` and ``BertCrawlSuite-v0`` (a suite terrain every episode);
-    idempotent. ``BertCrawlResidual-v0`` (the expert inside) is registered by ``import policies``.
+    idempotent. Envs with a controller inside are registered by the package of that controller.
     """
     if "BertCrawl-v0" not in gymnasium.registry:
         gymnasium.register(id="BertCrawl-v0", entry_point="bert_gym.env:BertCrawlEnv")

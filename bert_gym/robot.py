@@ -5,7 +5,9 @@ with its unit and its source. Sources:
 
 * thesis: Y. Federigi, *Balancing and Static Walking Control for a Compliantly Actuated
   Quadruped Exploiting System Inherent Elasticities*, DLR-IB-RM-OP-2017-229 (2017).
-* DESIGN: the project's planning measurements (servo datasheet figures, a contact probe).
+* datasheet: Savox SV-1270TG servo at 7.4 V (about 3.43 Nm stall, 0.11 s/60°).
+* probe: a feasibility probe of this model made while planning it (its findings and the tests
+  that hold them: ``docs/model.md``).
 * choice: a modelling decision of this project, explained in ``docs/model.md``.
 
 Conventions (thesis Tab. 2.1-2.2, checked against MuJoCo in ``tests/test_kinematics_sim.py``):
@@ -72,16 +74,16 @@ def hip_range(leg: int) -> tuple[float, float]:
     return HIP_RANGE_FRONT if IS_FRONT[leg] else HIP_RANGE_REAR
 
 
-# --- series-elastic actuation, thesis §1.3 and DESIGN ----------------------------------------
+# --- series-elastic actuation, thesis §1.3 and the servo datasheet ----------------------------
 SPRING_STIFFNESS: Final[float] = 1.75  # Nm/rad, k of every torsional spring (thesis §1.3)
-SPRING_DAMPING: Final[float] = 0.03  # Nm s/rad, spring/belt damping (choice, DESIGN: 0.02-0.05)
+SPRING_DAMPING: Final[float] = 0.03  # Nm s/rad, spring/belt damping (choice; probe: 0.02-0.05)
 JOINT_DAMPING: Final[float] = 0.002  # Nm s/rad, output-shaft bearing damping (choice)
 JOINT_ARMATURE: Final[float] = 1e-5  # kg m^2, output-shaft/pulley inertia (choice)
 
-# Savox SV-1270TG at 7.4 V (DESIGN): stall torque and no-load speed.
+# Savox SV-1270TG at 7.4 V (datasheet): stall torque and no-load speed.
 SERVO_STALL_TORQUE: Final[float] = 3.43  # Nm
 SERVO_NO_LOAD_SPEED: Final[float] = math.radians(60.0) / 0.11  # rad/s, 0.11 s/60 deg = 9.52
-# Linear torque-speed line: rotor damping = stall torque / no-load speed (DESIGN).
+# Linear torque-speed line: rotor damping = stall torque / no-load speed (datasheet).
 SERVO_DAMPING: Final[float] = SERVO_STALL_TORQUE / SERVO_NO_LOAD_SPEED  # Nm s/rad, 0.360
 SERVO_KP: Final[float] = 40.0  # Nm/rad, servo position gain (choice: not published)
 SERVO_ROTOR_INERTIA: Final[float] = 2e-4  # kg m^2, reflected rotor inertia (choice)
@@ -96,5 +98,5 @@ FRICTION: Final[float] = 0.3  # Coulomb friction coefficient (thesis ch. 5)
 # that the contacts exist from the first step and the robot starts near equilibrium, m (6.2e-6).
 SPAWN_PENETRATION: Final[float] = M_TOTAL * GRAVITY / N_LEGS / CONTACT_STIFFNESS
 
-# --- nominal stance (DESIGN, thesis ch. 6) ------------------------------------------------------
+# --- nominal stance (probe, thesis ch. 6) -------------------------------------------------------
 NOMINAL_SHOULDER_HEIGHT: Final[float] = 0.12  # m, shoulders above the foot centres at reset

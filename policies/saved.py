@@ -106,7 +106,7 @@ def resolve_policy(policy: str) -> PolicySpec:
 def load_policy(spec: PolicySpec) -> Any:
     """The policy object (``predict`` with stable-baselines3's signature)."""
     if spec.is_expert:
-        from policies import CrawlPolicy
+        from policies.crawl.policy import CrawlPolicy
 
         return CrawlPolicy()
     return _load_sb3(spec.name, spec.algo)

@@ -3,7 +3,7 @@
 Everything about the grid lives here, in one place: its default extent and resolution, the height
 span the environment's heightfield can represent, and the flat start pad under the initial pose.
 Every generator writes onto the same default grid, so the environment compiles one heightfield
-and only rewrites its data at reset (DESIGN "Heightfield terrain": no recompile).
+and only rewrites its data at reset (MuJoCo needs no recompile for new ``hfield_data``).
 
 Grid convention: ``heights[iy, ix]`` is the height of the node at world
 ``x = x_min + ix * resolution``, ``y = y_min + iy * resolution`` (row = y, column = x, first row at
@@ -31,7 +31,7 @@ GRID_NY: Final[int] = round((GRID_Y_MAX - GRID_Y_MIN) / GRID_RESOLUTION) + 1  # 
 
 # --- height span ----------------------------------------------------------------------------------
 # The environment's heightfield spans [HEIGHT_MIN, HEIGHT_MAX]; MuJoCo needs hfield data in [0, 1]
-# of that span (DESIGN), so every map must lie inside it.
+# of that span (MuJoCo's hfield convention), so every map must lie inside it.
 HEIGHT_MIN: Final[float] = -0.25  # m, lowest representable terrain height
 HEIGHT_MAX: Final[float] = 0.25  # m, highest representable terrain height
 
@@ -39,9 +39,8 @@ HEIGHT_MAX: Final[float] = 0.25  # m, highest representable terrain height
 # Level ground under the initial pose (feet at x = +-0.15 m, y = +-0.09 m), height exactly 0.0.
 PAD_X: Final[float] = 0.35  # m, the pad is |x| <= PAD_X (0.2 m of level ground before the feet)
 PAD_Y: Final[float] = 0.30  # m, and |y| <= PAD_Y
-PAD_BLEND: Final[float] = (
-    0.25  # m, smooth kinds rise from the pad to full height over this distance
-)
+PAD_BLEND: Final[float] = 0.25  # m, smooth kinds fade in from the pad (and out) over this
+
 
 # --- robot facts the terrains are scaled by -------------------------------------------------------
 # Shoulders above the ground at the nominal stance: bert_gym.robot.NOMINAL_SHOULDER_HEIGHT (0.12 m
@@ -179,16 +178,19 @@ def pad_mask() -> np.ndarray:
     return _grid()[2]
 
 
-def pad_weight() -> np.ndarray:
-    """Blend weight (GRID_NY, GRID_NX): 0 on the pad, rising to 1 at PAD_BLEND m from it.
+def course_window(start: float, end: float) -> np.ndarray:
+    """Blend weight over the default grid's x nodes, shape (GRID_NX,): 0 up to ``start`` (m) and
+    from ``end`` (m) on, rising and falling over PAD_BLEND in between.
 
-    The weight is the quintic smoothstep of the Euclidean distance to the pad rectangle over
-    PAD_BLEND, so its gradient is bounded by ``PAD_WEIGHT_MAX_SLOPE`` (1/m).
+    The product of two quintic smoothsteps, of ``(x - start) / PAD_BLEND`` and of
+    ``(end - x) / PAD_BLEND``; each has a slope of at most ``BLEND_MAX_SLOPE`` (1/m), and the
+    window C2 and in [0, 1].
     """
-    return _grid()[3]
+    xs = grid_xs()
+    return smootherstep((xs - start) / PAD_BLEND) * smootherstep((end - xs) / PAD_BLEND)
 
 
-PAD_WEIGHT_MAX_SLOPE: Final[float] = 15.0 / 8.0 / PAD_BLEND  # 1/m, max |grad| of pad_weight()
+BLEND_MAX_SLOPE: Final[float] = 15.0 / 8.0 / PAD_BLEND  # 1/m, max slope of one course_window fade
 
 
 def smootherstep(t: np.ndarray) -> np.ndarray:
@@ -198,15 +200,13 @@ def smootherstep(t: np.ndarray) -> np.ndarray:
 
 
 @functools.cache
-def _grid() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The default grid's coordinates, pad mask and pad weight, computed once, read-only."""
+def _grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The default grid's coordinates and pad mask, computed once, read-only."""
     xs = GRID_X_MIN + GRID_RESOLUTION * np.arange(GRID_NX)
     ys = GRID_Y_MIN + GRID_RESOLUTION * np.arange(GRID_NY)
     dx = np.maximum(np.abs(xs) - PAD_X, 0.0)[np.newaxis, :]
     dy = np.maximum(np.abs(ys) - PAD_Y, 0.0)[:, np.newaxis]
     mask = (dx <= COORD_TOL) & (dy <= COORD_TOL)
-    weight = smootherstep(np.hypot(dx, dy) / PAD_BLEND)
-    weight[mask] = 0.0
-    for array in (xs, ys, mask, weight):
+    for array in (xs, ys, mask):
         array.setflags(write=False)
-    return xs, ys, mask, weight
+    return xs, ys, mask

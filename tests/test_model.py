@@ -149,7 +149,7 @@ def test_spring_torques_equal_k_times_deflection() -> None:
         hip, knee = m.joint(f"hip_{leg}").dofadr[0], m.joint(f"knee_{leg}").dofadr[0]
         assert d.qfrc_spring[hip] == pytest.approx(tau1 + tau2, abs=1e-12)
         assert d.qfrc_spring[knee] == pytest.approx(tau2, abs=1e-12)
-        # static load deflects the springs by about 10 degrees (DESIGN, thesis Fig. 1.6)
+        # static load deflects the springs by about 10 degrees (planning probe, thesis Fig. 1.6)
         assert 8.0 < abs(math.degrees(th1 - q1)) < 13.0
 
 
@@ -163,7 +163,7 @@ def test_trunk_oscillation_decays_after_a_disturbance() -> None:
 
 
 def test_servo_reproduces_the_no_load_step_time() -> None:
-    """Savox SV-1270TG: 0.11 s per 60 degrees at no load (DESIGN); within 15 %."""
+    """Savox SV-1270TG: 0.11 s per 60 degrees at no load (datasheet); within 15 %."""
     m = bm.build_model("sea", fixed_base=True)
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)

@@ -18,10 +18,11 @@ Then eq. 3.2 gives the joint torques, ``tau = -J^T lambda + dU_g/dq``, and Assum
 ``theta = q + K^-1 tau`` (eq. 3.9). For a rectangle of feet on level ground this equals the
 thesis' reading with full rank (docs/thesis-notes.md, "4CP rank").
 
-Two corrections the thesis did not need and a real SEA robot does (DESIGN's probe; each costs
-1-1.6 mm of foot placement otherwise): the feet are spheres that *roll* as the shank turns, so
-the foot centre moves by ``r`` times the change of the shank's angle; and the servo holds its
-motor angle only up to its own compliance, so it is commanded ``theta + tau / kp``.
+Two corrections the thesis did not need and a real SEA robot does (the planning probe of this
+model; each costs 1-1.6 mm of foot placement otherwise): the feet are spheres that *roll* as
+the shank turns, so the foot centre moves by ``r`` times the change of the shank's angle; and
+the servo holds its motor angle only up to its own compliance, so it is commanded
+``theta + tau / kp``.
 
 Everything is pure numpy on :mod:`bert_gym.kinematics`; nothing here reads MuJoCo.
 """

@@ -109,7 +109,7 @@ def make_env_fn(
     """A picklable thunk building ``env_id`` with per-episode terrains from ``suite``."""
 
     def thunk() -> gym.Env:
-        import policies  # noqa: F401  (registers the residual id in a fresh subprocess)
+        import policies.learning.residual  # noqa: F401  (registers the residual id)
         from bert_gym.wrappers import make_suite_env
 
         if env_id == RESIDUAL_ENV:
