@@ -13,6 +13,7 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 import terrains
 from bert_gym import kinematics, model, observation, robot, terrain_boxes
+from terrains.params import check_number
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
 DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
@@ -40,14 +41,9 @@ _DIVERGENCE_WARNINGS = (
 
 
 def _check_number(name: str, value: Any, low: float, high: float, *, integer: bool = False) -> None:
-    ok_type = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, bool
-    )
-    if not ok_type or not math.isfinite(float(value)) or not low <= float(value) <= high:
-        kind = "an integer" if integer else "a number"
-        raise ValueError(f"{name} must be {kind} in [{low}, {high}], got {value!r}")
-    if integer and float(value) != int(value):
-        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+    """ValueError naming ``name`` unless ``value`` is a finite number (an integer if
+    ``integer``) in ``[low, high]``: :func:`terrains.params.check_number`."""
+    check_number(name, value, low, high, integer=integer)
 
 
 def normalize_terrain(terrain: str | dict[str, Any] | None) -> dict[str, Any]:

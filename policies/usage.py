@@ -6,9 +6,10 @@ A user's mistake (a bad option, an unreadable file) prints one line to stderr an
 
 from __future__ import annotations
 
-import math
 import sys
 from typing import Any
+
+from terrains.params import check_number
 
 EXIT_OK = 0  # the command did what it was asked
 EXIT_USAGE = 2  # bad input: one line on stderr, nothing written
@@ -25,23 +26,17 @@ class UsageError(ValueError):
 
 
 def check_int(name: str, value: Any, minimum: int) -> int:
-    """``value`` as an int >= ``minimum``; else :class:`UsageError` naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        try:
-            import numpy as np
-
-            if isinstance(value, np.integer) and value >= minimum:
-                return int(value)
-        except ImportError:  # pragma: no cover - numpy is a dependency
-            pass
-        raise UsageError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+    """``value`` as an int >= ``minimum``; else :class:`UsageError` naming ``name``
+    (:func:`terrains.params.check_number`, the project's one validator)."""
+    try:
+        return int(check_number(name, value, minimum, integer=True))
+    except ValueError as err:
+        raise UsageError(str(err)) from None
 
 
 def check_positive(name: str, value: Any) -> float:
     """``value`` as a finite float > 0; else :class:`UsageError` naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise UsageError(f"{name} must be a positive number, got {value!r}")
-    if not math.isfinite(value) or value <= 0:
-        raise UsageError(f"{name} must be a positive number, got {value!r}")
-    return float(value)
+    try:
+        return float(check_number(name, value, 0.0, lo_open=True))
+    except ValueError as err:
+        raise UsageError(str(err)) from None

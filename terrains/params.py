@@ -56,21 +56,43 @@ class Param:
         value = self.easy + difficulty * (hard - self.easy)
         return round(value) if self.integer else value
 
-    def check(self, kind: str, value: Any) -> float | int:
-        """``value`` as a plain float/int if it has the right type and range, else ValueError."""
+    def check(self, kind: str | None, value: Any) -> float | int:
+        """``value`` as a plain float/int if it has the right type and range, else ValueError
+        naming ``kind`` (if given), the parameter and its range."""
+        prefix = f"{kind}: " if kind else ""
         what = "an integer" if self.integer else "a number"
         if value is None and self.none_is_inf:
             return math.inf
         ok_type = isinstance(value, numbers.Integral if self.integer else numbers.Real)
         if not ok_type or isinstance(value, bool):
             raise ValueError(
-                f"{kind}: {self.name} must be {what} in {self.range_text()}, got {value!r}"
+                f"{prefix}{self.name} must be {what} in {self.range_text()}, got {value!r}"
             )
         number = int(value) if self.integer else float(value)
         too_low = number <= self.lo if self.lo_open else number < self.lo
         if math.isnan(number) or too_low or number > self.hi:
-            raise ValueError(f"{kind}: {self.name} must be in {self.range_text()}, got {value!r}")
+            raise ValueError(f"{prefix}{self.name} must be in {self.range_text()}, got {value!r}")
         return number
+
+
+def check_number(
+    name: str,
+    value: Any,
+    lo: float,
+    hi: float = math.inf,
+    *,
+    integer: bool = False,
+    lo_open: bool = False,
+    unit: str = "",
+) -> float | int:
+    """The project's one argument validator: ``value`` as a float (int if ``integer``) in
+    ``[lo, hi]`` (``(lo, hi]`` if ``lo_open``), else ValueError naming ``name`` and the range,
+    e.g. ``"time_limit must be in (0, inf] s, got -1"``. Rejects bools, NaN and complex."""
+    param = Param(name, unit, lo, hi, None, integer=integer, lo_open=lo_open)
+    number = param.check(None, value)
+    if math.isinf(number):
+        raise ValueError(f"{name} must be a finite number in {param.range_text()}, got {value!r}")
+    return number
 
 
 DIFFICULTY: Final[Param] = Param("difficulty", "", 0.0, 1.0, DIFFICULTY_DEFAULT)
