@@ -17,10 +17,15 @@ class CrawlPolicy:
 
     ``predict(obs, state, episode_start, deterministic)`` follows stable-baselines3, so
     ``evaluate_policy`` and dataset collectors take it as it is. ``obs`` may be one observation
-    ``(38,)`` or a batch ``(n, 38)``; ``state`` is the list of per-environment controllers the
-    previous call returned (``None`` starts fresh ones); ``episode_start`` (n bools) resets the
-    controllers of environments that just reset. The returned state is that same list, updated
-    in place. Telemetry of the last call: :attr:`telemetry` (one :class:`Telemetry` per env).
+    ``(38,)`` or a batch ``(n, 38)``. The policy is stateful by itself: with ``state=None`` it
+    uses its own per-environment controllers (made at the first call, made anew when the batch
+    size changes), so the plain loop ``action, _ = policy.predict(obs)`` walks. ``state``, the
+    list of controllers a previous call returned, may be passed back instead (as SB3's
+    ``evaluate_policy`` does). ``episode_start`` (n bools) resets the controllers of
+    environments that just reset; :meth:`reset` resets them all (call it, or pass
+    ``episode_start``, when a new episode begins). The returned state is the list of
+    controllers used, updated in place. Telemetry of the last call: :attr:`telemetry` (one
+    :class:`Telemetry` per env).
 
     Keyword arguments override :class:`policies.crawl.gait.GaitParams` (thesis defaults, e.g.
     ``sm_threshold=0.03`` m); ``actuation="ideal"`` drops the servo-compliance correction for
@@ -42,6 +47,12 @@ class CrawlPolicy:
         self.actuation = actuation
         CrawlController(self.params)  # a gait must exist for these parameters (ValueError)
         self.telemetry: list[Telemetry] = []
+        self._controllers: list[CrawlController] = []  # used when predict gets no state
+
+    def reset(self) -> None:
+        """Start a new episode in every environment of the policy's own controllers."""
+        for controller in self._controllers:
+            controller.reset()
 
     def new_controller(self) -> CrawlController:
         """A fresh controller with this policy's parameters."""
@@ -65,7 +76,9 @@ class CrawlPolicy:
             )
         n = batch.shape[0]
         if state is None:
-            state = [self.new_controller() for _ in range(n)]
+            if len(self._controllers) != n:
+                self._controllers = [self.new_controller() for _ in range(n)]
+            state = self._controllers
         if len(state) != n:
             raise ValueError(f"state holds {len(state)} controllers for a batch of {n}")
         if episode_start is not None:
