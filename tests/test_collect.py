@@ -180,3 +180,72 @@ def test_behavioural_cloning_fits_saves_and_loads(root: Path, tmp_path: Path) ->
     obs, actions, _ = bc.load_demonstrations(DATASET)
     predicted, _ = loaded.predict(obs[:10], deterministic=True)
     assert predicted.shape == actions[:10].shape
+
+
+def _collect_cli(*extra: str) -> int:
+    return cli.main(
+        ["collect", "--suite", "smoke", "--episodes", "1", "--time-limit", "0.2", "--no-progress"]
+        + list(extra)
+    )
+
+
+def test_relative_out_root_writes_a_loadable_dataset(tmp_path, monkeypatch) -> None:
+    """Issue 14 F1: Minari joined a relative root twice; the collected work was lost."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("MINARI_DATASETS_PATH", raising=False)
+    assert _collect_cli("--out", "rel_root", "--dataset-id", "bert/rel-v0") == 0
+    monkeypatch.setenv("MINARI_DATASETS_PATH", "rel_root")
+    assert minari.load_dataset("bert/rel-v0").total_steps == 10
+    assert sorted(p.name for p in (tmp_path / "rel_root").iterdir()) == ["bert"]
+
+
+def test_relative_minari_datasets_path_writes_a_loadable_dataset(tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", "rel2")
+    assert _collect_cli("--dataset-id", "bert/rel-v0") == 0
+    assert minari.load_dataset("bert/rel-v0").total_steps == 10
+    assert os.environ["MINARI_DATASETS_PATH"] == "rel2"  # the user's setting is restored
+
+
+_KILLED_WRITE = """
+import os, sys
+from policies.learning import collect
+episode = collect.collect_episode(({"terrain_suite": "smoke", "time_limit": 0.2}, 0, 0))
+os.rename = lambda *a: os._exit(9)  # SIGKILL-like death between the write and the rename
+collect.write_dataset("bert/killed-v0", [episode], "smoke", 0.2)
+"""
+
+
+def test_leftover_of_a_killed_write_is_removed_by_the_next_collect(tmp_path, monkeypatch) -> None:
+    """A process killed during the final write leaves its hidden temporary root inside the
+    Minari root (invisible to Minari); the next collect removes it, a live one's stays."""
+    root = tmp_path / "root"
+    env = dict(os.environ, MINARI_DATASETS_PATH=str(root))
+    proc = subprocess.run([sys.executable, "-c", _KILLED_WRITE], env=env, timeout=120)
+    assert proc.returncode == 9
+    leftovers = [p for p in root.iterdir() if p.name.startswith(collect.TMP_PREFIX)]
+    assert len(leftovers) == 1 and (leftovers[0] / "bert" / "killed-v0").is_dir()
+    assert [p.name for p in tmp_path.iterdir()] == ["root"]  # nothing beside the root
+    live = root / f"{collect.TMP_PREFIX}{os.getpid()}-feed"
+    live.mkdir()
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    assert minari.list_local_datasets() == {}  # the half-written one is not a dataset
+    assert _collect_cli("--dataset-id", "bert/next-v0") == 0
+    assert sorted(p.name for p in root.iterdir()) == sorted(["bert", live.name])
+
+
+@pytest.mark.parametrize(
+    ("argv", "option"),
+    [
+        (["--seed", "-1"], "--seed"),
+        (["--episodes", "-3"], "--episodes"),
+        (["--time-limit", "nan"], "--time-limit"),
+        (["--time-limit", "inf"], "--time-limit"),
+    ],
+)
+def test_bad_numbers_name_the_option(tmp_path, argv, option, capsys) -> None:
+    code = _collect_cli("--out", str(tmp_path), "--dataset-id", "bert/bad-v0", *argv)
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_USAGE
+    assert option in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []

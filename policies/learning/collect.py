@@ -24,9 +24,14 @@ m, ``trunk_rpy`` rad, ``distance`` m, ``reward_<term>``, ...). The dataset metad
 terrain spec.
 
 **Safety.** Episodes are collected in worker processes and kept in memory; the dataset is
-written under a temporary Minari root next to the real one and moved into place with one
-``os.rename``, so an interrupted collection leaves either no dataset or a complete one. The
-Minari root is ``--out`` if given, else ``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``.
+written under a temporary Minari root *inside* the real one (a hidden folder
+``.collect-tmp-<pid>-<uuid>``, which Minari's listings skip, on the same file system as the
+destination) and moved into place with one ``os.rename``, so an interrupted collection leaves
+either no dataset or a complete one. A hard kill (SIGKILL, power loss) during the write can
+leave that hidden folder behind; the next ``collect`` into the same root removes every such
+folder whose process is gone (a live collector's is left alone). The Minari root is ``--out``
+if given, else ``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``; a relative root is taken
+relative to the current directory.
 """
 
 from __future__ import annotations
@@ -47,7 +52,7 @@ from typing import Any
 import numpy as np
 
 import terrains
-from policies.usage import EXIT_USAGE
+from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
 
 SUITE_ENV_ID = "BertCrawlSuite-v0"  # id of the dataset's env spec (not in gym's registry)
 SUITE_ENTRY_POINT = "bert_gym.wrappers:make_suite_env"
@@ -116,9 +121,10 @@ def _ignore_sigint() -> None:
 
 @contextlib.contextmanager
 def _minari_root(path: Path) -> Iterator[None]:
-    """Point Minari (which reads ``MINARI_DATASETS_PATH`` at every call) at ``path``."""
+    """Point Minari (which reads ``MINARI_DATASETS_PATH`` at every call) at ``path``, made
+    absolute: Minari joins a relative root onto paths that already hold it."""
     old = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(path)
+    os.environ["MINARI_DATASETS_PATH"] = str(Path(path).expanduser().resolve())
     try:
         yield
     finally:
@@ -132,7 +138,36 @@ def minari_root() -> Path:
     """The Minari datasets root now in use (``MINARI_DATASETS_PATH`` or ``~/.minari/datasets``)."""
     from minari.storage.datasets_root_dir import get_dataset_path
 
-    return Path(get_dataset_path())
+    return Path(get_dataset_path()).expanduser().resolve()
+
+
+TMP_PREFIX = ".collect-tmp-"  # hidden temporary roots inside the Minari root: PREFIX<pid>-<uuid>
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def remove_stale_temporaries(root: Path) -> list[Path]:
+    """Delete the temporary roots in ``root`` that a killed ``collect`` left behind (those whose
+    process no longer runs); returns what was removed."""
+    removed = []
+    if not root.is_dir():
+        return removed
+    for path in root.iterdir():
+        if not (path.is_dir() and path.name.startswith(TMP_PREFIX)):
+            continue
+        pid = path.name[len(TMP_PREFIX) :].split("-", 1)[0]
+        if pid.isdigit() and not _process_alive(int(pid)):
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+    return removed
 
 
 def write_dataset(
@@ -144,10 +179,9 @@ def write_dataset(
     from minari.data_collector import EpisodeBuffer
     from minari.dataset.minari_dataset import parse_dataset_id
     from minari.namespace import create_namespace, list_local_namespaces
-    from minari.storage.datasets_root_dir import get_dataset_path
 
     root = minari_root()
-    final = Path(get_dataset_path(dataset_id))
+    final = root / dataset_id
     if final.exists():
         raise FileExistsError(f"dataset {dataset_id!r} already exists in {root}")
     spec = env_spec_for(suite, time_limit)
@@ -165,7 +199,7 @@ def write_dataset(
         )
         for i, ep in enumerate(episodes)
     ]
-    tmp_root = root.parent / f".{root.name}.tmp-{uuid.uuid4().hex}"
+    tmp_root = root / f"{TMP_PREFIX}{os.getpid()}-{uuid.uuid4().hex}"
     try:
         with _minari_root(tmp_root):
             dataset = create_dataset_from_buffers(
@@ -177,7 +211,7 @@ def write_dataset(
                 data_format="hdf5",
                 author="bert-gym",
                 author_email="bert-gym@users.noreply.github.com",
-                code_permalink="https://github.com/bert-gym/bert-gym/blob/main/policies/collect.py",
+                code_permalink="https://github.com/bert-gym/bert-gym/blob/main/policies/learning/collect.py",
                 description=f"Expert episodes of the thesis controller on the {suite!r} suite.",
             )
             dataset.storage.update_metadata(
@@ -220,18 +254,17 @@ def collect(
     from tqdm import tqdm
 
     entries = terrains.suite(suite)
-    if episodes <= 0:
-        raise ValueError(f"episodes must be a positive integer, got {episodes}")
-    if workers <= 0:
-        raise ValueError(f"workers must be a positive integer, got {workers}")
-    if not time_limit > 0:
-        raise ValueError(f"time limit must be positive (s), got {time_limit}")
+    episodes = check_int("episodes", episodes, 1)
+    workers = check_int("workers", workers, 1)
+    seed = check_int("seed", seed, 0)
+    time_limit = check_positive("time_limit", time_limit)
     try:
         parse_dataset_id(dataset_id)
     except Exception as err:  # minari raises assorted errors on malformed ids
         raise ValueError(f"bad dataset id {dataset_id!r}: {err}") from None
     if Path(get_dataset_path(dataset_id)).exists():
         raise FileExistsError(f"dataset {dataset_id!r} already exists in {minari_root()}")
+    remove_stale_temporaries(minari_root())
     env_kwargs = {"terrain_suite": suite, "time_limit": float(time_limit)}
     jobs = [(env_kwargs, seed + i, i % len(entries)) for i in range(episodes)]
     bar = tqdm(total=episodes, unit="ep", desc="collect", disable=not progress)
@@ -273,7 +306,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Collect and write the dataset; returns the exit status."""
-    root = contextlib.nullcontext() if args.out is None else _minari_root(Path(args.out))
+    try:  # the options by their command-line names, before any work
+        check_int("--episodes", args.episodes, 1)
+        check_int("--workers", args.workers, 1)
+        check_int("--seed", args.seed, 0)
+        check_positive("--time-limit", args.time_limit)
+    except UsageError as err:
+        sys.stderr.write(f"bert-crawl collect: error: {err}\n")
+        return EXIT_USAGE
+    out = os.environ.get("MINARI_DATASETS_PATH") if args.out is None else args.out
+    root = contextlib.nullcontext() if out is None else _minari_root(Path(out))
     t0 = time.perf_counter()
     try:
         with root:
