@@ -1,7 +1,7 @@
 """Bert's kinematics and statics (thesis ch. 2), pure numpy.
 
 One implementation, shared by the environment (observation, true stability margin) and by the
-controller in :mod:`policies`. Nothing here reads MuJoCo data; the tests check every formula
+thesis controller. Nothing here reads MuJoCo data; the tests check every formula
 against what MuJoCo measures (``tests/test_kinematics_sim.py``).
 
 Frames and signs (thesis §2.1, fixed in ``docs/thesis-notes.md``):
@@ -32,6 +32,7 @@ _L1 = robot.L_THIGH
 _L2 = robot.L_SHANK
 _SHOULDERS = robot.SHOULDER_POSITIONS
 _KNEE_SIGN = np.asarray(robot.KNEE_INSIDE_SIGN, dtype=float)
+
 
 def _as_legs(q: np.ndarray) -> np.ndarray:
     """Reshape ``(..., 8)`` joint angles to ``(..., 4, 2)``; pass ``(..., 4, 2)`` through."""

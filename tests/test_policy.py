@@ -12,7 +12,9 @@ import bert_gym  # noqa: F401
 from bert_gym import robot
 from policies import CrawlController, CrawlPolicy, Error, GaitParams, Phase
 from policies.crawl import equilibrium as ve
+from policies.crawl import fsm
 from policies.crawl.hermite import hermite_coefficients, quintic, quintic_derivatives
+from policies.crawl.swing import SwingPlan, reach_radius, retry_plan, swing_point
 from policies.harness import Trajectory, run_episode
 
 WEIGHT = robot.M_TOTAL * robot.GRAVITY
@@ -161,6 +163,62 @@ def test_motor_commands_have_no_jumps_at_leg_and_framework_switches() -> None:
     # without Alg. 1 a leg switch would move the commands by degrees (Fig. 4.15)
     leg_switches = [k for k in switches if phases[k + 1] in (Phase.MOVE_COG, Phase.NEXT_LEG)]
     assert max(change[k] for k in leg_switches) < math.radians(0.1)
+    # every phase of Fig. 4.13 shows in telemetry, NEXT_LEG for one tick, and every change of
+    # phase is an arrow of the transition table
+    seen = set(phases.tolist())
+    assert seen >= {p for p in Phase if p not in (Phase.STOP, Phase.BALANCE)}
+    for k in switches:
+        assert Phase(phases[k + 1]) in fsm.TRANSITIONS[Phase(phases[k])].values()
+    next_leg = phases == Phase.NEXT_LEG
+    assert not np.any(next_leg[1:] & next_leg[:-1])  # one tick each
+
+
+def test_transition_table_is_fig_4_13() -> None:
+    """Fig. 4.13 read as data: Init -> Stance -> Next leg -> Move CoG -> Unload -> Step -> Load
+    -> Stance; Stop only through an error event, each with its code; one handler per phase."""
+    phase = Phase.INIT
+    for event, expected in fsm.FIG_4_13_CYCLE:
+        phase = fsm.next_phase(phase, event)
+        assert phase == expected
+    assert set(fsm.TRANSITIONS) == set(Phase)
+    targets = {p for arrows in fsm.TRANSITIONS.values() for p in arrows.values()}
+    assert targets | {Phase.INIT} == set(Phase)  # every phase is reachable
+    to_stop = {e for arrows in fsm.TRANSITIONS.values() for e, p in arrows.items() if p == 7}
+    assert to_stop | {fsm.NO_EQUILIBRIUM} == set(fsm.ERROR_OF_EVENT)
+    assert sorted(fsm.ERROR_OF_EVENT.values()) == [1, 2, 3] == sorted(e for e in Error if e)
+    assert fsm.next_phase(Phase.STEP, "retry") == Phase.STEP  # Fig. 4.21's shorter retry
+    assert fsm.next_phase(Phase.LOAD, fsm.NO_EQUILIBRIUM) == Phase.STOP
+    controller = CrawlController()
+    assert set(controller._handlers) == set(Phase)
+    with pytest.raises(KeyError):
+        fsm.next_phase(Phase.UNLOAD, "contact")  # no such arrow in Fig. 4.13
+
+
+def test_swing_keeps_extending_and_comes_back_along_x_fig_4_21() -> None:
+    """Fig. 4.21: past its landing depth the foot searches down; at the reach circle it keeps
+    extending while coming back along x, and the search ends at the leg's reach."""
+    p = GaitParams()
+    shoulder = np.array([0.15, -0.09, 0.13])
+    start = np.array([0.12, -0.09, 0.01])
+    plan = SwingPlan(start, 0.035, 0.22, 0.005, 0.01 - p.max_descent, shoulder)
+    ts = np.arange(0.0, p.step_time + 3.0, 0.02)
+    points = [swing_point(plan, t, p) for t in ts]
+    feet = np.array([pt.foot for pt in points])
+    reach = np.hypot(feet[:, 0] - shoulder[0], feet[:, 2] - shoulder[2])
+    assert reach.max() <= reach_radius(p) + 1e-12
+    assert feet[ts <= p.swing_lift_end * p.step_time, 0].max() < 0.15  # lifts before moving
+    searching = ts > p.step_time
+    assert np.all(np.diff(feet[searching, 2]) <= 1e-12)  # always on down
+    x_back = feet[searching, 0]
+    assert x_back[0] > x_back[-1] + 0.01 and np.all(np.diff(x_back) <= 1e-12)  # back along x
+    assert not points[0].may_land and points[-1].exhausted
+    first = next(k for k, pt in enumerate(points) if pt.exhausted)
+    lowest = max(plan.floor_z, shoulder[2] - reach_radius(p))  # max_descent or the leg's reach
+    assert feet[first, 2] == pytest.approx(lowest, abs=2e-3)
+    # the retry goes back towards the lift-off point from where the foot is
+    retry = retry_plan(plan, feet[-1], 0.0)
+    assert retry.target_x == pytest.approx(start[0]) and retry.top_z == plan.top_z
+    assert swing_point(retry, 0.0, p).foot == pytest.approx(feet[-1])
 
 
 # --- Sims. 3-5 and Exp. 1: walking ----------------------------------------------------------------
@@ -264,12 +322,17 @@ def test_predict_is_batched_and_resets_per_environment() -> None:
 def test_gait_params_reject_bad_values() -> None:
     with pytest.raises(ValueError, match="step_time"):
         GaitParams(step_time=0.0)
+    with pytest.raises(ValueError, match="swing_forward_start"):
+        GaitParams(swing_forward_start=0.9)
+    with pytest.raises(ValueError, match="retry_scales"):
+        GaitParams(retry_scales=(1.5,))
 
 
 def test_a_margin_beyond_the_periodic_gait_falls_back_or_is_refused() -> None:
-    """4 cm has no periodic gait at S = 5 cm (workspace map): the landing pattern falls back to
-    the largest feasible margin (3.5 cm) instead of failing mid-walk; 8 cm is refused."""
+    """4 cm has no periodic gait at S = 5 cm (workspace map: 3.95 cm): the landing pattern falls
+    back to the largest feasible margin in ``margin_step`` steps (3.9 cm) instead of failing
+    mid-walk; 8 cm is refused."""
     controller = CrawlPolicy(sm_threshold=0.04).new_controller()
-    assert controller.pattern_margin == pytest.approx(0.035)
+    assert controller.pattern_margin == pytest.approx(0.039)
     with pytest.raises(ValueError, match="no periodic gait"):
         CrawlPolicy(sm_threshold=0.08, sm_min=0.08)

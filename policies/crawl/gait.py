@@ -1,8 +1,10 @@
 """The static walking algorithm of thesis ch. 4 (Fig. 4.13) on top of the virtual equilibrium.
 
-Phases: Init (§4.4.1) -> Stance (§4.4.2) -> Next leg (§4.4.3, Alg. 1) -> Move CoG (§4.4.4,
-eq. 4.4, Algs. 2-3) -> Unload (§4.4.5) -> Step (§4.4.6, eq. 4.5) -> Load (§4.4.7) -> Stance ...
-in the gait sequence Rr-Fr-Rl-Fl (§4.2). ``Stop`` holds the last equilibrium after an error.
+Phases: Init (§4.4.1) -> Stance (§4.4.2) -> Next leg (§4.4.3, Alg. 1, and the plan of Move
+CoG: eq. 4.4, Algs. 2-3) -> Move CoG (§4.4.4) -> Unload (§4.4.5) -> Step (§4.4.6, Fig. 4.21,
+eq. 4.5) -> Load (§4.4.7) -> Stance ... in the gait sequence Rr-Fr-Rl-Fl (§4.2). ``Stop``
+holds the last equilibrium after an error. The machine is data (:mod:`policies.crawl.fsm`):
+one handler per phase returns an event, the transition table picks the next phase.
 
 The controller reads only what Bert's sensors give (motor and joint encoders, IMU roll and
 pitch, the speed command), through the observation layout of :mod:`bert_gym.observation`.
@@ -13,8 +15,8 @@ fixed between re-estimations; all plans are relative to the feet.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import IntEnum
 
 import numpy as np
 
@@ -22,95 +24,15 @@ from bert_gym import kinematics as kin
 from bert_gym import observation, robot
 from policies.crawl import equilibrium as ve
 from policies.crawl import planner
+from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
 from policies.crawl.hermite import quintic
+from policies.crawl.params import GaitParams
+from policies.crawl.swing import SwingPlan, retry_plan, swing_point
+
+__all__ = ["CrawlController", "Error", "GaitParams", "Phase", "Telemetry"]
 
 _STRUCT = observation.STRUCTURE
 _ALL = np.ones(robot.N_LEGS, dtype=bool)
-
-
-class Phase(IntEnum):
-    """Locomotion phases of Fig. 4.13 (telemetry codes)."""
-
-    INIT = 0
-    STANCE = 1
-    NEXT_LEG = 2
-    MOVE_COG = 3
-    UNLOAD = 4
-    STEP = 5
-    LOAD = 6
-    STOP = 7
-    BALANCE = 8  # a transition asked for through :meth:`CrawlController.balance` (Sims. 1-2)
-
-
-class Error(IntEnum):
-    """Error codes (telemetry)."""
-
-    NONE = 0
-    HEIGHT_LIMITS = 1  # §4.4.4: z_max == z_min, the SM threshold cannot be reached here
-    NO_GROUND = 2  # the swing foot found no ground within ``max_descent``
-    EQUILIBRIUM = 3  # the virtual equilibrium has no solution (singular, unreachable)
-
-
-@dataclass(frozen=True)
-class GaitParams:
-    """Parameters of the walking controller, with thesis-derived defaults.
-
-    Times in s, lengths in m, forces in N, angles in rad. ``step_length`` (S: the swing foot
-    lands S ahead of where it lifted off; Fig. 4.22 measures S from the shoulder instead, see
-    docs/thesis-notes.md), ``sm_threshold`` and ``body_height`` come from the workspace
-    analysis (``benchmarks/workspace.py``).
-    """
-
-    control_frequency: float = 50.0  # Hz, must match the environment's
-    sm_threshold: float = 0.03  # m, SM_threshold of §4.4.4 (thesis: 3 cm)
-    sm_min: float = 0.02  # m, lowest margin accepted where Alg. 3's band is closed at 3 cm
-    step_length: float = 0.05  # m, how far a swing foot moves forward (S, Fig. 4.22)
-    step_height: float = 0.025  # m, swing foot clearance above its lift-off height
-    body_height: float = 0.14  # m, z_b after Init, above the mean sole height
-    init_time: float = 1.0  # s, Init transition to the nominal pose
-    stance_time: float = 0.2  # s, settling in Stance before the next leg
-    cog_speed: float = 0.1  # m/s, Move CoG speed (Fig. 3.1 uses 2 cm/s)
-    min_move_time: float = 0.8  # s, shortest Move CoG transition
-    unload_time: float = 0.6  # s, a: a_k -> -1 (§4.4.5; Sim. 2 uses 2 s)
-    load_time: float = 0.6  # s, a: -1 -> 0 (§4.4.7)
-    step_time: float = 0.8  # s, nominal swing duration (lift, forward, lower)
-    contact_threshold: float = 0.3  # N, f_z of eq. 4.5 that ends the step
-    landing_depth: float = 0.005  # m, the swing ends this far below the lift-off height
-    max_descent: float = 0.04  # m, how far below its lift-off height the foot searches
-    descent_speed: float = 0.03  # m/s, speed of the search below the lift-off height
-    reach_fraction: float = 0.97  # of l1 + l2, the longest leg Alg. 3 allows
-    joint_margin: float = math.radians(3.0)  # rad, kept from the Tab. 4.1 limits
-    servo_kp: float | None = robot.SERVO_KP  # Nm/rad; None for actuation="ideal"
-
-    def __post_init__(self) -> None:
-        checks = {
-            "control_frequency": (1.0, 2000.0),
-            "sm_threshold": (0.0, 0.09),
-            "sm_min": (0.0, 0.09),
-            "step_length": (0.0, 0.1),
-            "step_height": (0.0, 0.06),
-            "body_height": (0.05, 0.16),
-            "contact_threshold": (0.0, 20.0),
-            "reach_fraction": (0.5, 1.0),
-        }
-        for name, (lo, hi) in checks.items():
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and lo <= value <= hi):
-                raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")
-        for name in (
-            "init_time",
-            "stance_time",
-            "min_move_time",
-            "unload_time",
-            "load_time",
-            "step_time",
-            "cog_speed",
-            "descent_speed",
-            "max_descent",
-        ):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0):
-                raise ValueError(f"{name} must be > 0, got {value!r}")
 
 
 @dataclass
@@ -125,9 +47,34 @@ class Telemetry:
     z_min: float = float("nan")
     error: int = int(Error.NONE)
     step_count: int = 0
+    retries: int = 0  # swings re-planned shorter because no ground was found (Fig. 4.21)
+    replans: int = 0  # Move CoG plans that needed a shorter step or a lower margin (§4.4.4)
     contact_force: float = 0.0  # N, eq. 4.5 estimate on the swing leg
     pose_des: np.ndarray = field(default_factory=lambda: np.zeros(4))
     task_des: np.ndarray = field(default_factory=lambda: np.zeros(4))  # [x_b, z_b, roll, pitch]
+
+
+@dataclass(frozen=True)
+class _Sensors:
+    """One observation as the controller reads it (rad, m/s)."""
+
+    theta: np.ndarray
+    q: np.ndarray
+    roll: float
+    pitch: float
+    command: float
+
+    @classmethod
+    def read(cls, obs: np.ndarray) -> _Sensors:
+        o = np.asarray(obs, dtype=np.float64)
+        imu = o[_STRUCT["imu"]]
+        return cls(
+            o[_STRUCT["motor_angles"]],
+            o[_STRUCT["joint_angles"]],
+            float(imu[0]),
+            float(imu[1]),
+            float(o[_STRUCT["command"]][0]),
+        )
 
 
 class CrawlController:
@@ -145,6 +92,21 @@ class CrawlController:
             p.reach_fraction,
             p.joint_margin,
         )
+        self._handlers: dict[Phase, Callable[[float, _Sensors], str | None]] = {
+            Phase.INIT: self._init_tick,
+            Phase.STANCE: self._stance_tick,
+            Phase.BALANCE: self._balance_tick,
+            Phase.NEXT_LEG: self._next_leg_tick,
+            Phase.MOVE_COG: self._move_cog_tick,
+            Phase.UNLOAD: self._unload_tick,
+            Phase.STEP: self._step_tick,
+            Phase.LOAD: self._load_tick,
+            Phase.STOP: self._stop_tick,
+        }
+        self._on_enter: dict[Phase, Callable[[_Sensors], None]] = {
+            Phase.STEP: self._enter_step,
+            Phase.LOAD: self._enter_load,
+        }
         self.reset()
 
     def reset(self) -> None:
@@ -153,6 +115,7 @@ class CrawlController:
         self._t = 0.0
         self._phase = Phase.INIT
         self._phase_t0 = 0.0
+        self._started = False
         self._feet = np.zeros((robot.N_LEGS, 3))
         self._psi = np.zeros(robot.N_LEGS)
         self._stance = _ALL.copy()
@@ -165,10 +128,17 @@ class CrawlController:
         self._a_from = 0.0
         self._a_to = 0.0
         self._map_blend: tuple | None = None
-        self._swing: dict[str, np.ndarray | float] = {}
+        self._swing: SwingPlan | None = None
+        self._retry = 0
+        self._landing_x = 0.0
         self._last: ve.Solution | None = None
         self._error = Error.NONE
         self._pending: tuple[np.ndarray, int | None, float | None, float] | None = None
+
+    @property
+    def phase(self) -> Phase:
+        """The phase the controller is in."""
+        return self._phase
 
     def balance(
         self,
@@ -193,103 +163,21 @@ class CrawlController:
             raise ValueError(f"a must be in [-1, 1], got {a!r}")
         self._pending = (np.asarray(displacement, dtype=float), leg, a, float(duration))
 
-    def _start_balance(
-        self, displacement: np.ndarray, leg: int | None, a: float | None, duration: float
-    ) -> None:
-        self._pending = None
-        if leg is not None and leg != self._selected:  # Alg. 1: switch with theta continuous
-            self._switch_leg(leg)
-        self._pose_from = self._pose
-        self._pose_to = ve.Pose(*map(float, self._pose.as_array() + displacement))
-        self._a_from = self._a
-        self._a_to = self._a if a is None else float(a)
-        self._move_time = duration
-        self._enter(Phase.BALANCE)
-
-    # --- sensing ----------------------------------------------------------------------------
-    @staticmethod
-    def _read(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float, float]:
-        o = np.asarray(obs, dtype=np.float64)
-        theta = o[_STRUCT["motor_angles"]]
-        q = o[_STRUCT["joint_angles"]]
-        imu = o[_STRUCT["imu"]]
-        return theta, q, float(imu[0]), float(imu[1]), float(o[_STRUCT["command"]][0])
-
-    def _body_estimate(
-        self, q: np.ndarray, roll: float, pitch: float, legs: np.ndarray
-    ) -> np.ndarray:
-        """B in F from the feet of ``legs`` that stand where the map says (§4.4.2, Fig. 4.14)."""
-        rel = kin.feet_heading(q, roll, pitch)
-        anchored = ve.rolled_feet(self._feet, self._psi, q, pitch)
-        return np.mean(anchored[legs] - rel[legs], axis=0)
-
-    def _reestimate(self, q: np.ndarray, roll: float, pitch: float, legs: np.ndarray) -> None:
-        """Stance re-estimation (§4.4.2): feet of ``legs`` from kinematics and the IMU, placed in F
-        through B as estimated from the other stance feet (or all of them)."""
-        rel = kin.feet_heading(q, roll, pitch)
-        body = self._body_estimate(
-            q, roll, pitch, self._stance & ~legs if (self._stance & ~legs).any() else self._stance
-        )
-        self._feet[legs] = body + rel[legs]
-        self._psi[legs] = q[1::2][legs] + pitch
-
     # --- the tick ---------------------------------------------------------------------------
     def act(self, obs: np.ndarray) -> np.ndarray:
         """One control tick: servo commands (8, rad) for this observation."""
-        theta, q, roll, pitch, command = self._read(obs)
-        p = self.params
-        if self._phase == Phase.INIT and self._t == 0.0:
-            self._start_init(q, roll, pitch)
+        s = _Sensors.read(obs)
+        if not self._started:
+            self._start_init(s)
         self._t += self.dt
-        elapsed = self._t - self._phase_t0
-        phase = self._phase
-
-        if phase == Phase.INIT:
-            self._pose = self._interp_pose(elapsed, p.init_time)
-            if elapsed >= p.init_time:
-                self._enter(Phase.STANCE)
-        elif phase == Phase.STANCE:
-            if self._pending is not None:
-                self._start_balance(*self._pending)
-            elif elapsed >= p.stance_time and command > 0.0:
-                feet, psi = self._feet.copy(), self._psi.copy()
-                self._switch_leg(planner.next_leg(self._selected))  # Alg. 1 on the map in use
-                self._reestimate(q, roll, pitch, _ALL.copy())
-                self._plan_move()  # plans on the re-estimated map
-                if self._phase == Phase.MOVE_COG:  # and blends into it while the CoG moves
-                    measured = self._feet.copy(), self._psi.copy()
-                    self._feet, self._psi = feet, psi
-                    self._blend_map(*measured, self._move_time)
-        elif phase == Phase.BALANCE:
-            self._pose = self._interp_pose(elapsed, self._move_time)
-            self._a = float(quintic(elapsed, 0.0, self._move_time, self._a_from, self._a_to))
-            if elapsed >= self._move_time:
-                self._enter(Phase.STANCE)
-        elif phase == Phase.MOVE_COG:
-            self._pose = self._interp_pose(elapsed, self._move_time)
-            self._a = float(quintic(elapsed, 0.0, self._move_time, self._a_from, self._a_to))
-            if elapsed >= self._move_time:
-                self._enter(Phase.UNLOAD)
-                self._a_from = self._a
-        elif phase == Phase.UNLOAD:
-            self._a = float(quintic(elapsed, 0.0, p.unload_time, self._a_from, -1.0))
-            if elapsed >= p.unload_time:
-                self._start_step()
-        elif phase == Phase.STEP:
-            self._swing_tick(elapsed, theta, q, roll, pitch)
-        elif phase == Phase.LOAD:
-            self._a = float(quintic(elapsed, 0.0, p.load_time, -1.0, 0.0))
-
-            if elapsed >= p.load_time:
-                self.telemetry.step_count += 1
-                self._enter(Phase.STANCE)
-
+        event = self._handlers[self._phase](self._t - self._phase_t0, s)
+        if event is not None:
+            self._transition(event, s)
         self._apply_map_blend()
         sol = self._solve()
-        if not sol.ok and self._phase != Phase.STOP:
-            if self._last is not None:
-                self._stop(Error.EQUILIBRIUM)
-                sol = self._last
+        if not sol.ok and self._phase != Phase.STOP and self._last is not None:
+            self._transition(NO_EQUILIBRIUM, s)
+            sol = self._last
         if sol.ok:
             self._last = sol
         t = self.telemetry
@@ -301,6 +189,117 @@ class CrawlController:
         t.task_des = self._task_coordinates_des()
         return (self._last if self._last is not None else sol).command.copy()
 
+    def _transition(self, event: str, s: _Sensors) -> None:
+        """Follow the table (:data:`policies.crawl.fsm.TRANSITIONS`) and run the entry action."""
+        phase = next_phase(self._phase, event)
+        if phase == Phase.STOP:
+            self._error = ERROR_OF_EVENT[event]
+        self._phase = phase
+        self._phase_t0 = self._t
+        enter = self._on_enter.get(phase)
+        if enter is not None:
+            enter(s)
+
+    # --- phase handlers (one per phase of Fig. 4.13) ------------------------------------------
+    def _init_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        self._pose = self._interp_pose(elapsed, self.params.init_time)
+        return "posed" if elapsed >= self.params.init_time else None
+
+    def _stance_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        if self._pending is not None:
+            self._start_balance(*self._pending)
+            return "balance"
+        if elapsed >= self.params.stance_time and s.command > 0.0:
+            return "go"
+        return None
+
+    def _balance_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        self._pose = self._interp_pose(elapsed, self._move_time)
+        self._a = float(quintic(elapsed, 0.0, self._move_time, self._a_from, self._a_to))
+        return "done" if elapsed >= self._move_time else None
+
+    def _next_leg_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        """Next leg (§4.4.3) with Alg. 1, then the stance re-estimation (§4.4.2) and the plan
+        of Move CoG on it (§4.4.4); the measured map is blended in while the CoG moves."""
+        feet, psi = self._feet.copy(), self._psi.copy()
+        self._switch_leg(planner.next_leg(self._selected))  # Alg. 1 on the map in use
+        self._reestimate(s, _ALL.copy())
+        if not self._plan_move():
+            self._feet, self._psi = feet, psi
+            return "no_band"
+        measured = self._feet.copy(), self._psi.copy()
+        self._feet, self._psi = feet, psi
+        self._blend_map(*measured, self._move_time)
+        return "planned"
+
+    def _move_cog_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        self._pose = self._interp_pose(elapsed, self._move_time)
+        self._a = float(quintic(elapsed, 0.0, self._move_time, self._a_from, self._a_to))
+        if elapsed >= self._move_time:
+            self._a_from = self._a
+            return "reached"
+        return None
+
+    def _unload_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        p = self.params
+        self._a = float(quintic(elapsed, 0.0, p.unload_time, self._a_from, -1.0))
+        return "unloaded" if elapsed >= p.unload_time else None
+
+    def _step_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        """Step (§4.4.6): the swing of Fig. 4.21; contact from eq. 4.5 ends it. A swing that
+        finds no ground is retried shorter (``retry_scales``, the last back to the lift-off
+        point, where there was ground) before error code 2."""
+        assert self._swing is not None
+        leg = self._selected
+        point = swing_point(self._swing, elapsed, self.params)
+        self._feet[leg] = point.foot
+        force = self._leg_force(s, leg)
+        self.telemetry.contact_force = force
+        if point.may_land and force > self.params.contact_threshold:
+            return "contact"
+        if point.exhausted:
+            if self._retry < len(self.params.retry_scales):
+                self._swing = retry_plan(
+                    self._swing, point.foot, self.params.retry_scales[self._retry]
+                )
+                self._retry += 1
+                self.telemetry.retries += 1
+                return "retry"
+            return "no_ground"
+        return None
+
+    def _load_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        p = self.params
+        self._a = float(quintic(elapsed, 0.0, p.load_time, -1.0, 0.0))
+        if elapsed >= p.load_time:
+            self.telemetry.step_count += 1
+            return "loaded"
+        return None
+
+    def _stop_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        return None
+
+    # --- sensing ----------------------------------------------------------------------------
+    def _body_estimate(self, s: _Sensors, legs: np.ndarray) -> np.ndarray:
+        """B in F from the feet of ``legs`` that stand where the map says (§4.4.2, Fig. 4.14)."""
+        rel = kin.feet_heading(s.q, s.roll, s.pitch)
+        anchored = ve.rolled_feet(self._feet, self._psi, s.q, s.pitch)
+        return np.mean(anchored[legs] - rel[legs], axis=0)
+
+    def _reestimate(self, s: _Sensors, legs: np.ndarray) -> None:
+        """Stance re-estimation (§4.4.2): feet of ``legs`` from kinematics and the IMU, placed in F
+        through B as estimated from the other stance feet (or all of them)."""
+        rel = kin.feet_heading(s.q, s.roll, s.pitch)
+        others = self._stance & ~legs
+        body = self._body_estimate(s, others if others.any() else self._stance)
+        self._feet[legs] = body + rel[legs]
+        self._psi[legs] = s.q[1::2][legs] + s.pitch
+
+    def _leg_force(self, s: _Sensors, leg: int) -> float:
+        """Vertical ground force on ``leg`` (N) from its spring torques, eq. 4.5."""
+        return float(kin.ground_forces(s.theta, s.q, s.roll, s.pitch)[leg, 2])
+
+    # --- the map and the equilibrium ----------------------------------------------------------
     def _blend_map(self, feet: np.ndarray, psi: np.ndarray, duration: float) -> None:
         """Move the feet map from what it is to ``feet``/``psi`` over ``duration`` s (quintic),
         so that a re-estimation does not step theta (Figs. 4.16, 4.20)."""
@@ -339,149 +338,141 @@ class CrawlController:
             self._pose, self._feet, self._stance, self._psi, selected, self._a, self.params.servo_kp
         )
 
-    # --- phases -----------------------------------------------------------------------------
-    def _enter(self, phase: Phase) -> None:
-        self._phase = phase
-        self._phase_t0 = self._t
-
-    def _stop(self, error: Error) -> None:
-        self._error = error
-        self._enter(Phase.STOP)
-
     def _interp_pose(self, elapsed: float, duration: float) -> ve.Pose:
         v = quintic(elapsed, 0.0, duration, self._pose_from.as_array(), self._pose_to.as_array())
         return ve.Pose(*map(float, v))
 
-    def _start_init(self, q: np.ndarray, roll: float, pitch: float) -> None:
+    # --- entry actions and planning -------------------------------------------------------------
+    def _start_init(self, s: _Sensors) -> None:
         """Init (§4.4.1): four feet down, a = 0, selected leg Fl; F has its origin under B at the
         mean sole height, and the trunk moves to the nominal height with zero attitude."""
-        rel = kin.feet_heading(q, roll, pitch)
+        self._started = True
+        rel = kin.feet_heading(s.q, s.roll, s.pitch)
         z_b = -float(np.mean(rel[:, 2] - robot.FOOT_RADIUS))
-        body = np.array([0.0, 0.0, z_b])
-        self._feet = body + rel
-        self._psi = q[1::2] + pitch
+        self._feet = np.array([0.0, 0.0, z_b]) + rel
+        self._psi = s.q[1::2] + s.pitch
         self._stance = _ALL.copy()
         self._selected = planner.FL
         self._a = 0.0
-        self._pose_from = ve.Pose(0.0, z_b, roll, pitch)
+        self._pose_from = ve.Pose(0.0, z_b, s.roll, s.pitch)
         ground = float(np.mean(self._feet[:, 2])) - robot.FOOT_RADIUS
         self._pose_to = ve.Pose(0.0, ground + self.params.body_height, 0.0, 0.0)
         self._pose = self._pose_from
-        self._enter(Phase.INIT)
+        self._phase, self._phase_t0 = Phase.INIT, 0.0
+
+    def _start_balance(
+        self, displacement: np.ndarray, leg: int | None, a: float | None, duration: float
+    ) -> None:
+        self._pending = None
+        if leg is not None and leg != self._selected:  # Alg. 1: switch with theta continuous
+            self._switch_leg(leg)
+        self._pose_from = self._pose
+        self._pose_to = ve.Pose(*map(float, self._pose.as_array() + displacement))
+        self._a_from = self._a
+        self._a_to = self._a if a is None else float(a)
+        self._move_time = duration
 
     def _switch_leg(self, new: int) -> None:
-        """Next leg (§4.4.3), Alg. 1: the new leg's a^des is the load share it has now, so the
-        motor angles do not move when the selection flags change (Figs. 4.15-4.16)."""
-        self._enter(Phase.NEXT_LEG)
+        """Alg. 1: the new leg's a^des is the load share it has now, so the motor angles do not
+        move when the selection flags change (Figs. 4.15-4.16)."""
         current = ve.solve(
             self._pose, self._feet, _ALL, self._psi, self._selected, self._a, self.params.servo_kp
         )
         self._a = ve.load_coordinate(current.forces[:, 2], new)
         self._selected = new
 
-    def _plan_move(self) -> None:
-        """Move CoG (§4.4.4): the CoG target for lifting the selected leg."""
+    def _plan_move(self) -> bool:
+        """Move CoG (§4.4.4): the CoG target for lifting the selected leg, planned on the
+        (re-estimated) map. Tried in order until Alg. 3's band is open: the full step at the
+        SM threshold, shorter steps (``retry_scales``), then the margin lowered by
+        ``margin_step`` down to ``sm_min``; at each, the trunk pitched with the feet's plane
+        (``pitch_gain``) and, failing that, level. False: error code 1."""
         p = self.params
-        new = self._selected
-        # Move CoG: the x that gives SM_threshold, at a body height inside Alg. 3's band. Where
-        # the band is closed (uneven ground) the margin is lowered in 5 mm steps down to
-        # ``sm_min`` before giving up with error code 1 (docs/thesis-notes.md)
+        leg = self._selected
+        plane = planner.foot_plane_pitch(self._feet)
+        pitch = float(np.clip(p.pitch_gain * plane, -p.max_pitch, p.max_pitch))
+        pitches = (pitch, 0.0) if abs(pitch) > 1e-4 else (0.0,)
+        levels = np.arange(p.sm_threshold, p.sm_min - 1e-9, -p.margin_step)
+        lift = self._feet[leg]
+        offset = self._landing_offsets[leg]
+        sx = robot.SHOULDER_POSITIONS[leg, 0]
+
+        def landing_at(scale: float) -> Callable[[float, float], np.ndarray]:
+            def landing(x: float, pitch_: float) -> np.ndarray:
+                nominal = x + math.cos(pitch_) * sx + offset
+                z = lift[2] - p.landing_depth
+                return np.array([lift[0] + scale * (nominal - lift[0]), lift[1], z])
+
+            return landing
+
+        tries = [
+            (float(threshold), trunk_pitch, scale)
+            for scale in (1.0, *p.retry_scales[:1])
+            for threshold in levels
+            for trunk_pitch in pitches
+        ]
         plan = None
-        threshold = p.sm_threshold
-        while plan is None and threshold >= p.sm_min - 1e-12:
-            plan = self._plan_shift(new, threshold)
-            threshold -= 0.005
+        for k, (threshold, trunk_pitch, scale) in enumerate(tries):
+            plan = planner.plan_move(
+                self._feet,
+                self._psi,
+                leg,
+                self._pose.x,
+                self._pose.z,
+                threshold,
+                trunk_pitch,
+                landing_at(scale),
+                p.reach_fraction,
+                p.joint_margin,
+            )
+            if plan is not None:
+                if k > 0:
+                    self.telemetry.replans += 1
+                break
         if plan is None:
-            self._stop(Error.HEIGHT_LIMITS)
-            return
-        x_target, z_target, sm = plan
-        self.telemetry.planned_sm = float(sm)
+            return False
+        self.telemetry.planned_sm = float(plan.margin)
+        self.telemetry.z_max, self.telemetry.z_min = plan.limits.z_max, plan.limits.z_min
+        self._landing_x = plan.landing_x
         self._pose_from = self._pose
-        self._pose_to = ve.Pose(x_target, z_target, 0.0, 0.0)
+        self._pose_to = ve.Pose(plan.x, plan.z, 0.0, plan.pitch)
         # a at the target: the most even load share there (Alg. 1's a_{k+1} is only right for
         # the CoG where the switch happened; held fixed while the CoG moves it could ask a
         # foot to pull)
         target = ve.solve(self._pose_to, self._feet, _ALL, self._psi, None, 0.0, p.servo_kp)
-        self._a_from, self._a_to = self._a, ve.load_coordinate(target.forces[:, 2], new)
-        distance = math.hypot(x_target - self._pose.x, z_target - self._pose.z)
+        self._a_from, self._a_to = self._a, ve.load_coordinate(target.forces[:, 2], leg)
+        distance = math.hypot(plan.x - self._pose.x, plan.z - self._pose.z)
         self._move_time = max(p.min_move_time, distance / p.cog_speed)
-        self._enter(Phase.MOVE_COG)
+        return True
 
-    def _plan_shift(self, leg: int, threshold: float) -> tuple[float, float, float] | None:
-        """Move CoG target for lifting ``leg`` with margin ``threshold`` (eq. 4.4, Alg. 3):
-        ``(x, z, margin planned)``, or None when Alg. 3's band is closed (z_max == z_min)."""
-        p = self.params
-        x_target, _ = planner.shift_for_margin(
-            self._feet, leg, self._pose.x, self._pose.z, threshold, self._psi
-        )
-        limits = planner.body_height_limits(
-            self._feet, x_target, reach_fraction=p.reach_fraction, joint_margin=p.joint_margin
-        )
-        self.telemetry.z_max, self.telemetry.z_min = limits.z_max, limits.z_min
-        if not limits.feasible:
-            return None
-        z_target = limits.middle
-        x_target, sm = planner.shift_for_margin(
-            self._feet, leg, x_target, z_target, threshold, self._psi
-        )
-        return x_target, z_target, sm
-
-    def _start_step(self) -> None:
+    def _enter_step(self, s: _Sensors) -> None:
         """Step (§4.4.6): switch to three contacts (the leg carries nothing now, Fig. 4.20) and
-        plan the swing: up by ``step_height``, forward to where the periodic gait of
-        ``step_length`` puts this foot relative to its shoulder (Fig. 4.22 with one S per leg,
-        :func:`policies.crawl.planner.landing_offsets`), down to the lift-off height, then on
-        downwards until contact."""
+        plan the swing of Fig. 4.21: up by ``step_height``, forward to the landing x planned
+        with Move CoG (where the periodic gait of ``step_length`` puts this foot relative to its
+        shoulder, Fig. 4.22 with one S per leg), down to ``landing_depth`` below the lift-off
+        height, then on downwards until contact."""
+        if self._swing is not None and self._retry > 0 and not self._stance.all():
+            return  # a retry: ``_step_tick`` has set the shorter swing already
+        p = self.params
         leg = self._selected
         assert self._last is not None
         start = self._last.feet[leg].copy()  # where the rolled foot is now
         self._feet[leg] = start
         self._stance = _ALL.copy()
         self._stance[leg] = False
-        offsets = self._landing_offsets
-        target_x = self._pose.x + robot.SHOULDER_POSITIONS[leg, 0] + offsets[leg]
-        self._swing = {"start": start, "target_x": target_x}
-        self._enter(Phase.STEP)
-
-    def _swing_tick(
-        self, elapsed: float, theta: np.ndarray, q: np.ndarray, roll: float, pitch: float
-    ) -> None:
-        p = self.params
-        leg = self._selected
-        start = self._swing["start"]
-        t_lift, t_fwd = 0.3 * p.step_time, 0.7 * p.step_time
-        foot = start.copy()
-        foot[0] = float(
-            quintic(
-                elapsed, 0.15 * p.step_time, 0.85 * p.step_time, start[0], self._swing["target_x"]
-            )
+        rot = kin.trunk_rotation(self._pose.roll, self._pose.pitch)
+        shoulder = self._last.body + rot @ robot.SHOULDER_POSITIONS[leg]
+        self._swing = SwingPlan(
+            start,
+            float(start[2] + p.step_height),
+            float(self._landing_x),
+            float(start[2] - p.landing_depth),
+            float(start[2] - p.max_descent),
+            shoulder,
         )
-        if elapsed < t_lift:
-            foot[2] = float(quintic(elapsed, 0.0, t_lift, start[2], start[2] + p.step_height))
-        elif elapsed < p.step_time:
-            low = start[2] - p.landing_depth
-            foot[2] = float(quintic(elapsed, t_fwd, p.step_time, start[2] + p.step_height, low))
-        else:  # no ground where it was: search downwards (Fig. 4.21), slowly
-            foot[2] = start[2] - p.landing_depth - p.descent_speed * (elapsed - p.step_time)
-        self._feet[leg] = foot
-        # contact detection from the spring torques, eq. 4.5 (after the foot has left)
-        force = self._leg_force(theta, q, roll, pitch, leg)
-        self.telemetry.contact_force = force
-        if elapsed > t_fwd and force > p.contact_threshold:
-            self._touchdown(q, roll, pitch)
-        elif foot[2] < start[2] - p.max_descent:
-            self._stop(Error.NO_GROUND)
+        self._retry = 0
 
-    def _leg_force(
-        self, theta: np.ndarray, q: np.ndarray, roll: float, pitch: float, leg: int
-    ) -> float:
-        """Vertical ground force on ``leg`` (N) from its spring torques, eq. 4.5."""
-        tau = kin.spring_torques(theta, q) - kin.leg_gravity_torques(q, roll, pitch)
-        f_body = kin.foot_forces_from_torques(q, tau, roll, pitch)[leg]
-        f = kin.trunk_rotation(roll, pitch) @ np.array([f_body[0], 0.0, f_body[1]])
-        return float(f[2])
-
-    def _touchdown(self, q: np.ndarray, roll: float, pitch: float) -> None:
+    def _enter_load(self, s: _Sensors) -> None:
         """Contact: Load (§4.4.7). The foot's measured position becomes its anchor; the map
         moves there from the commanded swing point (a few mm below, where the ground stopped
         the foot) during Load, so that theta stays continuous at the framework switch."""
@@ -489,11 +480,12 @@ class CrawlController:
         feet, psi = self._feet.copy(), self._psi.copy()
         legs = np.zeros(robot.N_LEGS, dtype=bool)
         legs[leg] = True
-        self._reestimate(q, roll, pitch, legs)
+        self._reestimate(s, legs)
         measured = self._feet.copy(), self._psi.copy()
         self._feet, self._psi = feet, psi
         self._psi[leg] = measured[1][leg]  # roll from the measured shank angle on
         self._blend_map(*measured, self.params.load_time)
         self._stance = _ALL.copy()
         self._a = -1.0
-        self._enter(Phase.LOAD)
+        self._swing = None
+        self._retry = 0

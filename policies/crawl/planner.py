@@ -7,6 +7,8 @@ walking controller (:mod:`policies.crawl.gait`) and the workspace analysis
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -15,6 +17,7 @@ import numpy as np
 from bert_gym import kinematics as kin
 from bert_gym import robot
 from policies.crawl import equilibrium as ve
+from policies.crawl.params import JOINT_MARGIN, MARGIN_STEP, REACH_FRACTION
 
 FR, FL, RL, RR = range(4)
 GAIT_SEQUENCE: tuple[int, ...] = (RR, FR, RL, FL)  # §4.2: Rr - Fr - Rl - Fl
@@ -56,14 +59,16 @@ def shift_for_margin(
     threshold: float,
     anchor_psi: np.ndarray | None = None,
     iterations: int = 3,
+    pitch: float = 0.0,
 ) -> tuple[float, float]:
     """Body x (m in F) that puts the CoG ``threshold`` m inside the support triangle (Move CoG,
     §4.4.4), by secant iterations on eq. 4.4; returns ``(x, margin reached)``. The CoG can only
     move along x (planar legs): the y of the feet fixes it sideways. The feet roll with the
-    legs when ``anchor_psi`` is given (the margin moves by up to 4 mm otherwise)."""
+    legs when ``anchor_psi`` is given (the margin moves by up to 4 mm otherwise). The trunk has
+    pitch ``pitch`` (rad) and no roll."""
 
     def margin(x: float) -> float:
-        cog, centres = cog_of(ve.Pose(x, z), feet, anchor_psi)
+        cog, centres = cog_of(ve.Pose(x, z, 0.0, pitch), feet, anchor_psi)
         return support_margin(cog[:2], centres[:, :2], lifted)
 
     xa, ma = x0, margin(x0)
@@ -75,6 +80,16 @@ def shift_for_margin(
         xc = xb + (threshold - mb) * (xb - xa) / (mb - ma)
         xa, ma, xb, mb = xb, mb, xc, margin(xc)
     return xb, mb
+
+
+def foot_plane_pitch(feet: np.ndarray) -> float:
+    """Pitch (rad, Tab. 2.1 sign: nose up is negative) of the least-squares plane through the
+    foot centres ``feet`` (4, 3; m in F): the trunk attitude that keeps the legs as on level
+    ground when the feet climb or descend (a slope, a step under the front feet only)."""
+    f = np.asarray(feet, dtype=float)
+    a = np.column_stack([np.ones(len(f)), f[:, 0], f[:, 1]])
+    coef = np.linalg.lstsq(a, f[:, 2], rcond=None)[0]
+    return -math.atan(float(coef[1]))
 
 
 @dataclass(frozen=True)
@@ -109,47 +124,110 @@ def joint_limits_hit(q: np.ndarray, margin: float) -> np.ndarray:
     return hit
 
 
+_HIP_LO = np.array([robot.hip_range(i)[0] for i in range(robot.N_LEGS)])
+_HIP_HI = np.array([robot.hip_range(i)[1] for i in range(robot.N_LEGS)])
+_KNEE_SIGNS = np.asarray(robot.KNEE_INSIDE_SIGN, dtype=float)
+
+
 def body_height_limits(
     feet: np.ndarray,
     x: float,
     legs: tuple[int, ...] = tuple(range(robot.N_LEGS)),
-    reach_fraction: float = 0.97,
-    joint_margin: float = np.radians(3.0),
+    reach_fraction: float = REACH_FRACTION,
+    joint_margin: float = JOINT_MARGIN,
     depth: float = 0.12,
+    pitch: float = 0.0,
+    extra: tuple[tuple[int, np.ndarray], ...] = (),
 ) -> HeightLimits:
-    """Alg. 3 ``BodyHeightLimits`` at body x ``x`` (m in F, zero attitude) for the feet ``legs``.
+    """Alg. 3 ``BodyHeightLimits`` at body x ``x`` (m in F, trunk pitch ``pitch`` rad, no roll)
+    for the feet ``legs`` and the ``extra`` (leg, foot centre) pairs, e.g. where the swing leg
+    will land (its planned landing point and depth).
 
     ``z_max = min_i (z_foot_i + sqrt((f L)^2 - SF_i^2))`` (the thesis writes ``SF_max`` for
     ``SF_max^2`` and takes the largest distance; with feet at different heights each leg has
-    its own bound); ``z_min`` is lowered from ``z_max`` in 0.5 mm steps while no joint limit is
-    hit (searching at most ``depth`` m). ``z_max == z_min`` means infeasible: error code 1.
+    its own bound; with pitch the shoulders are where the trunk's attitude puts them); ``z_min``
+    is lowered from ``z_max`` in 0.5 mm steps while no joint limit is hit (searching at most
+    ``depth`` m). ``z_max == z_min`` means infeasible: error code 1.
     """
     feet = np.asarray(feet, dtype=float)
-    idx = np.asarray(legs)
+    ids = np.array(list(legs) + [leg for leg, _ in extra], dtype=int)
+    points = np.vstack([feet[list(legs)]] + [np.asarray(pt, float)[None] for _, pt in extra])
     length = reach_fraction * (robot.L_THIGH + robot.L_SHANK)
-    sf = np.abs(x + robot.SHOULDER_POSITIONS[idx, 0] - feet[idx, 0])
-    if np.any(sf >= length):
-        z = float(np.max(feet[idx, 2]))
+    c, s = math.cos(pitch), math.sin(pitch)
+    sx = robot.SHOULDER_POSITIONS[ids, 0]
+    dx = points[:, 0] - (x + c * sx)  # foot - shoulder along x in F
+    if np.any(np.abs(dx) >= length):
+        z = float(np.max(points[:, 2]))
         return HeightLimits(z, z)
-    z_max = float(np.min(feet[idx, 2] + np.sqrt(length**2 - sf**2)))
+    z_max = float(np.min(points[:, 2] + s * sx + np.sqrt(length**2 - dx**2)))
     zs = z_max - _Z_STEP * np.arange(int(depth / _Z_STEP) + 1)
-    body_y = float(np.mean(feet[:, 1] - robot.SHOULDER_POSITIONS[:, 1]))
-    bodies = np.stack([np.full_like(zs, x), np.full_like(zs, body_y), zs], axis=-1)
-    rel = feet[None, :, :] - bodies[:, None, :]
-    q = kin.feet_ik(rel)
-    qs = q.reshape(len(zs), robot.N_LEGS, 2)[:, idx].reshape(len(zs), -1)
-    sub = np.zeros((len(zs), robot.N_JOINTS))
-    for k, i in enumerate(idx):
-        sub[:, 2 * i : 2 * i + 2] = qs[:, 2 * k : 2 * k + 2]
-    # legs not in ``legs`` get a mid-range pose so that they never count as a hit
-    for i in range(robot.N_LEGS):
-        if i not in idx:
-            lo, hi = robot.hip_range(i)
-            sub[:, 2 * i] = 0.5 * (lo + hi)
-            sub[:, 2 * i + 1] = sub[:, 2 * i]
-    hit = joint_limits_hit(sub, joint_margin)
+    dz = points[None, :, 2] - zs[:, None] + s * sx[None, :]  # foot - shoulder along z in F
+    bx = c * dx[None, :] - s * dz  # in B (R_y(pitch)^T)
+    bz = s * dx[None, :] + c * dz
+    q = kin.leg_ik(bx, bz, _KNEE_SIGNS[ids][None, :])
+    q1, knee = q[..., 0], q[..., 1] - q[..., 0]
+    m = joint_margin
+    hit = (q1 < _HIP_LO[ids] + m) | (q1 > _HIP_HI[ids] - m)
+    hit |= (knee < robot.KNEE_RANGE[0] + m) | (knee > robot.KNEE_RANGE[1] - m)
+    hit = hit.any(axis=1)
     first = int(np.argmax(hit)) if hit.any() else len(zs) - 1
     return HeightLimits(z_max, float(zs[first]))
+
+
+@dataclass(frozen=True)
+class MovePlan:
+    """Move CoG's target (§4.4.4): body ``x``, ``z`` (m in F) and ``pitch`` (rad), the margin
+    planned there (eq. 4.4, m), Alg. 3's band and the swing's landing x (m in F)."""
+
+    x: float
+    z: float
+    pitch: float
+    margin: float
+    limits: HeightLimits
+    landing_x: float
+
+
+def plan_move(
+    feet: np.ndarray,
+    psi: np.ndarray,
+    leg: int,
+    x0: float,
+    z0: float,
+    threshold: float,
+    pitch: float,
+    landing: Callable[[float, float], np.ndarray],
+    reach_fraction: float = REACH_FRACTION,
+    joint_margin: float = JOINT_MARGIN,
+) -> MovePlan | None:
+    """Move CoG target for lifting ``leg`` with margin ``threshold`` (eq. 4.4, Alg. 3) at trunk
+    pitch ``pitch``; ``landing(x, pitch)`` is where the swing will land (foot centre (3,) in F)
+    with the body at ``x``: Alg. 3's band must hold the foot there too. None when the band is
+    closed (z_max == z_min, error code 1 unless a re-plan exists)."""
+    x, _ = shift_for_margin(feet, leg, x0, z0, threshold, psi, pitch=pitch)
+    limits = body_height_limits(
+        feet,
+        x,
+        reach_fraction=reach_fraction,
+        joint_margin=joint_margin,
+        pitch=pitch,
+        extra=((leg, landing(x, pitch)),),
+    )
+    if not limits.feasible:
+        return None
+    z = limits.middle
+    x, margin = shift_for_margin(feet, leg, x, z, threshold, psi, pitch=pitch)
+    # the secant moved x a little: the height must still lie inside the band there
+    limits = body_height_limits(
+        feet,
+        x,
+        reach_fraction=reach_fraction,
+        joint_margin=joint_margin,
+        pitch=pitch,
+        extra=((leg, landing(x, pitch)),),
+    )
+    if not limits.z_min <= z <= limits.z_max:
+        return None
+    return MovePlan(x, z, pitch, margin, limits, float(landing(x, pitch)[0]))
 
 
 @dataclass(frozen=True)
@@ -171,8 +249,8 @@ def simulate_gait(
     sm_threshold: float,
     body_height: float | None = None,
     cycles: int = 8,
-    reach_fraction: float = 0.97,
-    joint_margin: float = np.radians(3.0),
+    reach_fraction: float = REACH_FRACTION,
+    joint_margin: float = JOINT_MARGIN,
 ) -> list[PlannedStep] | None:
     """The gait on flat ground from the kinematics and joint limits alone: every step moves its
     foot ``step_length`` m forward, each Move CoG reaches ``sm_threshold`` (eq. 4.4) at the
@@ -244,9 +322,9 @@ def feasible_landing_offsets(
     joint_margin: float,
 ) -> tuple[tuple[float, ...], float]:
     """:func:`landing_offsets` for the largest margin from ``sm_threshold`` down to ``sm_min``
-    (5 mm steps) whose periodic gait exists; returns the offsets and that margin (m). Raises
-    ``ValueError`` when even ``sm_min`` has none."""
-    levels = np.arange(sm_threshold, sm_min - 1e-9, -0.005)
+    (steps of ``MARGIN_STEP``) whose periodic gait exists; returns the offsets and that margin
+    (m). Raises ``ValueError`` when even ``sm_min`` has none."""
+    levels = np.arange(sm_threshold, sm_min - 1e-9, -MARGIN_STEP)
     for level in [*levels, sm_min]:
         try:
             offsets = landing_offsets(

@@ -3,14 +3,14 @@
 From the kinematics and the joint limits alone (thesis §4.3, Tab. 4.1, Alg. 3), for each step
 length and body height, the gait of :func:`policies.crawl.planner.simulate_gait` is run on flat
 ground for several cycles and the largest ``SM_threshold`` that stays feasible at every
-lift-off is found by bisection. The controller's defaults (``GaitParams.step_length``, ``sm_threshold``)
-come from this map::
+lift-off is found by bisection. The controller's defaults (``GaitParams.step_length``,
+``sm_threshold``) come from this map::
 
     python -m policies.crawl.workspace --out docs/img/workspace.png
 
 Trunk roll is not used: with planar legs and sticking feet it moves the CoG sideways by
-``z_b sin(roll)`` but also loads the roll mode that DESIGN's probe found lightly damped; the
-x-only gait already reaches the thesis' 3 cm (docs/thesis-notes.md).
+``z_b sin(roll)`` but also loads the roll mode that the planning probe found lightly damped
+(~0.4 Hz); the x-only gait already reaches the thesis' 3 cm (docs/thesis-notes.md).
 """
 
 from __future__ import annotations

@@ -1,0 +1,105 @@
+"""Parameters of the walking controller (thesis ch. 4): one home for every number it uses.
+
+The planner's defaults (:mod:`policies.crawl.planner`) and :class:`GaitParams` read the module
+constants below, so each number lives here once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Final
+
+from bert_gym import robot
+
+# Alg. 3 / Fig. 4.19: the longest leg the planner allows, as a fraction of l1 + l2 (the leg
+# "must not reach" full extension, §1.3; at 1.0 the Jacobian of eq. 4.5 is singular).
+REACH_FRACTION: Final[float] = 0.97
+# Alg. 3's HitJointsLimits: distance kept from the Tab. 4.1 limits, rad.
+JOINT_MARGIN: Final[float] = math.radians(3.0)
+# §4.4.4 recovery: where Alg. 3's band is closed the SM threshold is lowered in steps of this, m.
+MARGIN_STEP: Final[float] = 0.001
+
+
+@dataclass(frozen=True)
+class GaitParams:
+    """Parameters of the walking controller, with thesis-derived defaults.
+
+    Times in s, lengths in m, forces in N, angles in rad. ``step_length`` (S: the swing foot
+    lands S ahead of where it lifted off; Fig. 4.22 measures S from the shoulder instead, see
+    docs/thesis-notes.md), ``sm_threshold`` and ``body_height`` come from the workspace
+    analysis (``python -m policies.crawl.workspace``). The ``swing_*`` fractions shape the
+    step trajectory of Fig. 4.21 as fractions of ``step_time``.
+    """
+
+    control_frequency: float = 50.0  # Hz, must match the environment's
+    sm_threshold: float = 0.03  # m, SM_threshold of §4.4.4 (thesis: 3 cm)
+    sm_min: float = 0.026  # m, lowest margin accepted where Alg. 3's band is closed at 3 cm
+    margin_step: float = MARGIN_STEP  # m, how the margin is lowered towards sm_min
+    step_length: float = 0.05  # m, how far a swing foot moves forward (S, Fig. 4.22)
+    step_height: float = 0.025  # m, swing foot clearance above its lift-off height
+    body_height: float = 0.14  # m, z_b after Init, above the mean sole height
+    init_time: float = 1.0  # s, Init transition to the nominal pose
+    stance_time: float = 0.2  # s, settling in Stance before the next leg
+    cog_speed: float = 0.1  # m/s, Move CoG speed (Fig. 3.1 uses 2 cm/s)
+    min_move_time: float = 0.8  # s, shortest Move CoG transition
+    unload_time: float = 0.6  # s, a: a_k -> -1 (§4.4.5; Sim. 2 uses 2 s)
+    load_time: float = 0.6  # s, a: -1 -> 0 (§4.4.7)
+    step_time: float = 0.8  # s, nominal swing duration (lift, forward, lower)
+    swing_lift_end: float = 0.3  # of step_time: the foot has risen by step_height
+    swing_forward_start: float = 0.15  # of step_time: the foot starts moving along x
+    swing_forward_end: float = 0.85  # of step_time: the foot is above its landing x
+    swing_lower_start: float = 0.7  # of step_time: the foot starts down to its landing depth
+    contact_threshold: float = 0.3  # N, f_z of eq. 4.5 that ends the step
+    landing_depth: float = 0.005  # m, the swing ends this far below the lift-off height
+    max_descent: float = 0.04  # m, how far below its lift-off height the foot searches
+    descent_speed: float = 0.03  # m/s, speed of the search below the lift-off height
+    retry_scales: tuple[float, ...] = (0.5, 0.0)  # of the step, for swings that found no ground
+    pitch_gain: float = 1.0  # trunk pitch / pitch of the stance feet's plane (0: level trunk)
+    max_pitch: float = math.radians(12.0)  # rad, bound on the planned trunk pitch
+    reach_fraction: float = REACH_FRACTION  # of l1 + l2, the longest leg Alg. 3 allows
+    joint_margin: float = JOINT_MARGIN  # rad, kept from the Tab. 4.1 limits
+    servo_kp: float | None = robot.SERVO_KP  # Nm/rad; None for actuation="ideal"
+
+    def __post_init__(self) -> None:
+        checks = {
+            "control_frequency": (1.0, 2000.0),
+            "sm_threshold": (0.0, 0.09),
+            "sm_min": (0.0, 0.09),
+            "margin_step": (1e-4, 0.09),
+            "step_length": (0.0, 0.1),
+            "step_height": (0.0, 0.06),
+            "body_height": (0.05, 0.16),
+            "contact_threshold": (0.0, 20.0),
+            "reach_fraction": (0.5, 1.0),
+            "swing_lift_end": (0.0, 1.0),
+            "swing_forward_start": (0.0, 1.0),
+            "swing_forward_end": (0.0, 1.0),
+            "swing_lower_start": (0.0, 1.0),
+            "pitch_gain": (0.0, 1.0),
+            "max_pitch": (0.0, math.radians(30.0)),
+        }
+        for name, (lo, hi) in checks.items():
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and lo <= value <= hi):
+                raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")
+        for name in (
+            "init_time",
+            "stance_time",
+            "min_move_time",
+            "unload_time",
+            "load_time",
+            "step_time",
+            "cog_speed",
+            "descent_speed",
+            "max_descent",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+        if not self.swing_forward_start < self.swing_forward_end:
+            raise ValueError("swing_forward_start must be < swing_forward_end")
+        if not self.swing_lift_end <= self.swing_lower_start < 1.0:
+            raise ValueError("need swing_lift_end <= swing_lower_start < 1")
+        if not all(0.0 <= s < 1.0 for s in self.retry_scales):
+            raise ValueError(f"retry_scales must be in [0, 1), got {self.retry_scales!r}")
