@@ -10,14 +10,20 @@ ch. 4): difficulty 1 is about the edge of feasible (step 3 cm, tiles 2.5 cm, slo
 rise 2 cm, noise 2 cm), difficulty 0 is nearly flat (2 mm features, 1 deg). The thesis' own cases
 are in ``terrains.suites``.
 
-The start pad (|x| <= PAD_X, |y| <= PAD_Y) is exactly 0.0 for every kind. Smooth kinds (noise)
-are blended into it over PAD_BLEND; kinds whose feature is an edge (step, tiles, stairs) keep the
-edge sharp but start outside the pad; slope starts outside the pad with a kink, not a cliff.
+Every map is a *course*: level ground (height 0) up to the pad's front edge x = PAD_X, the
+obstacles, then level ground again at the course's final level from ``course_end`` on, to the end
+of the grid. Each kind states where its obstacles end (``Kind.end``, public as
+``terrains.course_end(spec)``); kinds without a natural end (flat, tiles, noise) take a ``length``
+(m of obstacles from the pad edge, default COURSE_LENGTH). The start pad (|x| <= PAD_X,
+|y| <= PAD_Y) is exactly 0.0 for every kind. Smooth kinds (noise) fade in and out over PAD_BLEND
+inside the course; kinds whose feature is an edge (step, tiles, stairs) keep the edge sharp; slope
+starts with a kink, not a cliff. A node on a course's end already has the final level.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Final
@@ -30,23 +36,35 @@ from terrains.params import Param, range_error, resolve
 
 MIN_SIZE: Final[float] = 2 * hm.GRID_RESOLUTION  # m, smallest feature size the grid resolves
 MAX_LENGTH: Final[float] = hm.GRID_X_MAX - hm.PAD_X  # m, 2.65: the path ahead of the pad
+# m of obstacles from the pad edge for kinds without a natural end (flat, tiles, noise): each foot
+# crosses 0.4 m of them, four 0.1 m tiles, about eight steps of the 5 cm gait (thesis Tab. 4.2)
+COURSE_LENGTH: Final[float] = 0.4
 NOISE_MIN_WAVELENGTH: Final[float] = 4 * hm.GRID_RESOLUTION  # m, finest octave (no aliasing)
 NOISE_LACUNARITY: Final[float] = 2.0  # wavelength ratio between successive noise octaves
+# The noise field is scaled up to reach its amplitude on the course, by at most this factor (the
+# weighted octave sum peaks at 0.3-0.6 of its bound on a 0.4 m course, measured over 20 seeds).
+NOISE_MAX_GAIN: Final[float] = 4.0
 _FADE_MAX_SLOPE: Final[float] = 15.0 / 8.0  # max derivative of the quintic fade on [0, 1]
 
-# Where a feature starts along the path: beyond the pad's front edge, inside the grid.
-_X = Param("x", "m", hm.PAD_X, hm.GRID_X_MAX, 0.6, lo_open=True)
+# Where a feature starts along the path: beyond the pad's front edge, inside the grid; by default
+# 5 cm past it, so the front feet (0.2 m behind the edge at reset) reach it after 0.25 m.
+_X = Param("x", "m", hm.PAD_X, hm.GRID_X_MAX, 0.4, lo_open=True)
+# Course length of the kinds without a natural end: obstacles on PAD_X < x < PAD_X + length.
+_LENGTH = Param("length", "m", MIN_SIZE, MAX_LENGTH, COURSE_LENGTH)
 
 
 @dataclass(frozen=True)
 class Kind:
-    """A terrain kind: its parameters, cross-checks, height builder and pad treatment."""
+    """A terrain kind: its parameters, cross-checks, height builder and course end.
+
+    ``end(values)`` is the world x (m) from which the map is level at its final height, computed
+    from the validated parameters alone (nothing generated)."""
 
     name: str
     params: tuple[Param, ...]
     build: Callable[[np.random.Generator, dict[str, Any]], np.ndarray]
+    end: Callable[[dict[str, Any]], float]
     check: Callable[[Kind, dict[str, Any], frozenset[str]], None] | None = None
-    blend_pad: bool = False  # True: fade into the pad (smooth kinds); False: cut sharply
 
     def param(self, name: str) -> Param:
         """The declaration of parameter ``name``."""
@@ -59,14 +77,16 @@ class Kind:
             self.check(self, values, frozenset(params))
         return values
 
+    def course_end(self, params: Mapping[str, Any]) -> float:
+        """World x where the obstacles of a map with ``params`` end, m; ValueError if invalid."""
+        return float(self.end(self.validate(params)))
+
     def generate(self, rng: np.random.Generator, params: Mapping[str, Any]) -> HeightMap:
         """Validate ``params``, then build the map (the shared pipeline of every kind)."""
         values = self.validate(params)
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"{self.name}: rng must be a numpy.random.Generator, got {rng!r}")
         heights = self.build(rng, values)
-        if self.blend_pad:
-            heights *= hm.pad_weight()
         heights[hm.pad_mask()] = 0.0
         return HeightMap(heights)
 
@@ -85,6 +105,16 @@ def _piecewise_constant(edges: list[float], levels: list[float]) -> np.ndarray:
     """
     index = np.searchsorted(np.asarray(edges), hm.grid_xs() + hm.COORD_TOL, side="right")
     return np.asarray(levels, dtype=np.float64)[index]
+
+
+def _beyond(end: float) -> np.ndarray:
+    """Mask of the grid's x nodes at or beyond ``end`` (within COORD_TOL), shape (GRID_NX,)."""
+    return hm.grid_xs() >= end - hm.COORD_TOL
+
+
+def _padded_end(v: dict[str, Any]) -> float:
+    """Course end of the kinds that take a ``length``: the pad edge plus ``length``, m."""
+    return hm.PAD_X + v["length"]
 
 
 def _blame(given: frozenset[str], names: tuple[str, ...]) -> tuple[str, ...]:
@@ -120,7 +150,7 @@ def _check_fits_path(
 
 # --- flat -----------------------------------------------------------------------------------------
 def _build_flat(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
-    return np.zeros((hm.GRID_NY, hm.GRID_NX))
+    return np.zeros((hm.GRID_NY, hm.GRID_NX))  # the course is PAD_X < x < PAD_X + length
 
 
 # --- step: one obstacle across the path, thesis Exp. 1 --------------------------------------------
@@ -133,6 +163,11 @@ def _check_step(kind: Kind, v: dict[str, Any], given: frozenset[str]) -> None:
                 f"height {NOMINAL_TRUNK_HEIGHT:g} m), not both"
             )
         v["height"] = v["height_fraction"] * NOMINAL_TRUNK_HEIGHT
+
+
+def _step_end(v: dict[str, Any]) -> float:
+    """Down again at ``x + depth``; a step that stays up ends at its edge ``x``."""
+    return v["x"] if math.isinf(v["depth"]) else v["x"] + v["depth"]
 
 
 def _build_step(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
@@ -163,7 +198,9 @@ def _build_tiles(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
     shape = (int(iy.max()) + 1, int(ix.max()) + 1)
     block = np.clip(low + rng.random(shape) * (high - low), low, high)
     block[rng.random(shape) >= v["coverage"]] = 0.0
-    return block[iy[:, np.newaxis], ix[np.newaxis, :]]
+    heights = block[iy[:, np.newaxis], ix[np.newaxis, :]]
+    heights[:, (hm.grid_xs() <= hm.PAD_X + hm.COORD_TOL) | _beyond(_padded_end(v))] = 0.0
+    return heights
 
 
 # --- slope: up, plateau, down ---------------------------------------------------------------------
@@ -178,6 +215,10 @@ def _check_slope(kind: Kind, v: dict[str, Any], given: frozenset[str]) -> None:
     why = f"for length {v['length']:g} m (plateau height <= {HEIGHT_MAX:g} m)"
     max_angle = math.degrees(math.atan(HEIGHT_MAX / v["length"]))
     raise range_error(kind.name, kind.param("angle_deg"), max_angle, why, v["angle_deg"])
+
+
+def _slope_end(v: dict[str, Any]) -> float:
+    return v["x"] + 2.0 * v["length"] + v["plateau"]
 
 
 def _build_slope(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
@@ -207,6 +248,11 @@ def _check_stairs(kind: Kind, v: dict[str, Any], given: frozenset[str]) -> None:
     _check_fits_path(kind, v, given, {"run": 2.0 * (n - 1), "landing": 1.0}, extra)
 
 
+def _stairs_end(v: dict[str, Any]) -> float:
+    """The last step down: n - 1 treads up, the landing, n - 1 treads down."""
+    return v["x"] + 2.0 * (v["n_steps"] - 1) * v["run"] + v["landing"]
+
+
 def _build_stairs(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
     x0, run, rise, n, landing = v["x"], v["run"], v["rise"], v["n_steps"], v["landing"]
     up = [x0 + k * run for k in range(n)]  # step k+1 starts here; the last one is the landing
@@ -234,13 +280,15 @@ def noise_slope_bound(
     Octave k has wavelength ``wavelength / 2^k`` and weight ``persistence^k``; each is value noise
     with lattice values in [-1, 1] and a quintic fade (slope <= 15/8 per lattice cell), so its
     gradient is at most ``sqrt(2) * 2 * 15/8 / wavelength_k``. The sum is scaled by
-    ``amplitude / sum(persistence^k)`` (which bounds |h| by ``amplitude``), and the pad blend adds
-    at most ``amplitude * PAD_WEIGHT_MAX_SLOPE``.
+    ``1 / sum(persistence^k)``, the course window (fade in from the pad, out at the course end)
+    adds at most ``2 * BLEND_MAX_SLOPE`` (each fade one; they overlap on courses shorter than
+    ``2 * PAD_BLEND``), and the gain that brings the peak to ``amplitude`` is at most
+    ``amplitude * NOISE_MAX_GAIN``. A worst case: measured slopes are several times lower.
     """
     weights = persistence ** np.arange(octaves)
     per_octave = math.sqrt(2.0) * 2.0 * _FADE_MAX_SLOPE * NOISE_LACUNARITY ** np.arange(octaves)
-    field = amplitude * float(np.sum(weights * per_octave)) / (wavelength * float(np.sum(weights)))
-    return field + amplitude * hm.PAD_WEIGHT_MAX_SLOPE
+    field = float(np.sum(weights * per_octave)) / (wavelength * float(np.sum(weights)))
+    return amplitude * NOISE_MAX_GAIN * (field + 2.0 * hm.BLEND_MAX_SLOPE)
 
 
 def _lattice_weights(
@@ -269,13 +317,16 @@ def _build_noise(rng: np.random.Generator, v: dict[str, Any]) -> np.ndarray:
         weight = v["persistence"] ** k
         total += weight * octave
         weight_sum += weight
-    amplitude = v["amplitude"]
-    return np.clip(total * (amplitude / weight_sum), -amplitude, amplitude)
+    # in [-1, 1], faded in and out, then scaled so that the course's peak |height| is amplitude
+    unit = np.clip(total / weight_sum, -1.0, 1.0) * hm.course_window(hm.PAD_X, _padded_end(v))
+    peak = float(np.abs(unit).max())
+    gain = v["amplitude"] * min(NOISE_MAX_GAIN, 1.0 / peak if peak > 0.0 else 0.0)
+    return unit * gain + 0.0  # + 0.0: level ground is +0.0, not -0.0
 
 
 # --- the registry ---------------------------------------------------------------------------------
 _KIND_LIST: Final[tuple[Kind, ...]] = (
-    Kind("flat", (), _build_flat),
+    Kind("flat", (_LENGTH,), _build_flat, _padded_end),
     Kind(
         "step",
         (
@@ -285,6 +336,7 @@ _KIND_LIST: Final[tuple[Kind, ...]] = (
             Param("depth", "m", 0.0, math.inf, 0.3, lo_open=True, none_is_inf=True),
         ),
         _build_step,
+        _step_end,
         _check_step,
     ),
     Kind(
@@ -294,31 +346,35 @@ _KIND_LIST: Final[tuple[Kind, ...]] = (
             Param("max_height", "m", 0.0, HEIGHT_MAX, 0.002, 0.025),
             Param("tile_size", "m", MIN_SIZE, hm.GRID_Y_MAX - hm.GRID_Y_MIN, 0.1),
             Param("coverage", "", 0.0, 1.0, 1.0),
+            _LENGTH,
         ),
         _build_tiles,
+        _padded_end,
         _check_tiles,
     ),
     Kind(
         "slope",
         (
             Param("angle_deg", "deg", 0.0, 30.0, 1.0, 10.0),
-            Param("length", "m", MIN_SIZE, MAX_LENGTH, 0.6),
-            Param("plateau", "m", 0.0, MAX_LENGTH, 0.5),
+            Param("length", "m", MIN_SIZE, MAX_LENGTH, 0.3),
+            Param("plateau", "m", 0.0, MAX_LENGTH, 0.2),
             _X,
         ),
         _build_slope,
+        _slope_end,
         _check_slope,
     ),
     Kind(
         "stairs",
         (
             Param("rise", "m", 0.0, HEIGHT_MAX, 0.002, 0.02),
-            Param("run", "m", MIN_SIZE, MAX_LENGTH, 0.15),
-            Param("n_steps", "", 1, 25, 3, integer=True),
-            Param("landing", "m", MIN_SIZE, MAX_LENGTH, 0.4),
+            Param("run", "m", MIN_SIZE, MAX_LENGTH, 0.1),
+            Param("n_steps", "", 1, 25, 2, integer=True),
+            Param("landing", "m", MIN_SIZE, MAX_LENGTH, 0.3),
             _X,
         ),
         _build_stairs,
+        _stairs_end,
         _check_stairs,
     ),
     Kind(
@@ -328,10 +384,11 @@ _KIND_LIST: Final[tuple[Kind, ...]] = (
             Param("wavelength", "m", NOISE_MIN_WAVELENGTH, hm.GRID_X_MAX - hm.GRID_X_MIN, 0.4),
             Param("octaves", "", 1, 8, 3, integer=True),
             Param("persistence", "", 0.0, 1.0, 0.5, lo_open=True),
+            _LENGTH,
         ),
         _build_noise,
+        _padded_end,
         _check_noise,
-        blend_pad=True,
     ),
 )
 KINDS_BY_NAME: Final[Mapping[str, Kind]] = {k.name: k for k in _KIND_LIST}
@@ -342,8 +399,12 @@ KINDS: Final[tuple[str, ...]] = tuple(KINDS_BY_NAME)
 def flat(rng: np.random.Generator, **params: Any) -> HeightMap:
     """Level ground, height 0 everywhere (thesis Sim. 3, Fig. 5.4; Exp. 1's flat part, Fig. 6.1).
 
+    The course is the ``length`` m after the pad's front edge (a crossing of flat ground as long
+    as the rough courses'): ``course_end`` is ``0.35 + length``.
+
     Parameters:
         difficulty: accepted for uniformity, no effect, in [0, 1].
+        length: course length from the pad edge x = 0.35 m, in [0.02, 2.65] m, default 0.4 m.
     """
     return KINDS_BY_NAME["flat"].generate(rng, params)
 
@@ -351,14 +412,15 @@ def flat(rng: np.random.Generator, **params: Any) -> HeightMap:
 def step(rng: np.random.Generator, **params: Any) -> HeightMap:
     """One obstacle across the whole width of the path (thesis Exp. 1, Fig. 6.2: 8 % of the trunk
     height). Height 0 before ``x``, ``height`` from ``x`` to ``x + depth``, then 0 again; both
-    edges are sharp (one grid node).
+    edges are sharp (one grid node). ``course_end`` is ``x + depth``, or ``x`` for a step that
+    stays up (the map is level at ``height`` from there on).
 
     Parameters:
         difficulty: in [0, 1]; maps height from 0.002 m (0) to 0.03 m (1).
         height: obstacle height, in [0, 0.25] m.
         height_fraction: obstacle height as a fraction of the nominal trunk height
             NOMINAL_TRUNK_HEIGHT = 0.13 m, in [0, 1.92308]; excludes ``height``.
-        x: where the obstacle starts, in (0.35, 3] m (beyond the start pad), default 0.6 m.
+        x: where the obstacle starts, in (0.35, 3] m (beyond the start pad), default 0.4 m.
         depth: obstacle length along x, in (0, inf] m, default 0.3 m; ``None`` or ``inf`` for a
             step that stays up.
     """
@@ -371,7 +433,9 @@ def tiles(rng: np.random.Generator, **params: Any) -> HeightMap:
 
     Tile edges are aligned on the pad's front edge x = 0.35 m and on y = -0.3 m, and stay sharp.
     Each tile is raised with probability ``coverage`` to a height drawn uniformly from
-    [min_height, max_height], otherwise it stays at 0.
+    [min_height, max_height], otherwise it stays at 0. Tiles cover the course
+    0.35 m < x < 0.35 m + ``length`` across the whole width (the last column is cut there);
+    ``course_end`` is ``0.35 + length`` and the map is 0 everywhere else.
 
     Parameters:
         difficulty: in [0, 1]; maps max_height from 0.002 m (0) to 0.025 m (1).
@@ -379,6 +443,7 @@ def tiles(rng: np.random.Generator, **params: Any) -> HeightMap:
         max_height: highest block height, in [0, 0.25] m.
         tile_size: block edge length, in [0.02, 1.2] m, default 0.1 m.
         coverage: probability that a tile is raised, in [0, 1], default 1.
+        length: course length from the pad edge, in [0.02, 2.65] m, default 0.4 m.
     """
     return KINDS_BY_NAME["tiles"].generate(rng, params)
 
@@ -388,13 +453,15 @@ def slope(rng: np.random.Generator, **params: Any) -> HeightMap:
 
     The ramps are ``length`` long (horizontal), so the plateau is ``length * tan(angle_deg)``
     high, which must stay <= HEIGHT_MAX = 0.25 m; the whole feature must end inside the grid.
+    ``course_end`` is ``x + 2 * length + plateau``.
 
     Parameters:
         difficulty: in [0, 1]; maps angle_deg from 1 deg (0) to 10 deg (1).
         angle_deg: ramp inclination, in [0, 30] deg.
-        length: horizontal length of each ramp, in [0.02, 2.65] m, default 0.6 m.
-        plateau: length of the level top, in [0, 2.65] m, default 0.5 m.
-        x: where the ramp starts, in (0.35, 3] m (beyond the start pad), default 0.6 m.
+        length: horizontal length of each ramp, in [0.02, 2.65] m, default 0.3 m (the feet are
+            0.3 m apart along x: all four on the ramp at once).
+        plateau: length of the level top, in [0, 2.65] m, default 0.2 m.
+        x: where the ramp starts, in (0.35, 3] m (beyond the start pad), default 0.4 m.
     """
     return KINDS_BY_NAME["slope"].generate(rng, params)
 
@@ -404,33 +471,39 @@ def stairs(rng: np.random.Generator, **params: Any) -> HeightMap:
 
     Steps 1..n-1 are ``run`` long, the top step is ``landing`` long; the top (n_steps * rise)
     must stay <= HEIGHT_MAX = 0.25 m and the staircase must end inside the grid.
+    ``course_end`` is ``x + 2 * (n_steps - 1) * run + landing``.
 
     Parameters:
         difficulty: in [0, 1]; maps rise from 0.002 m (0) to 0.02 m (1).
         rise: height of each step, in [0, 0.25] m.
-        run: length of each step along x, in [0.02, 2.65] m, default 0.15 m.
-        n_steps: number of steps up (and down), in [1, 25], default 3.
-        landing: length of the top step, in [0.02, 2.65] m, default 0.4 m (room for all four
+        run: length of each step along x, in [0.02, 2.65] m, default 0.1 m (two 5 cm steps).
+        n_steps: number of steps up (and down), in [1, 25], default 2.
+        landing: length of the top step, in [0.02, 2.65] m, default 0.3 m (room for all four
             feet: they are 0.3 m apart along x).
-        x: where the first step starts, in (0.35, 3] m (beyond the start pad), default 0.6 m.
+        x: where the first step starts, in (0.35, 3] m (beyond the start pad), default 0.4 m.
     """
     return KINDS_BY_NAME["stairs"].generate(rng, params)
 
 
 def noise(rng: np.random.Generator, **params: Any) -> HeightMap:
-    """Smooth fractal value noise (Perlin-like), faded into the start pad over PAD_BLEND.
+    """Smooth fractal value noise (Perlin-like) on the course 0.35 m < x < 0.35 m + ``length``.
 
     Octave k (0..octaves-1) has wavelength ``wavelength / 2^k`` and weight ``persistence^k``;
-    each is a random lattice in [-1, 1] interpolated with a quintic fade, so the map is C2 and its
-    gradient is bounded by ``noise_slope_bound(...)``. |height| <= ``amplitude`` everywhere.
+    each is a random lattice in [-1, 1] interpolated with a quintic fade. The field fades in from
+    the pad edge and out at ``course_end = 0.35 + length`` over PAD_BLEND = 0.25 m each
+    (``heightmap.course_window``), so the map is C2 and 0 outside the course, and is then scaled
+    so that its peak |height| is ``amplitude`` (by a gain of at most NOISE_MAX_GAIN = 4: a draw
+    flatter than a quarter of its bound stays lower). Its gradient is bounded by
+    ``noise_slope_bound(...)``.
 
     Parameters:
         difficulty: in [0, 1]; maps amplitude from 0.002 m (0) to 0.02 m (1).
-        amplitude: bound on |height|, in [0, 0.25] m.
+        amplitude: peak |height| on the course, in [0, 0.25] m.
         wavelength: lattice spacing of the coarsest octave, in [0.04, 4] m, default 0.4 m.
         octaves: number of octaves, in [1, 8], default 3; the finest wavelength must be
             >= 0.04 m (4 grid cells).
         persistence: weight ratio between successive octaves, in (0, 1], default 0.5.
+        length: course length from the pad edge, in [0.02, 2.65] m, default 0.4 m.
     """
     return KINDS_BY_NAME["noise"].generate(rng, params)
 
@@ -461,7 +534,9 @@ def generate(
     return spec.generate(rng, params)
 
 
-SPEC_KEYS: Final[tuple[str, ...]] = ("kind", "seed", "name")  # spec keys that are not parameters
+# Spec keys that are not parameters; "goal" (m of trunk travel along +x that count as a
+# crossing, for the evaluation) is carried along and only checked here.
+SPEC_KEYS: Final[tuple[str, ...]] = ("kind", "seed", "name", "goal")
 
 
 def validate_spec(spec: Mapping[str, Any]) -> dict[str, Any]:
@@ -470,10 +545,22 @@ def validate_spec(spec: Mapping[str, Any]) -> dict[str, Any]:
     return kind.validate(params)
 
 
+def course_end(spec: Mapping[str, Any]) -> float:
+    """World x (m) where the obstacles of terrain ``spec`` end: from there on to the end of the
+    grid the map is level at its final height (0, or a step's height for a step that stays up).
+
+    Computed from the parameters alone, nothing is generated; ValueError for an invalid spec.
+    ``{"kind": "flat"}`` ends 0.4 m past the pad (its course length), a default step at 0.7 m.
+    """
+    kind, _, params = _split_spec(spec)
+    return kind.course_end(params)
+
+
 def from_spec(spec: Mapping[str, Any], seed: int | None = None) -> HeightMap:
     """The terrain of a JSON-style spec ``{"kind": ..., "seed": ..., "name": ..., **params}``.
 
-    ``"seed"`` (int >= 0) and ``"name"`` (str, a label) are optional. The ``seed`` argument, when
+    ``"seed"`` (int >= 0), ``"name"`` (str, a label) and ``"goal"`` (a number > 0, m, for the
+    evaluation) are optional. The ``seed`` argument, when
     not None, overrides the spec's own seed; without it a spec from ``terrains.suite``
     regenerates bit-identically.
     """
@@ -501,6 +588,14 @@ def _split_spec(spec: Any) -> tuple[Kind, int | None, dict[str, Any]]:
     name = spec.get("name")
     if name is not None and not isinstance(name, str):
         raise ValueError(f"terrain spec: name must be a string, got {name!r}")
+    goal = spec.get("goal")
+    if goal is not None and not (
+        isinstance(goal, numbers.Real)
+        and not isinstance(goal, bool)
+        and math.isfinite(goal)
+        and goal > 0
+    ):
+        raise ValueError(f"terrain spec: goal must be a number in (0, inf) m, got {goal!r}")
     params = {key: value for key, value in spec.items() if key not in SPEC_KEYS}
     return _kind(spec["kind"]), check_seed(spec.get("seed")), params
 

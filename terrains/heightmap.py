@@ -187,7 +187,9 @@ def course_window(start: float, end: float) -> np.ndarray:
     window C2 and in [0, 1].
     """
     xs = grid_xs()
-    return smootherstep((xs - start) / PAD_BLEND) * smootherstep((end - xs) / PAD_BLEND)
+    window = smootherstep((xs - start) / PAD_BLEND) * smootherstep((end - xs) / PAD_BLEND)
+    window[(xs <= start + COORD_TOL) | (xs >= end - COORD_TOL)] = 0.0  # a node on an end is off
+    return window
 
 
 BLEND_MAX_SLOPE: Final[float] = 15.0 / 8.0 / PAD_BLEND  # 1/m, max slope of one course_window fade

@@ -135,11 +135,21 @@ def test_step_without_depth_stays_up(depth: float | None) -> None:
     assert np.all(z[xs >= 1.0 - 1e-9] == 0.02) and np.all(z[xs < 1.0 - 1e-9] == 0.0)
 
 
+def on_course(spec: dict) -> np.ndarray:
+    """Mask of the default grid's nodes on the course of ``spec``: PAD_X < x < course_end."""
+    xs = np.broadcast_to(grid_xs(), (terrains.GRID_NY, terrains.GRID_NX))
+    return (xs > terrains.PAD_X + 1e-9) & (xs < terrains.course_end(spec) - 1e-9)
+
+
 def test_tiles_heights_in_range_and_random() -> None:
     low, high, size = 0.004, 0.018, 0.1
-    hm = terrains.generate("tiles", seed=5, min_height=low, max_height=high, tile_size=size)
-    outside = hm.heights[~pad_mask()]
+    spec = {"kind": "tiles", "min_height": low, "max_height": high, "tile_size": size, "length": 2}
+    hm = terrains.generate(
+        "tiles", seed=5, min_height=low, max_height=high, tile_size=size, length=2
+    )
+    outside = hm.heights[on_course(spec)]
     assert outside.min() >= low and outside.max() <= high
+    assert np.all(hm.heights[~on_course(spec)] == 0.0)  # level off the course
     assert len(np.unique(outside)) > 20  # many distinct tile heights
     # Blocks: constant over a tile's interior (tiles are aligned on x = 0.35 m).
     xs = grid_xs()
@@ -150,8 +160,9 @@ def test_tiles_heights_in_range_and_random() -> None:
 
 
 def test_tiles_coverage_raises_that_fraction_of_tiles() -> None:
-    hm = terrains.generate("tiles", seed=2, min_height=0.01, max_height=0.02, coverage=0.25)
-    raised = np.mean(hm.heights[~pad_mask()] > 0.0)
+    params = {"min_height": 0.01, "max_height": 0.02, "coverage": 0.25, "length": 2.0}
+    hm = terrains.generate("tiles", seed=2, **params)
+    raised = np.mean(hm.heights[on_course({"kind": "tiles", **params})] > 0.0)
     assert 0.15 < raised < 0.35
     none = terrains.generate("tiles", seed=2, max_height=0.02, coverage=0.0)
     assert np.all(none.heights == 0.0)
@@ -198,15 +209,81 @@ def test_noise_is_smooth_and_bounded(params: dict) -> None:
     for seed in range(3):
         hm = terrains.generate("noise", seed=seed, **params)
         peak = float(np.abs(hm.heights).max())
-        assert peak <= params["amplitude"]
-        assert peak > 0.3 * params["amplitude"]  # the bound is not vacuous
+        assert peak == pytest.approx(params["amplitude"], rel=1e-12)  # the course's peak
         assert max_slope(hm) <= bound
-    # A stated, absolute figure for the default difficulty 1 (amplitude 2 cm): below 0.61.
-    assert terrains.noise_slope_bound(0.02, 0.4, 3, 0.5) < 0.61
+
+
+def test_noise_slopes_measured() -> None:
+    """What a user walks on: 1 cm noise (difficulty 0.44) stays below 12 deg, 2 cm (difficulty 1)
+    below 25 deg, over ten seeds."""
+    for amplitude, degrees in ((0.01, 12.0), (0.02, 25.0)):
+        slopes = [
+            max_slope(terrains.generate("noise", seed=s, amplitude=amplitude)) for s in range(10)
+        ]
+        assert math.degrees(math.atan(max(slopes))) < degrees
 
 
 def test_flat_is_zero_everywhere() -> None:
     assert np.all(terrains.generate("flat", difficulty=1.0).heights == 0.0)
+
+
+# --- courses --------------------------------------------------------------------------------------
+COURSES = [
+    ({"kind": "flat"}, 0.75),
+    ({"kind": "flat", "length": 0.1}, 0.45),
+    ({"kind": "step", "x": 0.5, "depth": 0.2, "height": 0.01}, 0.7),
+    ({"kind": "step", "x": 0.5, "depth": None, "height": 0.01}, 0.5),  # stays up
+    ({"kind": "tiles", "min_height": 0.005, "max_height": 0.02}, 0.75),
+    ({"kind": "tiles", "min_height": 0.005, "max_height": 0.02, "length": 0.25}, 0.6),
+    ({"kind": "tiles", "min_height": 0.005, "tile_size": 0.15, "length": 0.2}, 0.55),  # cut tile
+    ({"kind": "slope", "angle_deg": 6.0, "length": 0.3, "plateau": 0.1, "x": 0.4}, 1.1),
+    ({"kind": "stairs", "rise": 0.01, "n_steps": 3, "run": 0.1, "landing": 0.3, "x": 0.4}, 1.1),
+    ({"kind": "stairs", "rise": 0.01, "n_steps": 1, "landing": 0.2, "x": 0.45}, 0.65),
+    ({"kind": "noise", "amplitude": 0.01}, 0.75),
+    ({"kind": "noise", "amplitude": 0.01, "length": 0.6}, 0.95),
+]
+
+
+@pytest.mark.parametrize(("spec", "end"), COURSES, ids=[json.dumps(c[0]) for c in COURSES])
+def test_course_end_is_where_the_map_becomes_level(spec: dict, end: float) -> None:
+    """Measured on the generated map: from course_end on the whole width is level at the final
+    height, and just before it (one node) it is not, except on flat ground."""
+    assert terrains.course_end(spec) == pytest.approx(end, abs=1e-12)
+    hm = terrains.from_spec({**spec, "seed": 4})
+    after = hm.heights[:, hm.xs >= end - 1e-9]
+    final = after[0, 0]
+    assert np.all(after == final)
+    if spec["kind"] == "step" and spec["depth"] is None:
+        assert final == spec["height"]
+    else:
+        assert final == 0.0
+    before = hm.heights[:, np.searchsorted(hm.xs, end - 1e-9) - 1]
+    assert np.all(before == final) == (spec["kind"] == "flat")
+    assert np.all(hm.heights[:, hm.xs <= terrains.PAD_X + 1e-9] == 0.0)  # level before it
+
+
+@pytest.mark.parametrize("kind", terrains.KINDS)
+@pytest.mark.parametrize("difficulty", DIFFICULTIES)
+def test_every_default_course_ends_where_its_map_is_level(kind: str, difficulty: float) -> None:
+    end = terrains.course_end({"kind": kind, "difficulty": difficulty})
+    assert terrains.PAD_X < end <= terrains.GRID_X_MAX - 1.0  # room to walk off it, on the map
+    hm = terrains.generate(kind, seed=2, difficulty=difficulty)
+    assert np.all(hm.heights[:, hm.xs >= end - 1e-9] == 0.0)
+
+
+def test_course_end_validates_without_generating() -> None:
+    with pytest.raises(ValueError, match=r"tiles: length must be in \[0.02, 2.65\] m"):
+        terrains.course_end({"kind": "tiles", "length": 5})
+    with pytest.raises(ValueError, match="unknown terrain kind 'lava'"):
+        terrains.course_end({"kind": "lava"})
+    # the spec's evaluation keys are not parameters
+    assert terrains.course_end({"kind": "flat", "name": "a", "seed": 1, "goal": 2.0}) == 0.75
+
+
+@pytest.mark.parametrize("goal", [0, -1.0, "far", True, math.inf])
+def test_spec_goal_must_be_a_positive_number(goal: object) -> None:
+    with pytest.raises(ValueError, match=r"goal must be a number in \(0, inf\) m"):
+        terrains.from_spec({"kind": "flat", "goal": goal})
 
 
 # --- start pad and span ---------------------------------------------------------------------------
@@ -237,6 +314,9 @@ def test_noise_blends_into_the_pad_without_a_cliff() -> None:
     z = profile(hm)
     i = np.searchsorted(hm.xs, terrains.PAD_X + 0.011)
     assert abs(z[i]) < 1e-4  # just outside the pad it is still nearly level
+    end = terrains.course_end({"kind": "noise"})
+    j = np.searchsorted(hm.xs, end - 0.011)
+    assert 0.0 < abs(z[j]) < 1e-4  # and it fades out again before the course end
 
 
 # --- difficulty -----------------------------------------------------------------------------------
@@ -311,12 +391,19 @@ BAD = [
     ("stairs", {"n_steps": 0}, r"n_steps must be in \[1, 25\]"),
     ("stairs", {"rise": 0.1, "n_steps": 3}, r"rise must be in \[0, 0.0833333\] m for n_steps 3"),
     ("stairs", {"rise": 0.02, "n_steps": 20}, r"rise must be in \[0, 0.0125\] m"),
-    ("stairs", {"run": 1.0}, r"run must be in \[0.02, 0.5\] m .*must end by x = 3 m"),
+    ("stairs", {"run": 1.2}, r"run must be in \[0.02, 1.15\] m .*must end by x = 3 m"),
     ("stairs", {"run": 0}, r"run must be in \[0.02, 2.65\] m"),
-    ("slope", {"angle_deg": 30}, r"angle_deg must be in \[0, 22.6199\] deg for length 0.6 m"),
+    (
+        "slope",
+        {"angle_deg": 30, "length": 0.6},
+        r"angle_deg must be in \[0, 22.6199\] deg for length 0.6 m",
+    ),
     ("slope", {"angle_deg": -1}, r"angle_deg must be in \[0, 30\] deg"),
-    ("slope", {"length": 2.0}, r"slope: length must be in \[0.02, 0.95\] m"),
-    ("slope", {"x": 2.9}, r"x must be in \(0.35, 1.3\] m"),
+    ("slope", {"length": 2.0}, r"slope: length must be in \[0.02, 1.2\] m"),
+    ("slope", {"x": 2.9}, r"x must be in \(0.35, 2.2\] m"),
+    ("tiles", {"length": 3.0}, r"tiles: length must be in \[0.02, 2.65\] m, got 3.0"),
+    ("noise", {"length": 0.0}, r"noise: length must be in \[0.02, 2.65\] m"),
+    ("flat", {"length": -1}, r"flat: length must be in \[0.02, 2.65\] m"),
     ("step", {"x": 0.2}, r"step: x must be in \(0.35, 3\] m, got 0.2"),
     ("step", {"x": 0.35}, r"x must be in \(0.35, 3\] m"),
     ("step", {"depth": 0}, r"depth must be in \(0, inf\] m"),
@@ -374,9 +461,11 @@ def test_nominal_trunk_height_matches_the_robot() -> None:
 
 # --- suites ---------------------------------------------------------------------------------------
 def test_suites_are_listed_and_known_ones_exist() -> None:
-    assert {"thesis", "rough", "smoke"} <= set(terrains.SUITES)
+    assert {"thesis", "rough", "hard", "crossing", "smoke"} <= set(terrains.SUITES)
     assert all(isinstance(text, str) and text for text in terrains.SUITES.values())
-    with pytest.raises(ValueError, match=r"unknown terrain suite 'nope'.*thesis, rough, smoke"):
+    with pytest.raises(
+        ValueError, match=r"unknown terrain suite 'nope'.*thesis, rough, hard, crossing, smoke"
+    ):
         terrains.suite("nope")
 
 
@@ -422,15 +511,66 @@ def test_rough_suite_covers_every_kind_and_grades_difficulty() -> None:
         if kind == "flat":
             continue
         graded = [e for e in entries if e["kind"] == kind]
-        assert len(graded) == 3
+        assert len(graded) == 4
         levels = [severity(terrains.from_spec(e)) for e in graded]
         assert levels == sorted(levels)
+
+
+def foot_track_edges(spec: dict, y: float) -> int:
+    """Height changes of more than 2 mm along a foot's track (line at ``y``) over the course."""
+    hm = terrains.from_spec(spec)
+    row = hm.heights[int(np.argmin(np.abs(hm.ys - y)))]
+    course = (hm.xs > terrains.PAD_X - 1e-9) & (hm.xs < terrains.course_end(spec) + 0.011)
+    return int(np.sum(np.abs(np.diff(row[course])) > 0.002))
+
+
+@pytest.mark.parametrize("entry", terrains.suite("thesis"), ids=lambda e: e["name"])
+def test_thesis_courses_put_obstacles_under_every_foot(entry: dict) -> None:
+    """Sim. 4, Sim. 5, Exp. 1 (up and down) and Exp. 2: both feet tracks (y = +-0.09 m) climb on
+    and off at least one obstacle before the course ends."""
+    if entry["kind"] == "flat":
+        return
+    for y in (-0.09, 0.09):
+        assert foot_track_edges(entry, y) >= 2, (entry["name"], y)
+
+
+def test_thesis_suite_is_five_courses_of_the_thesis_cases() -> None:
+    entries = terrains.suite("thesis")
+    assert [e["name"] for e in entries] == [
+        "thesis_sim3_flat",
+        "thesis_sim4_uneven",
+        "thesis_sim5_rough",
+        "thesis_exp1_step",
+        "thesis_exp2_rough",
+    ]
+    exp1 = terrains.from_spec(entries[3])
+    z = profile(exp1)
+    assert np.sum(np.diff(z) > 0) == 1 and np.sum(np.diff(z) < 0) == 1  # up and down again
+    for entry in entries:  # short enough to cross in a few minutes: at most 0.5 m of obstacles
+        assert terrains.course_end(entry) - terrains.PAD_X <= 0.5
+
+
+def test_hard_suite_is_every_kind_at_difficulty_one() -> None:
+    entries = terrains.suite("hard")
+    assert sorted(e["kind"] for e in entries) == sorted(k for k in terrains.KINDS if k != "flat")
+    assert all(e["difficulty"] == 1.0 for e in entries)
+    rough = {e["kind"]: e for e in terrains.suite("rough") if e.get("difficulty") == 0.8}
+    for entry in entries:  # higher than rough's hardest
+        hard = np.abs(terrains.from_spec(entry).heights).max()
+        assert hard > np.abs(terrains.from_spec(rough[entry["kind"]]).heights).max()
+
+
+def test_crossing_suite_has_one_course_per_obstacle() -> None:
+    entries = terrains.suite("crossing")
+    assert {e["kind"] for e in entries} == set(terrains.KINDS) - {"flat"}
+    assert len(entries) == 7
 
 
 def test_smoke_suite_is_two_small_terrains() -> None:
     entries = terrains.suite("smoke")
     assert [e["kind"] for e in entries] == ["flat", "tiles"]
     assert terrains.from_spec(entries[1]).heights.max() <= 0.005
+    assert [terrains.course_end(e) for e in entries] == pytest.approx([0.45, 0.45])
 
 
 def test_from_spec_seed_argument_overrides_the_spec_seed() -> None:
