@@ -29,7 +29,6 @@ from terrains.generators import (
     from_spec,
     generate,
     noise,
-    noise_slope_bound,
     slope,
     stairs,
     step,
@@ -53,6 +52,7 @@ from terrains.heightmap import (
     PAD_Y,
     HeightMap,
 )
+from terrains.noise import noise_slope_bound
 from terrains.params import DIFFICULTY_DEFAULT
 from terrains.render import render_image, render_suite
 from terrains.suites import SUITES, suite, suite_entry
