@@ -6,6 +6,10 @@ episode's RNG: it writes the height map through the base env's public
 built with ``fixed_terrain=True`` so that its reset keeps that map. The initial state and the
 reset ``info`` are therefore computed on the chosen terrain. ``BertCrawlSuite-v0`` is
 :func:`make_suite_env`.
+
+:class:`ObservationHistory` gives a memoryless learner the last few observations, newest first,
+so that the first 38 entries stay BertCrawl-v0's observation (what the harness and the expert
+read) and the rest show where the motors are heading.
 """
 
 from __future__ import annotations
@@ -95,20 +99,55 @@ class SuiteTerrainWrapper(gym.Wrapper):
         return self.env.reset(seed=seed, options=options or None)
 
 
+class ObservationHistory(gym.ObservationWrapper):
+    """The last ``length`` observations, newest first, as one flat vector of
+    ``length * base_size`` entries (the episode's first observation repeated until there are
+    enough). ``length`` 1 is the base observation itself."""
+
+    def __init__(self, env: gym.Env, length: int) -> None:
+        super().__init__(env)
+        if isinstance(length, bool) or not isinstance(length, int) or not 1 <= length <= 64:
+            raise ValueError(f"history must be an integer in [1, 64], got {length!r}")
+        base = env.observation_space
+        if not isinstance(base, gym.spaces.Box) or len(base.shape) != 1:
+            raise ValueError("ObservationHistory needs a flat Box observation space")
+        self.length = length
+        self.observation_space = gym.spaces.Box(
+            np.tile(base.low, length), np.tile(base.high, length), dtype=base.dtype
+        )
+        self._frames = np.zeros((length, base.shape[0]), dtype=base.dtype)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._frames[:] = obs
+        return self._frames.reshape(-1).copy(), info
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        self._frames[1:] = self._frames[:-1].copy()
+        self._frames[0] = observation
+        return self._frames.reshape(-1).copy()
+
+
 def make_suite_env(
     terrain_suite: str | None = None,
     resample_terrain_seed: bool = True,
     max_difficulty: float = 1.0,
+    history: int = 1,
     **base_kwargs: Any,
 ) -> gym.Env:
     """``BertCrawlEnv(**base_kwargs)``, with a :class:`SuiteTerrainWrapper` if ``terrain_suite``
-    names a suite (then ``terrain`` and ``fixed_terrain`` must not be given)."""
+    names a suite (then ``terrain`` and ``fixed_terrain`` must not be given), and an
+    :class:`ObservationHistory` of ``history`` observations if ``history`` > 1."""
     if terrain_suite is None:
-        return BertCrawlEnv(**base_kwargs)
-    for clash in ("terrain", "fixed_terrain"):
-        if clash in base_kwargs:
-            raise ValueError(f"give either terrain_suite or {clash}, not both")
-    # validate the suite name before building the MuJoCo model
-    entries = terrains.suite(terrain_suite)
-    env = BertCrawlEnv(terrain=entries[0], fixed_terrain=True, **base_kwargs)
-    return SuiteTerrainWrapper(env, entries, resample_terrain_seed, max_difficulty)
+        env: gym.Env = BertCrawlEnv(**base_kwargs)
+    else:
+        for clash in ("terrain", "fixed_terrain"):
+            if clash in base_kwargs:
+                raise ValueError(f"give either terrain_suite or {clash}, not both")
+        # validate the suite name before building the MuJoCo model
+        entries = terrains.suite(terrain_suite)
+        env = BertCrawlEnv(terrain=entries[0], fixed_terrain=True, **base_kwargs)
+        env = SuiteTerrainWrapper(env, entries, resample_terrain_seed, max_difficulty)
+    return env if type(history) is int and history == 1 else ObservationHistory(env, history)

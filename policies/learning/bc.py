@@ -58,15 +58,17 @@ def fit_bc(
     actions: np.ndarray,
     seed: int = 0,
     time_limit: float = 120.0,
+    history: int = 1,
     **overrides: Any,
 ):
     """Fit a PPO actor to ``(obs, actions)`` by MSE; returns the SB3 model (untrained critic).
-    ``overrides`` update ``BC_DEFAULTS``; ``time_limit`` (s) is the env kwarg of the sidecar."""
-    import gymnasium as gym
+    ``overrides`` update ``BC_DEFAULTS``; ``time_limit`` (s) and ``history`` (observations the
+    policy sees, :class:`bert_gym.wrappers.ObservationHistory`) describe its env, which the
+    sidecar records (:func:`policy_env`)."""
     import torch
     from stable_baselines3 import PPO
 
-    import bert_gym  # noqa: F401  (registers BertCrawl-v0)
+    from bert_gym.wrappers import make_suite_env
 
     unknown = set(overrides) - set(BC_DEFAULTS)
     if unknown:
@@ -76,7 +78,7 @@ def fit_bc(
         raise ValueError(
             f"need as many observations as actions (> 0), got {len(obs)}, {len(actions)}"
         )
-    env = gym.make("BertCrawl-v0", time_limit=time_limit)
+    env = make_suite_env(**policy_env(time_limit, history)[1])
     model = PPO(
         "MlpPolicy",
         env,
@@ -112,8 +114,16 @@ def fit_bc(
         losses.append(total / len(x))
     policy.set_training_mode(False)
     model.bc_losses = losses  # per-epoch mean squared error, rad^2
-    model.bc_time_limit = float(time_limit)
+    model.bc_env = policy_env(time_limit, history)
     return model
+
+
+def policy_env(time_limit: float, history: int = 1) -> tuple[str, dict[str, Any]]:
+    """Env id and kwargs of a cloned policy: ``BertCrawl-v0``, or ``BertCrawlSuite-v0`` with an
+    observation history when ``history`` > 1."""
+    if history == 1:
+        return "BertCrawl-v0", {"time_limit": float(time_limit)}
+    return "BertCrawlSuite-v0", {"time_limit": float(time_limit), "history": int(history)}
 
 
 def train_bc(dataset_id: str, seed: int = 0, **overrides: Any):
@@ -125,8 +135,7 @@ def train_bc(dataset_id: str, seed: int = 0, **overrides: Any):
 
 def save_bc(model, path: str | Path) -> Path:
     """Save the cloned policy as ``path.zip`` + sidecar for ``bert-crawl evaluate --policy``."""
-    from policies.learning.train import PLAIN_ENV
     from policies.saved import save_model
 
-    kwargs = {"time_limit": float(getattr(model, "bc_time_limit", 120.0))}
-    return save_model(model, Path(path), "ppo", PLAIN_ENV, kwargs)
+    env_id, kwargs = getattr(model, "bc_env", policy_env(120.0))
+    return save_model(model, Path(path), "ppo", env_id, kwargs)

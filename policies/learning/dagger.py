@@ -1,0 +1,166 @@
+"""DAgger (Ross, Gordon and Bagnell 2011) with the thesis controller as the labeller.
+
+    from policies.learning import dagger
+    model, stats = dagger.train_dagger(suite="rough", iterations=4, episodes=4)
+    bc.save_bc(model, "runs/dagger/model")   # then: bert-crawl evaluate --policy ...model.zip
+
+Iteration ``i`` rolls out the mixture policy that executes the expert's action with probability
+``beta_i = beta0 * decay**i`` and the learner's otherwise (iteration 0, ``beta = 1``, is
+behavioural cloning), labels *every* visited observation with the expert's action, adds the
+pairs to the data set and refits the learner on all of it (:func:`policies.learning.bc.fit_bc`).
+
+The expert is a state machine, so it labels from its own controller run alongside the episode:
+at each step it is given the observation the env returned (the current frame, the first 38
+entries) and its answer is recorded, whatever was executed. Its planner re-estimates the feet
+and the body from the sensors at every phase (thesis §4.4.2), so it labels states off its own
+path as it would act there. The learner sees ``history`` observations (newest first,
+:class:`bert_gym.wrappers.ObservationHistory`), from which the direction the motors are moving
+in, i.e. part of the expert's hidden phase, can be read.
+
+The ``imitation`` library (1.0.1, the newest) pins ``gymnasium~=0.29`` and
+``stable-baselines3~=2.2.1``, so it does not install beside Gymnasium 1.x and SB3 2.9; this
+module is the compact loop instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from bert_gym import observation
+from policies.crawl.policy import CrawlPolicy
+from policies.learning import bc
+from policies.usage import check_int, check_positive
+
+DEFAULT_SUITE = "rough"  # terrains of the roll-outs (fresh terrain seeds, the suite held out)
+DEFAULT_ITERATIONS = 4  # DAgger iterations (the first is behavioural cloning)
+DEFAULT_EPISODES = 4  # roll-outs per iteration
+DEFAULT_TIME_LIMIT = 60.0  # s of simulated time per roll-out
+DEFAULT_HISTORY = 3  # observations the learner sees, newest first
+DEFAULT_BETA0 = 1.0  # probability of executing the expert's action in iteration 0
+DEFAULT_DECAY = 0.5  # beta_i = beta0 * decay**i
+
+
+@dataclasses.dataclass
+class IterationStats:
+    """One DAgger iteration: its beta, the roll-outs' mean distance (m) and falls, the share of
+    executed actions that were the learner's, the data set size, and the learner's fit (MSE on
+    all data after the refit, rad^2) and its error on this iteration's new states before the
+    refit (rad RMS; NaN in iteration 0, which has no learner yet)."""
+
+    iteration: int
+    beta: float
+    distance: float
+    falls: int
+    learner_share: float
+    samples: int
+    fit_mse: float
+    new_state_rms: float
+
+
+def rollout(
+    env: Any,
+    expert: CrawlPolicy,
+    learner: Any | None,
+    beta: float,
+    rng: np.random.Generator,
+    seed: int,
+) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
+    """One episode of the mixture policy; returns the visited observations (learner's view),
+    the expert's labels for them (rad) and ``{"distance", "fell", "learner_share", "rms"}``."""
+    obs, _ = env.reset(seed=seed)
+    expert.reset()
+    observations, labels, errors = [], [], []
+    executed_learner = 0
+    terminated = truncated = False
+    info: dict[str, Any] = {"distance": 0.0}
+    while not (terminated or truncated):
+        label, _ = expert.predict(obs[: observation.SIZE])
+        observations.append(obs)
+        labels.append(label)
+        action = label
+        if learner is not None:
+            guess, _ = learner.predict(obs, deterministic=True)
+            errors.append(float(np.mean((guess - label) ** 2)))
+            if rng.random() >= beta:
+                action, executed_learner = guess, executed_learner + 1
+        obs, _, terminated, truncated, info = env.step(action)
+    stats = {
+        "distance": float(info["distance"]),
+        "fell": bool(terminated),
+        "learner_share": executed_learner / max(1, len(labels)),
+        "rms": float(np.sqrt(np.mean(errors))) if errors else float("nan"),
+    }
+    return np.asarray(observations, np.float32), np.asarray(labels, np.float32), stats
+
+
+def train_dagger(
+    suite: str = DEFAULT_SUITE,
+    iterations: int = DEFAULT_ITERATIONS,
+    episodes: int = DEFAULT_EPISODES,
+    time_limit: float = DEFAULT_TIME_LIMIT,
+    history: int = DEFAULT_HISTORY,
+    beta0: float = DEFAULT_BETA0,
+    decay: float = DEFAULT_DECAY,
+    seed: int = 0,
+    progress: bool = False,
+    **bc_overrides: Any,
+) -> tuple[Any, list[IterationStats]]:
+    """Run DAgger; returns the final learner (an SB3 PPO model, saved with
+    :func:`policies.learning.bc.save_bc`) and one :class:`IterationStats` per iteration.
+
+    ``bc_overrides`` go to :func:`policies.learning.bc.fit_bc` (e.g. ``epochs``)."""
+    from tqdm import tqdm
+
+    from bert_gym.wrappers import make_suite_env
+
+    iterations = check_int("iterations", iterations, 1)
+    episodes = check_int("episodes", episodes, 1)
+    time_limit = check_positive("time_limit", time_limit)
+    seed = check_int("seed", seed, 0)
+    for name, value in (("beta0", beta0), ("decay", decay)):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= 1:
+            raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+    env = make_suite_env(terrain_suite=suite, time_limit=time_limit, history=history)
+    rng = np.random.default_rng(seed)
+    expert = CrawlPolicy()
+    data_obs: list[np.ndarray] = []
+    data_act: list[np.ndarray] = []
+    learner = None
+    stats: list[IterationStats] = []
+    bar = tqdm(total=iterations * episodes, desc="dagger", unit="episode", disable=not progress)
+    try:
+        for i in range(iterations):
+            beta = float(beta0 * decay**i) if learner is not None else 1.0
+            runs = []
+            for e in range(episodes):
+                o, a, s = rollout(env, expert, learner, beta, rng, seed * 10_000 + i * 100 + e)
+                data_obs.append(o)
+                data_act.append(a)
+                runs.append(s)
+                bar.update(1)
+            x, y = np.concatenate(data_obs), np.concatenate(data_act)
+            learner = bc.fit_bc(
+                x, y, seed=seed, time_limit=time_limit, history=history, **bc_overrides
+            )
+            stats.append(
+                IterationStats(
+                    iteration=i,
+                    beta=beta,
+                    distance=float(np.mean([r["distance"] for r in runs])),
+                    falls=int(sum(r["fell"] for r in runs)),
+                    learner_share=float(np.mean([r["learner_share"] for r in runs])),
+                    samples=len(x),
+                    fit_mse=float(learner.bc_losses[-1]),
+                    new_state_rms=float(np.nanmean([r["rms"] for r in runs]))
+                    if i > 0
+                    else float("nan"),
+                )
+            )
+            bar.set_postfix_str(f"it {i}: {stats[-1].distance:.3f} m, beta {beta:.2f}")
+    finally:
+        bar.close()
+        env.close()
+    return learner, stats

@@ -1,0 +1,70 @@
+"""DAgger with the expert as the labeller (``policies.learning.dagger``), at a tiny size: the
+data set grows by every visited state, the labels are the expert's, the mixture executes the
+learner's actions at the rate 1 - beta, and the result loads in ``bert-crawl evaluate``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from bert_gym.wrappers import make_suite_env
+from policies import CrawlPolicy
+from policies.evaluation import evaluate as ev
+from policies.harness import run_episode
+from policies.learning import bc, dagger
+
+TIME_LIMIT = 1.0  # s per roll-out: 50 control steps
+STEPS = 50
+
+
+def test_expert_roll_out_labels_are_the_expert_walk() -> None:
+    env = make_suite_env(terrain="flat", time_limit=TIME_LIMIT, history=2)
+    obs, labels, stats = dagger.rollout(
+        env, CrawlPolicy(), None, 1.0, np.random.default_rng(0), seed=3
+    )
+    assert obs.shape == (STEPS, 2 * 38) and labels.shape == (STEPS, 8)
+    assert stats["learner_share"] == 0.0 and not stats["fell"]
+    # the newest frame comes first: the first frame's history is the reset observation twice
+    np.testing.assert_array_equal(obs[0, :38], obs[0, 38:])
+    np.testing.assert_array_equal(obs[1, 38:], obs[0, :38])
+    plain = make_suite_env(terrain="flat", time_limit=TIME_LIMIT)
+    traj = run_episode(plain, CrawlPolicy(), seed=3)
+    np.testing.assert_allclose(obs[1:, :38][:, 0:8], traj.motor_angles[:-1], atol=0)
+    env.close()
+    plain.close()
+
+
+def test_dagger_grows_the_data_and_mixes_at_one_minus_beta(tmp_path: Path) -> None:
+    model, stats = dagger.train_dagger(
+        suite="smoke",
+        iterations=2,
+        episodes=1,
+        time_limit=TIME_LIMIT,
+        history=2,
+        decay=0.5,
+        epochs=2,
+    )
+    assert [s.samples for s in stats] == [STEPS, 2 * STEPS]
+    assert stats[0].learner_share == 0.0 and np.isnan(stats[0].new_state_rms)
+    assert 0.25 <= stats[1].learner_share <= 0.75  # beta = 0.5 over 50 draws
+    assert np.isfinite(stats[1].new_state_rms) and all(s.fit_mse >= 0 for s in stats)
+    path = bc.save_bc(model, tmp_path / "dagger")
+    summary = ev.evaluate(
+        "smoke", policy=str(path), time_limit=TIME_LIMIT, workers=1, out=tmp_path / "e", plots=False
+    )
+    assert summary["config"]["env_id"] == "BertCrawlSuite-v0"
+    assert summary["config"]["env_kwargs"]["history"] == 2
+    assert all(e["sim_time"] == pytest.approx(TIME_LIMIT) for e in summary["episodes"])
+
+
+def test_bad_arguments_name_the_parameter() -> None:
+    with pytest.raises(ValueError, match="iterations"):
+        dagger.train_dagger(iterations=0)
+    with pytest.raises(ValueError, match="decay"):
+        dagger.train_dagger(decay=1.5)
+    with pytest.raises(ValueError, match="history"):
+        make_suite_env(terrain="flat", history=0)
