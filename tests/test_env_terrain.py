@@ -19,9 +19,13 @@ import pytest
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 import terrains
 from bert_gym import robot
+from bert_gym.terrain_boxes import POOL_PREFIX
 
 TILES = {"kind": "tiles", "max_height": 0.012}
-ROUGH_TILES = {"kind": "tiles", "difficulty": 1.0}  # 2.5 cm blocks: clearly visible in a frame
+ROUGH_TILES = {"kind": "tiles", "difficulty": 1.0, "length": 2.0}  # 2.5 cm blocks, 2 m: in view
+# a heightfield kind (tiles are boxes, bert_gym.terrain_boxes) over the whole path, for frames
+HFIELD_NOISE = {"kind": "noise", "amplitude": 0.03, "wavelength": 0.2, "length": 2.65}
+FRAME_CHANGED = 0.25  # mean |pixel difference| between frames of two noise seeds: 0.52 measured
 WEIGHT = robot.M_TOTAL * robot.GRAVITY  # N, 2.52 kg * 9.81 m/s^2
 RENDER = {"render_mode": "rgb_array", "width": 96, "height": 72}
 THESIS_ROUGH = terrains.suite_entry("thesis_sim5_rough")  # seeded tiles: random if unseeded
@@ -293,16 +297,16 @@ def test_render_context_reuploads_the_heightfield_on_set_heightfield(make_env) -
 
 def test_render_context_reuploads_the_heightfield_at_reset(make_env) -> None:
     # no reset noise: between the two resets only the terrain changes, not the robot's pose
-    env = make_env(terrain=ROUGH_TILES, reset_noise_scale=0.0, **RENDER)
+    env = make_env(terrain=HFIELD_NOISE, reset_noise_scale=0.0, **RENDER)
     env.reset(seed=0)
     frame0 = env.render().copy()
     env.reset(seed=1)
     frame1 = env.render().copy()
-    assert mean_abs_diff(frame0, frame1) > 1.0
+    assert mean_abs_diff(frame0, frame1) > FRAME_CHANGED
     env.close()
-    fresh = make_env(terrain=ROUGH_TILES, reset_noise_scale=0.0, **RENDER)
+    fresh = make_env(terrain=HFIELD_NOISE, reset_noise_scale=0.0, **RENDER)
     fresh.reset(seed=1)
-    assert mean_abs_diff(fresh.render(), frame1) < 1.0
+    assert mean_abs_diff(fresh.render(), frame1) < FRAME_CHANGED / 10
 
 
 def test_two_render_envs_in_one_process_show_their_own_terrain(make_env) -> None:
@@ -312,14 +316,14 @@ def test_two_render_envs_in_one_process_show_their_own_terrain(make_env) -> None
     one viewer; creating B's context (or B's set_heightfield) leaves B's context current, and
     A renders into it with B's uploaded heightfield.
     """
-    a = make_env(terrain=ROUGH_TILES, reset_noise_scale=0.0, **RENDER)
-    b = make_env(terrain=ROUGH_TILES, reset_noise_scale=0.0, **RENDER)
+    a = make_env(terrain=HFIELD_NOISE, reset_noise_scale=0.0, **RENDER)
+    b = make_env(terrain=HFIELD_NOISE, reset_noise_scale=0.0, **RENDER)
     a.reset(seed=0)
     frame_a = a.render().copy()
     b.reset(seed=1)
     frame_b = b.render().copy()
-    assert mean_abs_diff(frame_a, frame_b) > 1.0
-    assert mean_abs_diff(a.render(), frame_a) < 1.0
+    assert mean_abs_diff(frame_a, frame_b) > FRAME_CHANGED
+    assert mean_abs_diff(a.render(), frame_a) < FRAME_CHANGED / 10
 
 
 def test_render_right_after_set_heightfield_places_the_terrain_at_its_height(make_env) -> None:
@@ -383,14 +387,17 @@ def assert_stands_on_four_feet_without_penetration(env: gym.Env, info: dict) -> 
     u = env.unwrapped
     m, d = u.model, u.data
     feet = {m.geom(f"foot_{leg}").id for leg in robot.LEG_NAMES}
-    terrain = terrain_geom(env)
+    # the heightfield, or the boxes that stand in for it on level patches (bert_gym.terrain_boxes)
+    ground = {terrain_geom(env)} | {
+        g for g in range(m.ngeom) if m.geom(g).name.startswith(POOL_PREFIX)
+    }
     assert info["contact"].all()
     assert d.ncon > 0
     for i in range(d.ncon):
         pair = set(d.contact.geom[i].tolist())
         names = [m.geom(g).name for g in pair]
         # only feet touch, and only the terrain: the trunk, thighs and shanks are free
-        assert terrain in pair and len(pair & feet) == 1, names
+        assert len(pair & ground) == 1 and len(pair & feet) == 1, names
         assert d.contact.dist[i] > -1e-5, (names, d.contact.dist[i])
 
 
