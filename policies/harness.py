@@ -96,8 +96,10 @@ def run_episode(
     sim = env.unwrapped
     start = time.perf_counter()
     t = 0.0
+    first = np.array([True])  # the policy's first call of the episode: it starts over
     while not (terminated or truncated):
-        action, state = policy.predict(obs, state=state, deterministic=True)
+        action, state = policy.predict(obs, state=state, episode_start=first, deterministic=True)
+        first = np.array([False])
         tel = policy.telemetry[0] if expert else None
         obs, reward, terminated, truncated, info = env.step(action)
         total_reward += float(reward)

@@ -140,3 +140,33 @@ def test_bad_kwargs(kwargs, message) -> None:
 def test_wrapper_needs_bert() -> None:
     with pytest.raises(ValueError, match="BertCrawl-v0"):
         ResidualCrawlWrapper(gym.make("Pendulum-v1"))
+
+
+def test_margin_term_penalises_lift_offs_below_the_threshold() -> None:
+    """Above the expert's own margin every lift-off is penalised by the shortfall; at 0 none."""
+
+    def run(threshold: float) -> tuple[list[float], list[float]]:
+        env = gym.make(
+            "BertCrawlResidual-v0", terrain="flat", time_limit=30.0, margin_threshold=threshold
+        )
+        obs, info = env.reset(seed=0)
+        contact = np.asarray(info["contact"], dtype=bool)
+        terms, shortfalls = [], []
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(np.zeros(8, dtype=np.float32))
+            now = np.asarray(info["contact"], dtype=bool)
+            if now.sum() == 3 and (contact & ~now).sum() == 1:
+                shortfalls.append(threshold - info["stability_margin"])
+            contact = now
+            terms.append(info["reward_margin"])
+            done = term or trunc
+        env.close()
+        return terms, shortfalls
+
+    terms, shortfalls = run(0.06)
+    penalties = [t for t in terms if t < 0]
+    assert len(penalties) == len(shortfalls) >= 3  # one per lift-off in 30 s
+    np.testing.assert_allclose(penalties, [-200.0 * s for s in shortfalls], rtol=1e-12)
+    terms, _ = run(0.0)
+    assert all(t == 0.0 for t in terms)

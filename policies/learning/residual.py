@@ -32,8 +32,11 @@ from bert_gym.env import BertCrawlEnv
 from bert_gym.wrappers import make_suite_env
 from policies.crawl.gait import Phase
 from policies.crawl.policy import CrawlPolicy
+from terrains.params import check_number
 
 DEFAULT_RESIDUAL_SCALE = 0.05  # rad: a full residual (|r| = 1) moves a servo set-point by ~2.9°
+DEFAULT_MARGIN_THRESHOLD = 0.025  # m, true SM at a lift-off below which the margin term bites
+DEFAULT_MARGIN_WEIGHT = 2.0  # reward per cm of true SM below the threshold at a lift-off
 N_PHASES = len(Phase)  # size of the one-hot phase code in the observation
 
 
@@ -51,13 +54,21 @@ class ResidualCrawlWrapper(gym.Wrapper):
 
     **Info**: the base env's info plus ``expert_action`` (rad, unclipped), ``applied_action``
     (rad, what was sent to the base env, after clipping; at reset the expert's first command)
-    and ``expert_phase`` (int, the phase in which the expert computed the next action) and
-    ``expert_error`` (its error code, :class:`policies.crawl.gait.Error`).
-    Reward, termination and truncation are the base env's.
+    and ``expert_phase`` (int, the phase in which the expert computed the next action),
+    ``expert_error`` (its error code, :class:`policies.crawl.gait.Error`), ``planned_margin``
+    (m, the margin the expert planned for its current step; 0 before its first plan) and
+    ``reward_margin``.
+
+    **Reward**: the base env's terms (forward progress, alive, attitude, action rate) plus a
+    stability-margin term: at a lift-off (a step in which one foot leaves the ground while the
+    three others stay down) whose true margin ``SM`` (``info["stability_margin"]``, Def. 4.3)
+    is below ``margin_threshold`` (m), ``-margin_weight * 100 * (margin_threshold - SM)``, i.e.
+    ``margin_weight`` per cm short. Termination and truncation are the base env's.
 
     Arguments: ``residual_scale`` (rad, > 0, a number or 8 numbers), ``include_expert_action``,
     ``include_phase`` (bools), ``expert_params`` (dict of :class:`policies.crawl.gait.GaitParams`
-    overrides), ``actuation`` (the base env's, so the expert compensates the right servo model).
+    overrides), ``actuation`` (the base env's, so the expert compensates the right servo model),
+    ``margin_threshold`` (m, in [0, 0.1]) and ``margin_weight`` (>= 0).
     """
 
     def __init__(
@@ -68,8 +79,12 @@ class ResidualCrawlWrapper(gym.Wrapper):
         include_phase: bool = True,
         expert_params: dict[str, Any] | None = None,
         actuation: str = "sea",
+        margin_threshold: float = DEFAULT_MARGIN_THRESHOLD,
+        margin_weight: float = DEFAULT_MARGIN_WEIGHT,
     ) -> None:
         super().__init__(env)
+        self._margin_threshold = float(check_number("margin_threshold", margin_threshold, 0, 0.1))
+        self._margin_weight = float(check_number("margin_weight", margin_weight, 0))
         base = env.unwrapped
         if not isinstance(base, BertCrawlEnv):
             raise ValueError("ResidualCrawlWrapper needs a BertCrawl-v0 environment inside")
@@ -122,14 +137,17 @@ class ResidualCrawlWrapper(gym.Wrapper):
         self._expert_action = np.zeros(n, dtype=np.float32)
         self._phase = int(Phase.INIT)
         self._error = 0
+        self._contact = np.ones(4, dtype=bool)
 
     @property
     def residual_scale(self) -> np.ndarray:
         """Per-joint residual scale, rad per unit of normalised residual."""
         return self._scale.copy()
 
-    def _consult_expert(self, obs: np.ndarray) -> None:
-        action, self._state = self.expert.predict(obs, state=self._state, deterministic=True)
+    def _consult_expert(self, obs: np.ndarray, start: bool = False) -> None:
+        action, self._state = self.expert.predict(
+            obs, state=self._state, episode_start=np.array([start]), deterministic=True
+        )
         self._expert_action = np.asarray(action, dtype=np.float32)
         self._phase = int(self.expert.telemetry[0].phase)
         self._error = int(self.expert.telemetry[0].error)
@@ -148,17 +166,32 @@ class ResidualCrawlWrapper(gym.Wrapper):
         info["applied_action"] = applied.copy()
         info["expert_phase"] = self._phase
         info["expert_error"] = self._error  # the inner controller's error code (0: none)
+        planned = float(self.expert.telemetry[0].planned_sm)
+        info["planned_margin"] = planned if math.isfinite(planned) else 0.0
         return info
+
+    def _margin_term(self, info: dict[str, Any]) -> float:
+        """The stability-margin reward of this step (<= 0), see the class docstring."""
+        contact = np.asarray(info["contact"], dtype=bool)
+        liftoff = contact.sum() == 3 and (self._contact & ~contact).sum() == 1
+        self._contact = contact
+        short = self._margin_threshold - float(info["stability_margin"])
+        if not liftoff or short <= 0:
+            return 0.0
+        return -self._margin_weight * 100.0 * short
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
-        self._state = None  # fresh controller: it runs Init on this first observation
-        self._consult_expert(obs)
+        self._state = None  # the expert's controller starts over: Init on this observation
+        self._consult_expert(obs, start=True)
+        self._contact = np.asarray(info["contact"], dtype=bool)
         expert = self._expert_action.astype(np.float64)
         applied = np.clip(expert, self._low, self._high)
-        return self._observation(obs), self._info(info, applied, expert)
+        info = self._info(info, applied, expert)
+        info["reward_margin"] = 0.0
+        return self._observation(obs), info
 
     def applied_action(self, residual: np.ndarray) -> np.ndarray:
         """The motor command (rad, float64) that ``residual`` gives in the current state."""
@@ -177,13 +210,9 @@ class ResidualCrawlWrapper(gym.Wrapper):
         applied = self.applied_action(action)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         self._consult_expert(obs)
-        return (
-            self._observation(obs),
-            reward,
-            terminated,
-            truncated,
-            self._info(info, applied, expert),
-        )
+        info = self._info(info, applied, expert)
+        info["reward_margin"] = margin = self._margin_term(info)
+        return self._observation(obs), float(reward) + margin, terminated, truncated, info
 
 
 def make_residual_env(
@@ -191,13 +220,15 @@ def make_residual_env(
     include_expert_action: bool = True,
     include_phase: bool = True,
     expert_params: dict[str, Any] | None = None,
+    margin_threshold: float = DEFAULT_MARGIN_THRESHOLD,
+    margin_weight: float = DEFAULT_MARGIN_WEIGHT,
     **kwargs: Any,
 ) -> ResidualCrawlWrapper:
     """Entry point of ``BertCrawlResidual-v0``: BertCrawl-v0 built from the remaining kwargs
     (plain JSON values, see :class:`bert_gym.env.BertCrawlEnv`; plus ``terrain_suite``,
     ``resample_terrain_seed`` and ``max_difficulty`` of :func:`make_suite_env`), wrapped in a
     :class:`ResidualCrawlWrapper` with ``residual_scale`` (rad), ``include_expert_action``,
-    ``include_phase`` and ``expert_params``."""
+    ``include_phase``, ``expert_params``, ``margin_threshold`` (m) and ``margin_weight``."""
     if isinstance(residual_scale, list | tuple):
         residual_scale = [float(s) for s in residual_scale]
     elif not isinstance(residual_scale, int | float) or not math.isfinite(residual_scale):
@@ -211,4 +242,6 @@ def make_residual_env(
         include_phase=include_phase,
         expert_params=expert_params,
         actuation=kwargs.get("actuation", "sea"),
+        margin_threshold=margin_threshold,
+        margin_weight=margin_weight,
     )
