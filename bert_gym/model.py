@@ -154,14 +154,14 @@ PHYSICS: Final[Mapping[str, Physics]] = MappingProxyType(
             "default solver settings, level terrain as boxes (one contact per foot)",
             timestep=0.0005,
             contact_mass=1.0,
-            terrain_boxes=True,
         ),
         "fast": Physics(
             description="the same contact law at 1 ms (the largest step that leaves the "
-            "expert's walk unchanged, docs/model.md)",
+            "expert's walk unchanged) with softer friction regularisation (impratio 10, half the "
+            "solver time; docs/model.md)",
             timestep=0.001,
             contact_mass=1.75,
-            terrain_boxes=True,
+            impratio=10.0,
         ),
     }
 )

@@ -131,28 +131,51 @@ class BoxTerrain:
         m.geom_aabb[g] = np.column_stack([np.zeros((POOL_SIZE, 3)), size])
         used = np.arange(POOL_SIZE) < n
         m.geom_conaffinity[g] = np.where(used, self.conaffinity, 0)
-        self._refit_world_bvh()
+        self._rebuild_world_bvh()
         return self.in_use
 
-    def _refit_world_bvh(self) -> None:
-        """Recompute the world body's bounding-volume hierarchy boxes (centre, half-size) for
-        the moved geoms, keeping the compiled tree: leaves from the geoms, every inner node the
-        union of its children (children are stored after their parent)."""
+    def _rebuild_world_bvh(self) -> None:
+        """Rebuild the world body's bounding-volume hierarchy over its colliding geoms, in the
+        node range MuJoCo compiled for it: a tree split at the median of the longest axis, as
+        MuJoCo's compiler builds it (a refit of the compiled tree over moved boxes keeps its
+        old grouping and made collision 2x slower, measured). Nodes: centre and half-size,
+        children relative to the body's first node, leaves holding geom ids."""
         m = self.model
         adr, num = int(m.body_bvhadr[0]), int(m.body_bvhnum[0])
-        nodes = slice(adr, adr + num)
-        aabb = m.bvh_aabb[nodes].copy()
-        child = m.bvh_child[nodes]
-        nodeid = m.bvh_nodeid[nodes]
-        leaves = nodeid >= 0
-        geom = int(m.body_geomadr[0]) + nodeid[leaves]
+        first = int(m.body_geomadr[0])
+        world = np.arange(first, first + int(m.body_geomnum[0]))
+        geoms = world[(m.geom_conaffinity[world] > 0) | (m.geom_contype[world] > 0)]
         # world geoms here are axis-aligned (identity orientation): a leaf is the geom's own box
-        aabb[leaves, :3] = m.geom_pos[geom] + m.geom_aabb[geom, :3]
-        aabb[leaves, 3:] = m.geom_aabb[geom, 3:]
-        lo = aabb[:, :3] - aabb[:, 3:]
-        hi = aabb[:, :3] + aabb[:, 3:]
-        for i in np.flatnonzero(~leaves)[::-1]:
-            c = child[i][child[i] >= 0]
-            lo[i] = lo[c].min(axis=0)
-            hi[i] = hi[c].max(axis=0)
-        m.bvh_aabb[nodes] = np.column_stack([(lo + hi) / 2, (hi - lo) / 2])
+        centre = m.geom_pos[geoms] + m.geom_aabb[geoms, :3]
+        half = m.geom_aabb[geoms, 3:]
+        lo_all, hi_all = centre - half, centre + half
+        aabb = np.zeros((num, 6))
+        child = -np.ones((num, 2), dtype=np.int32)
+        nodeid = -np.ones(num, dtype=np.int32)
+        depth = np.zeros(num, dtype=np.int32)
+        count = 0
+
+        def build(items: np.ndarray, level: int) -> int:
+            nonlocal count
+            node = count
+            count += 1
+            lo, hi = lo_all[items].min(axis=0), hi_all[items].max(axis=0)
+            aabb[node] = np.concatenate([(lo + hi) / 2, (hi - lo) / 2])
+            depth[node] = level
+            if len(items) == 1:
+                nodeid[node] = geoms[items[0]] - first
+                return node
+            axis = int(np.argmax(hi - lo))
+            order = items[np.argsort(centre[items, axis], kind="stable")]
+            mid = len(order) // 2
+            child[node, 0] = build(order[:mid], level + 1)
+            child[node, 1] = build(order[mid:], level + 1)
+            return node
+
+        build(np.arange(len(geoms)), 0)
+        assert count <= num, "world bounding-volume tree larger than compiled"
+        nodes = slice(adr, adr + num)
+        m.bvh_aabb[nodes] = aabb
+        m.bvh_child[nodes] = child
+        m.bvh_nodeid[nodes] = nodeid
+        m.bvh_depth[nodes] = depth

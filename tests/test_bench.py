@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 FIELDS = (
-    "raw mj_step x40",
+    "raw mj_step x20",
     "env steps/s",
     "env overhead",
     "expert-in-the-loop",
@@ -18,6 +18,11 @@ FIELDS = (
     "terrain regen + reset",
     "Ant-v5 (reference)",
     "raw mj_step x5",
+    "sim s per wall s",
+    "mj_step shares",
+    "RTF / Ant-v5 ksteps/s",
+    "speed-up with 2 workers",
+    "SubprocVecEnv steps/s",
 )
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,7 +42,7 @@ def test_cli_bench_quick_prints_all_fields() -> None:
 
 def test_benchmark_script_and_bad_input() -> None:
     script = str(ROOT / "benchmarks" / "bench.py")
-    proc = _run(sys.executable, script, "--steps", "20", "--rounds", "1")
+    proc = _run(sys.executable, script, "--quick", "--steps", "20", "--rounds", "1")
     assert proc.returncode == 0, proc.stderr
     assert "expert tick" in proc.stdout
     bad = _run(sys.executable, "-m", "policies.cli", "bench", "--rounds", "0")

@@ -3,7 +3,7 @@
 <mujoco model="bert">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.001" integrator="implicitfast" cone="elliptic"
-          impratio="100.0" iterations="100"
+          impratio="10.0" iterations="100"
           ls_iterations="50" tolerance="1e-08"/>
   <default>
     <default class="bert">

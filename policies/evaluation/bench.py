@@ -1,22 +1,29 @@
 """``bert-crawl bench``: how fast the environment, the expert and terrain regeneration are,
 measured side by side in one run, with Gymnasium's Ant-v5 as the reference for env overhead.
 
-    bert-crawl bench            # about 45 s
-    bert-crawl bench --quick    # a few seconds (smoke test; numbers are noisy)
+    bert-crawl bench            # about 1.5 min
+    bert-crawl bench --quick    # about 20 s (smoke test; numbers are noisy)
 
 Measured (each as the best of ``--rounds`` interleaved rounds, which filters out the other
 processes of a shared machine):
 
 * raw ``mj_step``: MuJoCo alone on BertCrawl-v0's model and a second ``MjData``, ``frame_skip``
   substeps per control step, replaying the servo commands of a recorded expert walk
-  (``--steps`` control steps from ``reset(seed=0)`` on flat ground);
+  (``--steps`` control steps from ``reset(seed=0)`` on the held-out rough tiles of the thesis
+  suite, :data:`TERRAIN`); the collision and constraint-solver shares of ``mj_step`` from
+  MuJoCo's own timers (``data.timer``);
 * env steps/s: ``env.step`` of ``gym.make("BertCrawl-v0")`` replaying the same commands, and the
   env overhead = time of an env step / time of its ``frame_skip`` raw substeps;
 * expert in the loop: ``CrawlPolicy.predict`` + ``env.step``, the expert's share of that time and
   its tick cost as a fraction of one env step (:data:`MAX_EXPERT_TICK_FRACTION` is the budget);
-* real-time factor: simulated time / wall time with the expert in the loop;
+* real-time factor: simulated time / wall time, of the env alone and with the expert in the
+  loop; the latter divided by Ant-v5's thousands of env steps per second in the same run (the
+  machine-independent figure of merit);
 * terrain regeneration + reset: ``env.reset(seed=i)`` with a new ``tiles`` map each time;
-* Ant-v5: ``gym.make("Ant-v5")`` steps/s against raw ``mj_step`` at its frame skip (5).
+* Ant-v5: ``gym.make("Ant-v5")`` steps/s against raw ``mj_step`` at its frame skip (5);
+* evaluation: ``bert-crawl evaluate``'s speed-up with 2 worker processes over 1 (smoke suite);
+* training throughput: env steps/s of SB3's ``SubprocVecEnv`` of BertCrawl-v0 with random
+  actions at 1, 2 and 4 envs (:data:`VEC_ENVS`).
 """
 
 from __future__ import annotations
@@ -31,11 +38,17 @@ import numpy as np
 
 DEFAULT_STEPS = 1500  # control steps (30 s simulated) of the recorded expert walk
 QUICK_STEPS = 100  # with --quick
+WARMUP_SECONDS = 60.0  # s of simulated walking before the recorded walk: the front feet leave
+# the level start pad (0.2 m ahead of them) after about 50 s at the expert's 4 mm/s
 DEFAULT_ROUNDS = 3  # interleaved rounds; the best is reported
 DEFAULT_SECONDS = 1.0  # s of wall time per round for the Ant-v5 and reset measurements
 QUICK_SECONDS = 0.2  # with --quick
 MAX_EXPERT_TICK_FRACTION = 0.25  # expert tick / env step time the controller must stay under
 RESET_TERRAIN = "tiles"  # terrain kind regenerated at every reset of the reset benchmark
+TERRAIN = "thesis_sim5_rough"  # held-out suite entry the expert walk is recorded on
+VEC_ENVS = (1, 2, 4)  # SubprocVecEnv sizes of the training-throughput measurement
+VEC_STEPS = 200  # vectorised steps per size (QUICK: 20)
+EVAL_TIME_LIMIT = 20.0  # s of simulated time per episode of the evaluation speed-up (QUICK: 2)
 
 
 def _timed(fn: Callable[[], Any], seconds: float) -> float:
@@ -52,31 +65,40 @@ def _timed(fn: Callable[[], Any], seconds: float) -> float:
 
 class _Bert:
     """BertCrawl-v0 and its raw MuJoCo twin replaying one recorded expert walk, and the expert
-    in the loop on the same walk, so that all three measure the same physics."""
+    in the loop on the same walk, so that all three measure the same physics. The expert first
+    walks ``warmup`` s of simulated time unrecorded (off the level start pad onto the tiles);
+    every measurement starts from the state it reached."""
 
-    def __init__(self, n_steps: int) -> None:
+    def __init__(self, n_steps: int, warmup: float) -> None:
+        import copy
+
         import gymnasium as gym
         import mujoco
 
         import bert_gym  # noqa: F401
-        from policies import CrawlPolicy
+        import terrains
+        from policies.crawl.policy import CrawlPolicy
 
         self.mujoco = mujoco
-        self.policy = CrawlPolicy()
-        self.env = gym.make("BertCrawl-v0", time_limit=1e6)
+        policy = CrawlPolicy()
+        self.env = gym.make("BertCrawl-v0", terrain=terrains.suite_entry(TERRAIN), time_limit=1e6)
         obs, _ = self.env.reset(seed=0)
         u = self.env.unwrapped
         self.frame_skip = u.frame_skip
         self.dt = u.dt
+        state = None
+        for _ in range(round(warmup / self.dt)):
+            action, state = policy.predict(obs, state=state, deterministic=True)
+            obs, *_ = self.env.step(action)
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self.state_spec = spec
         self.initial = np.empty(mujoco.mj_stateSize(u.model, spec))
         mujoco.mj_getState(u.model, u.data, self.initial, spec)
+        self.start = copy.deepcopy((policy, state, obs))  # the expert where the walk starts
         self.actuators = u._actuator_ids
         self.actions = []
-        state = None
         for _ in range(n_steps):  # the walk that every measurement replays
-            action, state = self.policy.predict(obs, state=state, deterministic=True)
+            action, state = policy.predict(obs, state=state, deterministic=True)
             self.actions.append(action)
             obs, *_ = self.env.step(action)
         self.raw_model = u.model
@@ -84,19 +106,33 @@ class _Bert:
         self.reset_env = gym.make("BertCrawl-v0", terrain=RESET_TERRAIN)
         self.reset_seed = 0
 
-    def raw_pass(self) -> float:
-        """Wall time per step of ``frame_skip`` raw substeps with the recorded commands, s."""
+    def _restart(self) -> None:
+        """Put the environment back where the recorded walk starts (physics state only)."""
+        u = self.env.unwrapped
+        self.mujoco.mj_setState(u.model, u.data, self.initial, self.state_spec)
+        self.mujoco.mj_forward(u.model, u.data)
+
+    def raw_pass(self) -> tuple[float, float, float]:
+        """Wall time per step of ``frame_skip`` raw substeps with the recorded commands (s),
+        and the collision and constraint shares of ``mj_step`` by MuJoCo's timers."""
+        mj = self.mujoco
         m, d = self.raw_model, self.raw_data
-        self.mujoco.mj_setState(m, d, self.initial, self.state_spec)
+        mj.mj_setState(m, d, self.initial, self.state_spec)
+        for timer in d.timer:
+            timer.duration, timer.number = 0.0, 0
         start = time.perf_counter()
         for action in self.actions:
             d.ctrl[self.actuators] = action
-            self.mujoco.mj_step(m, d, nstep=self.frame_skip)
-        return (time.perf_counter() - start) / len(self.actions)
+            mj.mj_step(m, d, nstep=self.frame_skip)
+        wall = (time.perf_counter() - start) / len(self.actions)
+        total = d.timer[mj.mjtTimer.mjTIMER_STEP].duration
+        collision = d.timer[mj.mjtTimer.mjTIMER_POS_COLLISION].duration / total
+        solver = d.timer[mj.mjtTimer.mjTIMER_CONSTRAINT].duration / total
+        return wall, collision, solver
 
     def env_pass(self) -> float:
         """Wall time per ``env.step`` replaying the recorded commands, s."""
-        self.env.reset(seed=0)
+        self._restart()
         start = time.perf_counter()
         for action in self.actions:
             self.env.step(action)
@@ -104,13 +140,15 @@ class _Bert:
 
     def expert_pass(self) -> tuple[float, float]:
         """Wall time per step of expert + ``env.step``, and of the expert's tick alone, s."""
-        obs, _ = self.env.reset(seed=0)
-        state = None
+        import copy
+
+        self._restart()
+        policy, state, obs = copy.deepcopy(self.start)
         tick = 0.0
         start = time.perf_counter()
         for _ in self.actions:
             t = time.perf_counter()
-            action, state = self.policy.predict(obs, state=state, deterministic=True)
+            action, state = policy.predict(obs, state=state, deterministic=True)
             tick += time.perf_counter() - t
             obs, *_ = self.env.step(action)
         n = len(self.actions)
@@ -154,20 +192,79 @@ class _Ant:
         self.env.close()
 
 
+def _make_bert() -> Any:
+    """BertCrawl-v0 with its defaults (a module-level factory, picklable for subprocesses)."""
+    import gymnasium as gym
+
+    return gym.make("bert_gym:BertCrawl-v0")
+
+
+def vec_throughput(n_envs: int, steps: int) -> float:
+    """Env steps per second of SB3's ``SubprocVecEnv`` of ``n_envs`` BertCrawl-v0 stepping
+    random actions, over ``steps`` vectorised steps after a short warm-up."""
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    vec = SubprocVecEnv([_make_bert] * n_envs)
+    try:
+        vec.seed(0)
+        vec.reset()
+        rng = np.random.default_rng(0)
+        low, high = vec.action_space.low, vec.action_space.high
+        mid, half = (low + high) / 2, (high - low) / 2
+
+        # small random motions about the standing pose's range centre keep the robot upright-ish
+        def actions() -> np.ndarray:
+            return (mid + 0.05 * half * rng.uniform(-1, 1, (n_envs, len(low)))).astype(np.float32)
+
+        for _ in range(5):
+            vec.step(actions())
+        start = time.perf_counter()
+        for _ in range(steps):
+            vec.step(actions())
+        return n_envs * steps / (time.perf_counter() - start)
+    finally:
+        vec.close()
+
+
+def eval_speedup(time_limit: float) -> tuple[float, float]:
+    """Wall time of ``bert-crawl evaluate --suite smoke`` with 1 and with 2 workers, s."""
+    import tempfile
+
+    from policies.evaluation.evaluate import evaluate
+
+    walls = []
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as out:
+            start = time.perf_counter()
+            evaluate(suite="smoke", workers=workers, out=out, time_limit=time_limit, plots=False)
+            walls.append(time.perf_counter() - start)
+    return walls[0], walls[1]
+
+
 def measure(
-    steps: int = DEFAULT_STEPS, rounds: int = DEFAULT_ROUNDS, seconds: float = DEFAULT_SECONDS
+    steps: int = DEFAULT_STEPS,
+    rounds: int = DEFAULT_ROUNDS,
+    seconds: float = DEFAULT_SECONDS,
+    vec_steps: int = VEC_STEPS,
+    eval_time_limit: float = EVAL_TIME_LIMIT,
+    warmup_seconds: float | None = None,
 ) -> dict[str, float]:
-    """Run the benchmarks: the expert walk of ``steps`` control steps replayed ``rounds`` times
-    by each Bert measurement, ``seconds`` per round for Ant-v5 and the resets. Times in s per
+    """Run the benchmarks: the expert walk of ``steps`` control steps (after ``warmup_seconds``
+    of unrecorded walking, default :data:`WARMUP_SECONDS`) replayed ``rounds`` times by each
+    Bert measurement, ``seconds`` per round for Ant-v5 and the resets, ``vec_steps`` per
+    ``SubprocVecEnv`` size and ``eval_time_limit`` s per evaluation episode. Times in s per
     call (best of the rounds), rates per s."""
-    bert, ant = _Bert(steps), _Ant()
+    warmup = WARMUP_SECONDS if warmup_seconds is None else warmup_seconds
+    bert, ant = _Bert(steps, warmup), _Ant()
     best: dict[str, float] = {}
     shares = []
+    timer_shares: list[tuple[float, float]] = []
     try:
         for _ in range(rounds):
             expert_step, expert_tick = bert.expert_pass()
+            raw, collision, solver = bert.raw_pass()
             times = {
-                "raw": bert.raw_pass(),
+                "raw": raw,
                 "step": bert.env_pass(),
                 "expert_step": expert_step,
                 "expert_tick": expert_tick,
@@ -176,12 +273,26 @@ def measure(
                 "reset": _timed(bert.reset, seconds),
             }
             shares.append(expert_tick / expert_step)
+            timer_shares.append((collision, solver))
             for key, value in times.items():
                 best[key] = min(best.get(key, np.inf), value)
     finally:
         bert.close()
         ant.close()
+    serial, parallel = eval_speedup(eval_time_limit)
+    vec = {n: vec_throughput(n, vec_steps) for n in VEC_ENVS}
+    ant_k = 1e-3 / best["ant_step"]  # Ant-v5 env steps per second / 1000
+    rtf = bert.dt / best["expert_step"]
     return {
+        "collision_share": float(np.median([c for c, _ in timer_shares])),
+        "solver_share": float(np.median([s for _, s in timer_shares])),
+        "env_real_time_factor": bert.dt / best["step"],
+        "raw_real_time_factor": bert.dt / best["raw"],
+        "rtf_per_ant_ksps": rtf / ant_k,
+        "eval_serial_s": serial,
+        "eval_parallel_s": parallel,
+        "eval_speedup": serial / parallel,
+        **{f"vec{n}_steps_per_s": v for n, v in vec.items()},
         "steps": steps,
         "rounds": rounds,
         "frame_skip": bert.frame_skip,
@@ -193,7 +304,7 @@ def measure(
         "expert_share": float(np.median(shares)),
         "expert_tick_fraction": best["expert_tick"] / best["step"],
         "expert_tick": best["expert_tick"],
-        "real_time_factor": bert.dt / best["expert_step"],
+        "real_time_factor": rtf,
         "reset_time": best["reset"],
         "ant_frame_skip": ant.frame_skip,
         "ant_raw_steps_per_s": 1.0 / best["ant_raw"],
@@ -218,12 +329,22 @@ def format_results(r: dict[str, float]) -> str:
             f"  expert tick               {r['expert_tick'] * 1e3:10.3f} ms = "
             f"{r['expert_tick_fraction']:.3f} env steps (budget "
             f"{MAX_EXPERT_TICK_FRACTION:g}: {ok})",
+            f"  sim s per wall s          {r['raw_real_time_factor']:10.1f} raw mj_step, "
+            f"{r['env_real_time_factor']:.1f} env, {r['real_time_factor']:.1f} env + expert",
             f"  real-time factor          {r['real_time_factor']:10.1f} (expert in the loop)",
+            f"  mj_step shares            {r['collision_share'] * 100:10.1f} % collision, "
+            f"{r['solver_share'] * 100:.1f} % constraint solver (MuJoCo timers)",
             f"  terrain regen + reset     {r['reset_time'] * 1e3:10.2f} ms ({RESET_TERRAIN})",
             f"Ant-v5 (reference): frame_skip {afs}",
             f"  raw mj_step x{afs}           {r['ant_raw_steps_per_s']:10,.0f} steps/s",
             f"  env steps/s               {r['ant_env_steps_per_s']:10,.0f} steps/s",
             f"  env overhead              {r['ant_env_overhead']:10.2f} x raw mj_step",
+            f"RTF / Ant-v5 ksteps/s       {r['rtf_per_ant_ksps']:10.2f} (expert RTF on "
+            f"{TERRAIN} / Ant-v5's thousands of env steps per second)",
+            f"evaluate --suite smoke      {r['eval_speedup']:10.2f} x speed-up with 2 workers "
+            f"({r['eval_serial_s']:.1f} s serial, {r['eval_parallel_s']:.1f} s with 2)",
+            "SubprocVecEnv steps/s      "
+            + ", ".join(f"{n} envs {r[f'vec{n}_steps_per_s']:,.0f}" for n in VEC_ENVS),
         ]
     )
 
@@ -249,9 +370,12 @@ def run(args: argparse.Namespace) -> int:
     steps = args.steps if args.steps is not None else (QUICK_STEPS if args.quick else DEFAULT_STEPS)
     rounds = args.rounds if args.rounds is not None else (1 if args.quick else DEFAULT_ROUNDS)
     seconds = QUICK_SECONDS if args.quick else DEFAULT_SECONDS
+    vec_steps = VEC_STEPS // 10 if args.quick else VEC_STEPS
+    eval_time_limit = EVAL_TIME_LIMIT / 10 if args.quick else EVAL_TIME_LIMIT
     for name, value in (("--steps", steps), ("--rounds", rounds)):
         if value < 1:
             print(f"bert-crawl bench: error: {name} must be >= 1, got {value}", file=sys.stderr)
             return 2
-    print(format_results(measure(steps, rounds, seconds)))
+    warmup = 0.0 if args.quick else WARMUP_SECONDS
+    print(format_results(measure(steps, rounds, seconds, vec_steps, eval_time_limit, warmup)))
     return 0
