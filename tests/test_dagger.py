@@ -4,6 +4,10 @@ learner's actions at the rate 1 - beta, and the result loads in ``bert-crawl eva
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +16,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from bert_gym.wrappers import make_suite_env
-from policies import CrawlPolicy
+from policies import CrawlPolicy, saved
 from policies.evaluation import evaluate as ev
 from policies.harness import run_episode
 from policies.learning import bc, dagger
@@ -68,3 +72,36 @@ def test_bad_arguments_name_the_parameter() -> None:
         dagger.train_dagger(decay=1.5)
     with pytest.raises(ValueError, match="history"):
         make_suite_env(terrain="flat", history=0)
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "policies.cli", "imitate", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+        env={**os.environ, "MUJOCO_GL": "egl"},
+    )
+
+
+def test_imitate_cli_writes_a_loadable_model_stats_and_a_plot(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = _cli(
+        *("--suite", "smoke", "--iterations", "2", "--episodes", "1", "--time-limit", "1"),
+        *("--epochs", "1", "--history", "2", "--out", str(out)),
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads((out / "dagger.json").read_text())
+    assert [r["samples"] for r in rows] == [STEPS, 2 * STEPS]
+    assert (out / "dagger.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    model, sidecar = saved.load_model(out / "model.zip")
+    assert sidecar["env_kwargs"]["history"] == 2
+    assert model.observation_space.shape == (2 * 38,)
+
+
+def test_imitate_cli_bad_option_is_one_line(tmp_path: Path) -> None:
+    proc = _cli("--iterations", "0", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "iterations" in proc.stderr

@@ -4,6 +4,8 @@
     model, stats = dagger.train_dagger(suite="rough", iterations=4, episodes=4)
     bc.save_bc(model, "runs/dagger/model")   # then: bert-crawl evaluate --policy ...model.zip
 
+    bert-crawl imitate --out runs/dagger       # the same from the command line, with a plot
+
 Iteration ``i`` rolls out the mixture policy that executes the expert's action with probability
 ``beta_i = beta0 * decay**i`` and the learner's otherwise (iteration 0, ``beta = 1``, is
 behavioural cloning), labels *every* visited observation with the expert's action, adds the
@@ -24,7 +26,11 @@ module is the compact loop instead.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import json
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,7 +38,7 @@ import numpy as np
 from bert_gym import observation
 from policies.crawl.policy import CrawlPolicy
 from policies.learning import bc
-from policies.usage import check_int, check_positive
+from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
 
 DEFAULT_SUITE = "rough"  # terrains of the roll-outs (fresh terrain seeds, the suite held out)
 DEFAULT_ITERATIONS = 4  # DAgger iterations (the first is behavioural cloning)
@@ -164,3 +170,72 @@ def train_dagger(
         bar.close()
         env.close()
     return learner, stats
+
+
+def plot_stats(stats: list[IterationStats], path: str | Path) -> Path:
+    """Distance of the roll-outs and the learner's error on new states per iteration (PNG)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7, 3))
+    FigureCanvasAgg(fig)
+    it = [s.iteration for s in stats]
+    ax = fig.add_subplot(1, 2, 1)
+    ax.plot(it, [s.distance for s in stats], "o-")
+    ax.set(xlabel="DAgger iteration", ylabel="roll-out distance [m]", title="mixture roll-outs")
+    ax = fig.add_subplot(1, 2, 2)
+    ax.plot(it, [s.new_state_rms for s in stats], "o-", label="on new states")
+    ax.set(xlabel="DAgger iteration", ylabel="action error [rad RMS]", title="learner vs expert")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    return path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``bert-crawl imitate``."""
+    parser.add_argument("--suite", default=DEFAULT_SUITE, help=f"roll-out suite ({DEFAULT_SUITE})")
+    parser.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS, help="(1: BC only)")
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="per iteration")
+    parser.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, help="s")
+    parser.add_argument("--history", type=int, default=DEFAULT_HISTORY, help="observations seen")
+    parser.add_argument("--decay", type=float, default=DEFAULT_DECAY, help="beta_i = decay**i")
+    parser.add_argument("--epochs", type=int, default=bc.BC_DEFAULTS["epochs"], help="per fit")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default="runs/dagger", help="output folder")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``bert-crawl imitate``: DAgger; writes model.zip + model.json, dagger.json, dagger.png."""
+    try:
+        check_int("--epochs", args.epochs, 1)
+        model, stats = train_dagger(
+            suite=args.suite,
+            iterations=args.iterations,
+            episodes=args.episodes,
+            time_limit=args.time_limit,
+            history=args.history,
+            decay=args.decay,
+            seed=args.seed,
+            progress=True,
+            epochs=args.epochs,
+        )
+    except (UsageError, ValueError) as err:
+        sys.stderr.write(f"bert-crawl imitate: error: {err}\n")
+        return EXIT_USAGE
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = bc.save_bc(model, out / "model")
+    rows = [dataclasses.asdict(s) for s in stats]
+    (out / "dagger.json").write_text(
+        json.dumps([{k: (None if v != v else v) for k, v in r.items()} for r in rows], indent=1)
+    )
+    plot_stats(stats, out / "dagger.png")
+    for r in rows:
+        print(
+            f"iteration {r['iteration']}: beta {r['beta']:.2f}, distance {r['distance']:.3f} m, "
+            f"falls {r['falls']}, learner share {r['learner_share']:.2f}, "
+            f"samples {r['samples']}, error on new states {r['new_state_rms']:.4f} rad"
+        )
+    print(f"model: {path}  (bert-crawl evaluate --policy {path})")
+    return 0
