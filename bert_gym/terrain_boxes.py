@@ -34,36 +34,39 @@ VISIBLE_GROUP: Final[int] = 0
 def rectangles(heights: np.ndarray, max_count: int) -> np.ndarray | None:
     """Cover the nodes of ``heights`` (ny, nx) with rectangles of constant height.
 
-    Returns rows ``[ix0, ix1, iy0, iy1, h]`` (node index ranges, end exclusive) in raster order
-    (y, then x), or ``None`` when more than ``max_count`` are needed. Greedy: a run along x
-    from the first uncovered node, grown along y while the whole run keeps its height.
+    Returns rows ``[ix0, ix1, iy0, iy1, h]`` (node index ranges, end exclusive), or ``None``
+    when more than ``max_count`` are needed. Each row of the map is cut into runs of equal
+    height; runs with the same columns and height in consecutive rows merge into one rectangle
+    (vectorised: a few milliseconds for a 401 x 121 map).
     """
-    h = np.asarray(heights)
+    h = np.asarray(heights, dtype=np.float64)
     ny, nx = h.shape
-    covered = np.zeros((ny, nx), dtype=bool)
-    out: list[tuple[float, ...]] = []
-    for iy in range(ny):
-        row = h[iy]
-        ix = 0
-        while ix < nx:
-            if covered[iy, ix]:
-                free = np.flatnonzero(~covered[iy, ix:])
-                if free.size == 0:
-                    break
-                ix += int(free[0])
-                continue
-            level = row[ix]
-            run = np.flatnonzero((row[ix:] != level) | covered[iy, ix:])
-            ix1 = ix + (int(run[0]) if run.size else nx - ix)
-            iy1 = iy + 1
-            while iy1 < ny and np.all(h[iy1, ix:ix1] == level) and not covered[iy1, ix:ix1].any():
-                iy1 += 1
-            covered[iy:iy1, ix:ix1] = True
-            out.append((ix, ix1, iy, iy1, float(level)))
-            if len(out) > max_count:
-                return None
-            ix = ix1
-    return np.array(out)
+    change = np.ones((ny, nx), dtype=bool)  # a run starts at column 0 and at every change
+    change[:, 1:] = h[:, 1:] != h[:, :-1]
+    row, start = np.nonzero(change)
+    end = np.empty_like(start)  # a run ends where the next one (of the same row) starts
+    end[:-1] = start[1:]
+    last = np.ones(len(start), dtype=bool)
+    last[:-1] = row[1:] != row[:-1]
+    end[last] = nx
+    level = h[row, start]
+    order = np.lexsort((row, level, end, start))  # same columns and height, rows in order
+    row, start, end, level = row[order], start[order], end[order], level[order]
+    new = np.ones(len(row), dtype=bool)  # a rectangle starts unless the run continues one
+    new[1:] = (
+        (start[1:] != start[:-1])
+        | (end[1:] != end[:-1])
+        | (level[1:] != level[:-1])
+        | (row[1:] != row[:-1] + 1)
+    )
+    first = np.flatnonzero(new)
+    if len(first) > max_count:
+        return None
+    stop = np.append(first[1:], len(row)) - 1  # the last run of each rectangle
+    rects = np.column_stack(
+        [start[first], end[first], row[first], row[stop] + 1, level[first]]
+    ).astype(np.float64)
+    return rects[np.lexsort((rects[:, 0], rects[:, 2]))]  # raster order: y, then x
 
 
 def pool_xml(x_min: float, y_min: float, resolution: float, nx: int, ny: int) -> str:
