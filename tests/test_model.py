@@ -186,3 +186,22 @@ def test_standing_pose_rejects_out_of_range_height() -> None:
         bm.standing_pose(0.2)
     with pytest.raises(ValueError, match="actuation"):
         bm.build_model("hydraulic")
+
+
+def test_physics_presets_set_the_options_and_the_env_frame_skip() -> None:
+    import gymnasium as gym
+
+    import bert_gym  # noqa: F401
+
+    for name, preset in bm.PHYSICS.items():
+        m = bm.build_model(physics_name=name)
+        assert m.opt.timestep == preset.timestep
+        assert m.opt.impratio == preset.impratio
+        assert m.opt.cone == (mujoco.mjtCone.mjCONE_ELLIPTIC if preset.cone == "elliptic" else 0)
+        env = gym.make("BertCrawl-v0", physics=name)
+        assert env.unwrapped.frame_skip == round(0.02 / preset.timestep)  # 50 Hz control
+        env.close()
+    with pytest.raises(ValueError, match="physics"):
+        gym.make("BertCrawl-v0", physics="exact")
+    with pytest.raises(ValueError, match="physics"):
+        bm.build_model(physics_name="exact")
