@@ -8,12 +8,12 @@ from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
-from gymnasium import spaces
+from gymnasium import error, spaces
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 import terrains
 from bert_gym import kinematics, model, observation, robot, terrain_boxes
-from terrains.params import check_number
+from bert_gym.arguments import check_constructor, check_options, check_seed
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
 DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
@@ -25,43 +25,8 @@ DEFAULT_REWARD_WEIGHTS: dict[str, float] = {
     "action_rate": 1.0,  # per rad^2 of |a_t - a_{t-1}|^2
 }
 _MIN_TRUNK_CLEARANCE = 0.005  # m, trunk bottom this close to the terrain under it terminates
-_PHYSICS_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_CONTACTFULL,
-    mujoco.mjtWarning.mjWARN_CNSTRFULL,
-    mujoco.mjtWarning.mjWARN_INERTIA,
-)
-_DIVERGENCE_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-)
-
-
-def _check_number(name: str, value: Any, low: float, high: float, *, integer: bool = False) -> None:
-    """ValueError naming ``name`` unless ``value`` is a finite number (an integer if
-    ``integer``) in ``[low, high]``: :func:`terrains.params.check_number`."""
-    check_number(name, value, low, high, integer=integer)
-
-
-def normalize_terrain(terrain: str | dict[str, Any] | None) -> dict[str, Any]:
-    """Terrain argument -> spec dict ``{"kind": ..., **params}`` (validated by ``terrains``)."""
-    if terrain is None:
-        return {"kind": "flat"}
-    if isinstance(terrain, str):
-        return {"kind": terrain}
-    if isinstance(terrain, dict):
-        if "kind" not in terrain:
-            raise ValueError(
-                f"terrain dict needs a 'kind' (one of {terrains.KINDS}), got {terrain}"
-            )
-        return copy.deepcopy(terrain)
-    raise ValueError(
-        f"terrain must be a kind name {terrains.KINDS}, a dict with 'kind', or a suite entry; "
-        f"got {type(terrain).__name__}"
-    )
+_W = mujoco.mjtWarning
+_DIVERGENCE_WARNINGS = (_W.mjWARN_BADQACC, _W.mjWARN_BADQVEL, _W.mjWARN_BADQPOS)  # end episode
 
 
 class BertCrawlEnv(MujocoEnv):
@@ -125,25 +90,48 @@ class BertCrawlEnv(MujocoEnv):
     ``info["physics_warning"]`` is True and the observation is the last valid one; MuJoCo's
     own silent reset is never passed on). *Truncated* after ``time_limit`` s of simulated time.
 
-    **Info** (same keys at reset and every step, arrays in leg order): ``trunk_position`` (m,
-    world), ``trunk_rpy`` (rad), ``contact`` (4 bools from the simulator's contacts),
-    ``contact_forces`` (4 normal forces, N), ``stability_margin`` (m, thesis Def. 4.3 from the
-    true CoG and the feet in contact; negative outside), ``terrain_height`` (m, under the
-    trunk), ``height_above_terrain`` (m), ``distance`` (m along +x since reset),
-    ``reward_<term>``, ``physics_warning`` (bool) and ``terrain`` (the spec used).
+    **Starting State**: the model's ``home`` keyframe (:func:`bert_gym.model.standing_pose`):
+    trunk level over the origin, feet under the shoulders, springs pre-loaded for M g / 4 per
+    foot, velocities zero; plus uniform noise in ``±reset_noise_scale`` rad on the eight servo
+    commands (under ``"sea"`` on the rotor angles too). The terrain is drawn from the episode's
+    RNG unless its spec fixes a ``seed`` or ``fixed_terrain`` is set. ``reset`` takes ``seed``
+    None or an int >= 0 and no ``options`` (else ``ValueError``); ``step`` before ``reset``
+    raises ``gymnasium.error.ResetNeeded``.
 
-    **Arguments** (all plain JSON values): ``terrain`` (kind name, dict with ``kind`` and
-    parameters, or a :func:`terrains.suite` entry; default ``"flat"``), ``fixed_terrain``
-    (keep the first episode's terrain for all resets), ``command_velocity`` (m/s in [-0.2,
-    0.2], default 0.01), ``control_frequency`` (Hz, must divide the physics rate, 1000 Hz
-    under the default ``physics``; default 50), ``actuation`` (``"sea"`` rotor + spring
-    model, default; ``"ideal"`` position source behind each spring), ``physics`` (numerical
-    preset of :data:`bert_gym.model.PHYSICS`: ``"fast"``, default, or ``"thesis"``;
-    docs/model.md), ``reward_weights`` (dict overriding the defaults),
-    ``reset_noise_scale`` (rad, uniform noise on the initial motor angles, default 0.01),
-    ``time_limit`` (s, default 120), ``max_tilt`` (rad, default 35°), ``render_mode``
-    (``"human"``, ``"rgb_array"``, ``"depth_array"``), ``width``/``height`` (pixels),
-    ``camera_name`` (``"track"`` or ``"side"``).
+    **Info** (same keys at reset and every step, arrays in leg order, every value finite):
+    ``trunk_position`` (m, world), ``trunk_rpy`` (rad), ``contact`` (4 bools, the simulator's
+    contacts), ``support_feet`` (how many, 0-4), ``contact_forces`` (4 normal forces, N),
+    ``stability_margin`` (m, thesis Def. 4.3 from the true CoG and the feet in contact: > 0
+    inside their polygon, else minus the distance to their hull; with no foot down, minus the
+    horizontal distance to the nearest foot), ``terrain_height`` (m, under the trunk),
+    ``height_above_terrain`` (m), ``distance`` (m along +x since reset), ``reward_<term>``,
+    ``physics_warning`` (bool), ``terrain`` (the spec used). At a divergence the readings are
+    the last valid step's (as the observation) and the reward terms 0.
+
+    **Arguments** (plain JSON values; a bad one raises ``ValueError`` naming it, before any build):
+
+    ====================== ============ =============== =========================================
+    argument               type         default         range / meaning
+    ====================== ============ =============== =========================================
+    ``terrain``            str | dict   ``"flat"``      a kind of :data:`terrains.KINDS`, a dict
+                                                        ``{"kind", **params}`` or a suite entry
+    ``fixed_terrain``      bool         False           keep the first episode's terrain
+    ``command_velocity``   float        0.01            m/s in [-0.2, 0.2] (observed command)
+    ``control_frequency``  float        50              Hz, must divide the physics rate
+                                                        (1000 Hz under ``"fast"``)
+    ``actuation``          str          ``"sea"``       ``"sea"`` rotor + spring; ``"ideal"``
+                                                        position source behind each spring
+    ``physics``            str          ``"fast"``      :data:`bert_gym.model.PHYSICS`: ``"fast"``
+                                                        (1 ms steps) or ``"thesis"`` (0.5 ms)
+    ``reward_weights``     dict | None  None            terms overriding the defaults, [0, 1e6]
+    ``reset_noise_scale``  float        0.01            rad in [0, 0.5] (Starting State)
+    ``time_limit``         float        120             s of simulated time in (0, 1e6]
+    ``max_tilt``           float        0.611 (35°)     rad in [0, π]
+    ``render_mode``        str | None   None            human, rgb_array or depth_array
+    ``width``              int          640             pixels in [1, 8192]
+    ``height``             int          480             pixels in [1, 8192]
+    ``camera_name``        str          ``"track"``     ``"track"`` (follows) or ``"side"``
+    ====================== ============ =============== =========================================
 
     **Version history**: v0, initial release.
     """
@@ -183,54 +171,10 @@ class BertCrawlEnv(MujocoEnv):
             height=height,
             camera_name=camera_name,
         )
-        # --- validate every argument before building anything -------------------------------
-        self._terrain_spec = normalize_terrain(terrain)
-        try:
-            probe_map = terrains.from_spec(self._terrain_spec, seed=0)
-        except ValueError as err:
-            raise ValueError(f"terrain: {err}") from None
-        if not isinstance(fixed_terrain, bool):
-            raise ValueError(f"fixed_terrain must be a bool, got {fixed_terrain!r}")
-        _check_number(
-            "command_velocity", command_velocity, -observation.MAX_COMMAND, observation.MAX_COMMAND
-        )
-        if physics not in model.PHYSICS:
-            raise ValueError(f"physics must be one of {tuple(model.PHYSICS)}, got {physics!r}")
-        timestep = model.PHYSICS[physics].timestep  # s
-        _check_number("control_frequency", control_frequency, 1.0, 1.0 / timestep)
-        frame_skip = round(1.0 / (float(control_frequency) * timestep))
-        if abs(frame_skip * float(control_frequency) * timestep - 1.0) > 1e-9:
-            raise ValueError(
-                f"control_frequency must divide the physics rate {1 / timestep:.0f} Hz "
-                f"(e.g. 25, 50, 100, 200), got {control_frequency!r}"
-            )
-        if actuation not in model.ACTUATIONS:
-            raise ValueError(f"actuation must be one of {model.ACTUATIONS}, got {actuation!r}")
-        weights = dict(DEFAULT_REWARD_WEIGHTS)
-        if reward_weights is not None:
-            if not isinstance(reward_weights, dict):
-                raise ValueError(f"reward_weights must be a dict, got {reward_weights!r}")
-            for key, value in reward_weights.items():
-                if key not in DEFAULT_REWARD_WEIGHTS:
-                    raise ValueError(
-                        f"reward_weights: unknown term {key!r}, known {tuple(weights)}"
-                    )
-                _check_number(f"reward_weights[{key!r}]", value, 0.0, 1e6)
-                weights[key] = float(value)
-        _check_number("reset_noise_scale", reset_noise_scale, 0.0, 0.5)
-        _check_number("time_limit", time_limit, 0.0, 1e6)
-        if float(time_limit) <= 0.0:
-            raise ValueError(f"time_limit must be a number in (0, 1e6] s, got {time_limit!r}")
-        _check_number("max_tilt", max_tilt, 0.0, math.pi)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be None or one of {self.metadata['render_modes']}, "
-                f"got {render_mode!r}"
-            )
-        _check_number("width", width, 1, 8192, integer=True)
-        _check_number("height", height, 1, 8192, integer=True)
-        if camera_name not in ("track", "side"):
-            raise ValueError(f"camera_name must be 'track' or 'side', got {camera_name!r}")
+        # --- check every argument before building anything (bert_gym.arguments) -------------
+        checked = check_constructor(self._kwargs, DEFAULT_REWARD_WEIGHTS, self.metadata)
+        self._terrain_spec = checked.terrain_spec
+        probe_map, frame_skip, weights = checked.probe_map, checked.frame_skip, checked.weights
 
         self._fixed_terrain = fixed_terrain
         self._command = float(command_velocity)
@@ -269,6 +213,8 @@ class BertCrawlEnv(MujocoEnv):
         self._terrain_used: dict[str, Any] = {}
         self._prev_action = np.zeros(robot.N_JOINTS)
         self._last_obs = np.zeros(observation.SIZE, dtype=np.float32)
+        self._warning_counts: np.ndarray | None = None  # None until the first reset
+        self._last_info: dict[str, Any] = {}  # the last valid step's readings
         self._x0 = 0.0
         self._x_prev = 0.0
 
@@ -389,6 +335,12 @@ class BertCrawlEnv(MujocoEnv):
         return self._heightmap
 
     # --- gymnasium API ---------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        check_options(options)  # none allowed; seed None or an int >= 0 (Starting State)
+        return super().reset(seed=check_seed(seed), options=options)
+
     def reset_model(self) -> np.ndarray:
         self._draw_terrain()
         qpos = self._home_qpos.copy()
@@ -411,7 +363,12 @@ class BertCrawlEnv(MujocoEnv):
         return self._get_info(zero, physics_warning=False)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64)
+        if self._warning_counts is None:
+            raise error.ResetNeeded("BertCrawlEnv: call reset() before step()")
+        a = np.asarray(action)
+        if a.dtype.kind not in "fiu":  # complex, bool, str, object: never cast silently
+            raise ValueError(f"action must be real numbers (rad), got dtype {a.dtype}")
+        a = a.astype(np.float64, copy=False)
         if a.shape != (robot.N_JOINTS,):
             raise ValueError(f"action must have shape (8,) (desired motor angles), got {a.shape}")
         if not np.all(np.isfinite(a)):
@@ -533,9 +490,14 @@ class BertCrawlEnv(MujocoEnv):
         return in_contact, forces, points
 
     def true_stability_margin(self, in_contact: np.ndarray, points: np.ndarray) -> float:
-        """Thesis Def. 4.3 with the true CoG and the feet actually in contact, m."""
-        cog = self.data.subtree_com[self._trunk_body]
-        return kinematics.stability_margin(cog[:2], points[in_contact, :2])
+        """Thesis Def. 4.3 with the true CoG and the feet actually in contact, m. With no foot in
+        contact, minus the horizontal distance from the CoG to the nearest foot centre: finite,
+        and continuous with the one-foot case (minus the distance to that foot's contact)."""
+        cog = self.data.subtree_com[self._trunk_body, :2]
+        if not in_contact.any():
+            feet = self.data.geom_xpos[self._foot_geoms, :2]
+            return -float(np.sqrt(np.min(np.sum((feet - cog) ** 2, axis=1))))
+        return kinematics.stability_margin(cog, points[in_contact, :2])
 
     def _get_info(
         self,
@@ -545,29 +507,27 @@ class BertCrawlEnv(MujocoEnv):
         rpy: np.ndarray | None = None,
         ground: float | None = None,
     ) -> dict[str, Any]:
-        pos = self.data.qpos[self._root_qpos : self._root_qpos + 3].copy()
-        if diverged:
-            in_contact = np.zeros(robot.N_LEGS, dtype=bool)
-            forces = np.zeros(robot.N_LEGS)
-            margin = -np.inf
-            rpy = np.full(3, np.nan)
+        if diverged:  # the state is garbage: the last valid step's readings, as for the obs
+            info = {k: copy.copy(v) for k, v in self._last_info.items()}
+            info["physics_warning"] = True
         else:
+            pos = self.data.qpos[self._root_qpos : self._root_qpos + 3].copy()
             in_contact, forces, points = self.foot_contacts()
-            margin = self.true_stability_margin(in_contact, points)
-            rpy = self._trunk_rpy() if rpy is None else rpy
-        ground = self._terrain_under_trunk() if ground is None else ground
-        info: dict[str, Any] = {
-            "trunk_position": pos,
-            "trunk_rpy": rpy,
-            "contact": in_contact,
-            "contact_forces": forces,
-            "stability_margin": float(margin),
-            "terrain_height": ground,
-            "height_above_terrain": float(pos[2] - ground),
-            "distance": float(pos[0] - self._x0),
-            "physics_warning": bool(physics_warning),
-            "terrain": dict(self._terrain_used),
-        }
+            ground = self._terrain_under_trunk() if ground is None else ground
+            info = {
+                "trunk_position": pos,
+                "trunk_rpy": self._trunk_rpy() if rpy is None else rpy,
+                "contact": in_contact,
+                "contact_forces": forces,
+                "stability_margin": self.true_stability_margin(in_contact, points),
+                "support_feet": int(in_contact.sum()),
+                "terrain_height": ground,
+                "height_above_terrain": float(pos[2] - ground),
+                "distance": float(pos[0] - self._x0),
+                "physics_warning": bool(physics_warning),
+                "terrain": dict(self._terrain_used),
+            }
+            self._last_info = info
         for name, value in terms.items():
             info[f"reward_{name}"] = float(value)
         return info
@@ -596,6 +556,11 @@ class BertCrawlEnv(MujocoEnv):
         if getattr(self, "_closed", True):
             return
         self._closed = True
+        # Gymnasium's viewers destroy their GL context but keep their MjrContext, whose garbage
+        # collection frees GL ids in the then current context, another env's (docs/reliability.md)
+        for viewer in getattr(self.mujoco_renderer, "_viewers", {}).values():
+            viewer.make_context_current()
+            viewer.con.free()
         super().close()
 
     def __getstate__(self) -> dict[str, Any]:
@@ -612,7 +577,8 @@ class BertCrawlEnv(MujocoEnv):
             "last_obs": self._last_obs,
             "x0": self._x0,
             "x_prev": self._x_prev,
-            "warnings": getattr(self, "_warning_counts", None),
+            "warnings": self._warning_counts,
+            "last_info": self._last_info,
         }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -630,5 +596,5 @@ class BertCrawlEnv(MujocoEnv):
         self._last_obs = state["last_obs"]
         self._x0 = state["x0"]
         self._x_prev = state["x_prev"]
-        if state["warnings"] is not None:
-            self._warning_counts = state["warnings"]
+        self._warning_counts = state["warnings"]
+        self._last_info = state.get("last_info", {})

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import gc
+import inspect
 import pickle
+import re
 import warnings
 
 import gymnasium as gym
@@ -85,6 +88,29 @@ def test_offscreen_frames_show_the_robot_on_the_terrain(mode: str) -> None:
         assert np.all(np.isfinite(frame))
         # the terrain is nearer at the bottom of the image than the sky at the top
         assert frame[-10:].mean() < frame[:5].mean()
+
+
+@pytest.mark.parametrize("mode", ["depth_array", "rgb_array"])
+def test_closed_envs_collected_later_leave_another_envs_frames_alone(mode: str) -> None:
+    """Issue 14 F6: two rgb_array envs closed, then garbage-collected while a new env renders,
+    blanked the new env's frames (depth 1.0 everywhere from its second frame on): Gymnasium's
+    viewer kept its MjrContext past close, and freeing it hit the current GL context."""
+    closed = []
+    for i in range(2):
+        old = gym.make("BertCrawl-v0", terrain=TILES, render_mode="rgb_array", width=64, height=48)
+        old.reset(seed=i)
+        old.render()
+        old.close()
+        closed.append(old)
+    env = gym.make("BertCrawl-v0", terrain=TILES, render_mode=mode, width=64, height=48)
+    env.reset(seed=0)
+    first = env.render().copy()
+    del closed, old
+    gc.collect()
+    np.testing.assert_array_equal(env.render(), first)
+    env.reset(seed=0)
+    np.testing.assert_array_equal(env.render(), first)
+    env.close()
 
 
 def test_observation_structure_and_documentation_match_the_model() -> None:
@@ -187,9 +213,19 @@ def test_observations_never_share_memory() -> None:
     obs1, *_ = env.step(env.action_space.sample())
     obs2, *_ = env.step(env.action_space.sample())
     assert not np.shares_memory(obs0, obs1) and not np.shares_memory(obs1, obs2)
-    obs0[:] = 1e6  # a user scribbling on an observation changes nothing inside the env
-    np.testing.assert_array_equal(env.unwrapped._last_obs.copy()[:0], keep[:0])
+    latest = obs2.copy()
+    obs0[:] = 1e6  # a user scribbling on observations changes nothing inside the env
+    obs2[:] = 1e6
     assert not np.shares_memory(obs2, env.unwrapped._last_obs)
+    np.testing.assert_array_equal(env.unwrapped._last_obs, latest)
+    state = full_state(env)
+    _, info = env.reset(seed=0)
+    np.testing.assert_array_equal(env.unwrapped._get_obs(), keep)  # reset state unharmed
+    for value in info.values():  # nor does scribbling on the info's arrays
+        if isinstance(value, np.ndarray):
+            value[...] = 0
+    assert not np.array_equal(full_state(env), state)
+    np.testing.assert_array_equal(env.unwrapped._get_obs(), keep)
     env.close()
 
 
@@ -200,6 +236,10 @@ def test_observations_never_share_memory() -> None:
         (np.zeros((2, 8)), "shape"),
         (np.full(8, np.nan), "finite"),
         (np.r_[np.zeros(7), np.inf], "finite"),
+        (np.zeros(8) + 0.1j, "real"),  # silently lost its imaginary part (issue 14 F5)
+        (np.zeros(8, dtype=complex), "real"),
+        (np.array(["0.1"] * 8), "real"),
+        ([None] * 8, "real"),
     ],
 )
 def test_bad_actions_raise(action: np.ndarray, match: str) -> None:
@@ -396,12 +436,97 @@ def test_close_twice_is_safe() -> None:
     env.close()
 
 
-def test_ideal_actuation_variant_stands() -> None:
-    env = gym.make("BertCrawl-v0", actuation="ideal", reset_noise_scale=0.0)
-    obs, info = env.reset(seed=0)
-    for _ in range(100):
-        obs, _, terminated, _, info = env.step(env.unwrapped._prev_action)
-    assert not terminated and info["contact"].all()
-    motor = obs[env.unwrapped.observation_structure["motor_angles"]]
-    np.testing.assert_allclose(motor, env.unwrapped._prev_action, atol=1e-6)
+def test_ideal_actuation_stands_in_the_sea_posture_on_loaded_springs() -> None:
+    """Same springs, same statics: holding the standing command, the ideal variant (a position
+    source behind each spring) settles where the SEA variant does, its springs deflected by
+    the load (it is not a rigid position servo)."""
+    settled = {}
+    for actuation in ("sea", "ideal"):
+        env = gym.make("BertCrawl-v0", actuation=actuation, reset_noise_scale=0.0)
+        obs, info = env.reset(seed=0)
+        for _ in range(100):
+            obs, _, terminated, _, info = env.step(env.unwrapped._prev_action)
+        assert not terminated and info["contact"].all()
+        s = env.unwrapped.observation_structure
+        settled[actuation] = (obs[s["joint_angles"]], obs[s["motor_angles"]], info)
+        env.close()
+    (q_sea, _, info_sea), (q_ideal, theta_ideal, info_ideal) = settled["sea"], settled["ideal"]
+    np.testing.assert_allclose(q_ideal, q_sea, atol=1e-4)
+    np.testing.assert_allclose(info_ideal["trunk_position"], info_sea["trunk_position"], atol=1e-5)
+    assert np.all(np.abs(theta_ideal - q_ideal) > 0.05)  # rad: the springs carry the trunk
+    weight = robot.M_TOTAL * robot.GRAVITY
+    assert info_ideal["contact_forces"].sum() == pytest.approx(weight, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    "seed", [True, False, -1, 1.5, "3", np.float64(2.0)], ids=lambda s: repr(s)
+)
+def test_bad_reset_seeds_name_the_seed(seed) -> None:
+    env = BertCrawlEnv()
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=seed)
     env.close()
+
+
+def test_numpy_integer_seed_is_the_same_as_the_int() -> None:
+    env = BertCrawlEnv(terrain=TILES)
+    obs_np, _ = env.reset(seed=np.int64(7))
+    obs_int, _ = env.reset(seed=7)
+    np.testing.assert_array_equal(obs_np, obs_int)
+    env.close()
+
+
+@pytest.mark.parametrize("options", [{"foo": 1}, {"terrain_index": 0}, ["foo"], "foo"])
+def test_unknown_reset_options_are_rejected(options) -> None:
+    env = BertCrawlEnv()
+    with pytest.raises(ValueError, match=r"options.*allowed"):
+        env.reset(seed=0, options=options)
+    env.reset(seed=0, options={})  # an empty dict is no option at all
+    env.close()
+
+
+def test_suite_wrapper_passes_unknown_options_to_the_env_which_rejects_them() -> None:
+    env = gym.make("BertCrawlSuite-v0", terrain_suite="smoke")
+    env.reset(seed=0, options={"terrain_index": 1})
+    with pytest.raises(ValueError, match="foo"):
+        env.reset(seed=0, options={"terrain_index": 1, "foo": 2})
+    env.close()
+
+
+def test_stepping_the_raw_class_before_reset_says_so() -> None:
+    env = BertCrawlEnv()
+    with pytest.raises(gym.error.ResetNeeded, match=r"reset\(\)"):
+        env.step(env.action_space.sample())
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
+
+
+def _argument_table() -> dict[str, tuple[str, str]]:
+    """The class docstring's argument table: name -> (type, default) as written."""
+    doc = BertCrawlEnv.__doc__
+    table = doc[doc.index("**Arguments**") : doc.index("**Version history**")]
+    rows = {}
+    for line in table.splitlines():
+        cells = re.split(r"\s{2,}", line.strip())
+        if cells[0].startswith("``") and len(cells) >= 4:
+            rows[cells[0].strip("`")] = (cells[1], cells[2])
+    return rows
+
+
+def test_argument_table_names_every_constructor_argument_with_its_default() -> None:
+    params = inspect.signature(BertCrawlEnv.__init__).parameters
+    rows = _argument_table()
+    assert list(rows) == [p for p in params if p != "self"]
+    for name, (kind, written) in rows.items():
+        default = params[name].default
+        token = written.split()[0].strip("`")
+        if token in ("None", "True", "False"):
+            assert repr(default) == token, name
+        elif token.startswith('"'):
+            assert default == token.strip('"'), name
+        else:
+            assert default == pytest.approx(float(token), abs=1e-3), name
+        types = {t.strip() for t in kind.split("|")}
+        assert type(default).__name__ in types or (default is None and "None" in types), name
+    assert "**Starting State**" in BertCrawlEnv.__doc__

@@ -1,0 +1,130 @@
+"""The checks of ``BertCrawl-v0``'s input: constructor arguments, ``reset``'s seed and options.
+
+Each bad value raises ``ValueError`` naming the argument and its allowed values; nothing is
+silently converted (a bool is not a number, a float is not a seed)."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+import terrains
+from bert_gym import model, observation
+from terrains.params import check_number
+
+RESET_OPTIONS: tuple[str, ...] = ()  # keys BertCrawl-v0's reset(options=...) accepts: none
+CAMERAS: tuple[str, ...] = ("track", "side")
+
+
+def normalize_terrain(terrain: str | dict[str, Any] | None) -> dict[str, Any]:
+    """Terrain argument -> spec dict ``{"kind": ..., **params}`` (validated by ``terrains``)."""
+    if terrain is None:
+        return {"kind": "flat"}
+    if isinstance(terrain, str):
+        return {"kind": terrain}
+    if isinstance(terrain, dict):
+        if "kind" not in terrain:
+            raise ValueError(
+                f"terrain dict needs a 'kind' (one of {terrains.KINDS}), got {terrain}"
+            )
+        return copy.deepcopy(terrain)
+    raise ValueError(
+        f"terrain must be a kind name {terrains.KINDS}, a dict with 'kind', or a suite entry; "
+        f"got {type(terrain).__name__}"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Checked:
+    """What the constructor's checks derive from its arguments."""
+
+    terrain_spec: dict[str, Any]
+    probe_map: terrains.HeightMap  # the terrain drawn with seed 0: the heightfield's grid
+    frame_skip: int  # physics steps per control step
+    weights: dict[str, float]  # reward weights, defaults overridden
+
+
+def check_constructor(
+    args: Mapping[str, Any], default_weights: Mapping[str, float], metadata: Mapping[str, Any]
+) -> Checked:
+    """Check every ``BertCrawlEnv`` argument (``args``, by name) before anything is built;
+    ``metadata`` is the env's (its ``render_modes``)."""
+    render_modes = list(metadata["render_modes"])
+    terrain_spec = normalize_terrain(args["terrain"])
+    try:
+        probe_map = terrains.from_spec(terrain_spec, seed=0)
+    except ValueError as err:
+        raise ValueError(f"terrain: {err}") from None
+    if not isinstance(args["fixed_terrain"], bool):
+        raise ValueError(f"fixed_terrain must be a bool, got {args['fixed_terrain']!r}")
+    command = args["command_velocity"]
+    check_number("command_velocity", command, -observation.MAX_COMMAND, observation.MAX_COMMAND)
+    physics = args["physics"]
+    if physics not in model.PHYSICS:
+        raise ValueError(f"physics must be one of {tuple(model.PHYSICS)}, got {physics!r}")
+    timestep = model.PHYSICS[physics].timestep  # s
+    frequency = args["control_frequency"]
+    check_number("control_frequency", frequency, 1.0, 1.0 / timestep)
+    frame_skip = round(1.0 / (float(frequency) * timestep))
+    if abs(frame_skip * float(frequency) * timestep - 1.0) > 1e-9:
+        raise ValueError(
+            f"control_frequency must divide the physics rate {1 / timestep:.0f} Hz "
+            f"(e.g. 25, 50, 100, 200), got {frequency!r}"
+        )
+    if args["actuation"] not in model.ACTUATIONS:
+        raise ValueError(f"actuation must be one of {model.ACTUATIONS}, got {args['actuation']!r}")
+    weights = dict(default_weights)
+    reward_weights = args["reward_weights"]
+    if reward_weights is not None:
+        if not isinstance(reward_weights, dict):
+            raise ValueError(f"reward_weights must be a dict, got {reward_weights!r}")
+        for key, value in reward_weights.items():
+            if key not in default_weights:
+                raise ValueError(f"reward_weights: unknown term {key!r}, known {tuple(weights)}")
+            check_number(f"reward_weights[{key!r}]", value, 0.0, 1e6)
+            weights[key] = float(value)
+    check_number("reset_noise_scale", args["reset_noise_scale"], 0.0, 0.5)
+    check_number("time_limit", args["time_limit"], 0.0, 1e6, lo_open=True, unit="s")
+    check_number("max_tilt", args["max_tilt"], 0.0, math.pi)
+    mode = args["render_mode"]
+    if mode is not None and mode not in render_modes:
+        raise ValueError(f"render_mode must be None or one of {render_modes}, got {mode!r}")
+    check_number("width", args["width"], 1, 8192, integer=True)
+    check_number("height", args["height"], 1, 8192, integer=True)
+    if args["camera_name"] not in CAMERAS:
+        raise ValueError(f"camera_name must be one of {CAMERAS}, got {args['camera_name']!r}")
+    return Checked(terrain_spec, probe_map, frame_skip, weights)
+
+
+def check_seed(seed: Any) -> int | None:
+    """``reset``'s seed: None or an integer >= 0 (a NumPy integer too, as a Python int). A bool
+    (``True`` would be seed 1), a float or a string raises ``ValueError``."""
+    if seed is None:
+        return None
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+        if seed >= 0:
+            return int(seed)
+    raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+
+
+def check_options(options: Any) -> None:
+    """``reset``'s options: None or a dict of the keys in :data:`RESET_OPTIONS` (none)."""
+    if options is None or (isinstance(options, dict) and not options):
+        return
+    if not isinstance(options, dict):
+        raise ValueError(
+            f"options must be None or a dict (allowed keys: {list(RESET_OPTIONS) or 'none'}), "
+            f"got {options!r}"
+        )
+    unknown = sorted(str(k) for k in options if k not in RESET_OPTIONS)
+    if unknown:
+        raise ValueError(
+            f"options: unknown key(s) {unknown}; BertCrawl-v0's reset takes none (allowed: "
+            f"{list(RESET_OPTIONS)}; the terrain suite wrapper, BertCrawlSuite-v0, adds "
+            "'terrain_index')"
+        )
