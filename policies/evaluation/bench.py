@@ -48,7 +48,7 @@ RESET_TERRAIN = "tiles"  # terrain kind regenerated at every reset of the reset 
 TERRAIN = "thesis_sim5_rough"  # held-out suite entry the expert walk is recorded on
 VEC_ENVS = (1, 2, 4)  # SubprocVecEnv sizes of the training-throughput measurement
 VEC_STEPS = 200  # vectorised steps per size (QUICK: 20)
-EVAL_TIME_LIMIT = 20.0  # s of simulated time per episode of the evaluation speed-up (QUICK: 2)
+EVAL_TIME_LIMIT = 60.0  # s simulated per evaluation episode, long against worker start-up
 
 
 def _timed(fn: Callable[[], Any], seconds: float) -> float:
