@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import bert_gym  # noqa: F401
+import terrains
 from bert_gym import robot
 from policies import CrawlPolicy, Error
 from policies.harness import Trajectory, run_episode
@@ -93,7 +94,6 @@ def assert_crossed(c: Crossing, height: float) -> None:
 CI_COURSES = [
     pytest.param(
         {"kind": "step", "seed": 1, "height": 0.0104, "x": 0.36, "depth": 0.15},
-        0.51,
         0.010,
         id="step_up_down",
     ),
@@ -107,62 +107,51 @@ CI_COURSES = [
             "landing": 0.1,
             "x": 0.36,
         },
-        0.62,
         0.015,
         id="stairs_2x10mm",
     ),
     pytest.param(
         {"kind": "slope", "seed": 3, "angle_deg": 6.0, "length": 0.12, "plateau": 0.06, "x": 0.36},
-        0.66,
         0.010,
         id="slope_6deg",
     ),
 ]
 
 
-@pytest.mark.parametrize(("spec", "end", "height"), CI_COURSES)
-def test_crosses_a_short_course_with_all_four_feet(spec, end, height) -> None:
+@pytest.mark.parametrize(("spec", "height"), CI_COURSES)
+def test_crosses_a_short_course_with_all_four_feet(spec, height) -> None:
     """Up and down again: every foot stands on the obstacle and comes back down. The step
     down is issue 9's failure (the next target out of reach, error 3): Fig. 4.21 lets the
     foot search down along the reach circle, and Alg. 3's band, planned with the landing
-    point, keeps the next target reachable."""
-    c = cross(spec, end, 300.0)
+    point and a search reserve below it, keeps the next target reachable."""
+    c = cross(spec, terrains.course_end(spec), 300.0)
     assert_crossed(c, height)
     assert np.all(c.low <= 0.002), "every foot came back down"
 
 
-def test_crosses_sparse_blocks_and_noise_at_ci_size() -> None:
-    """Sparse 8-12 mm blocks (Sim. 4) and 10 mm noise over the first 0.25 m past the pad."""
-    blocks = {"kind": "tiles", "seed": 4, "min_height": 0.008, "max_height": 0.012, "coverage": 0.3}
-    c = cross(blocks, 0.6, 300.0)
-    assert c.crossed and c.out.margins.min() >= SM_BAR
-    noise = {"kind": "noise", "seed": 5, "amplitude": 0.01}
-    c = cross(noise, 0.6, 300.0)
-    assert c.crossed and c.out.margins.min() >= SM_BAR
+@pytest.mark.parametrize(
+    "spec",
+    [
+        pytest.param(
+            {"kind": "tiles", "seed": 301, "min_height": 0.005, "max_height": 0.02, "length": 0.15},
+            id="tiles_5_20mm",
+        ),
+        pytest.param({"kind": "noise", "seed": 5, "amplitude": 0.01, "length": 0.15}, id="noise"),
+    ],
+)
+def test_crosses_short_rough_courses(spec) -> None:
+    """5-20 mm tiles (Sim. 5) and 10 mm noise over 0.15 m. On these tiles a front foot lands
+    on a 16 mm tile and closes the next rear leg's band at every margin: the controller
+    re-places that foot further forward instead of stopping (error 1 before)."""
+    c = cross(spec, terrains.course_end(spec), 300.0)
+    assert c.crossed, (c.out.trunk_position[-1, 0], c.out.error, c.out.sim_time)
+    assert c.out.margins.min() >= SM_BAR
 
 
-# --- full length: the bar courses' kinds at their default sizes ------------------------------
-BAR_COURSES = [
-    ({"kind": "tiles", "seed": 11, "max_height": 0.012}, 1.0, 0.0),
-    ({"kind": "tiles", "seed": 5, "min_height": 0.005, "max_height": 0.02}, 1.0, 0.0),
-    (
-        {"kind": "tiles", "seed": 4, "min_height": 0.008, "max_height": 0.012, "coverage": 0.15},
-        1.0,
-        0.0,
-    ),
-    ({"kind": "step", "seed": 5, "height": 0.011, "x": 0.4, "depth": 0.3}, 0.7, 0.010),
-    ({"kind": "stairs", "seed": 3, "rise": 0.01, "n_steps": 2, "x": 0.4}, 1.1, 0.015),
-    (
-        {"kind": "slope", "seed": 3, "angle_deg": 6.0, "length": 0.3, "plateau": 0.3, "x": 0.4},
-        1.3,
-        0.025,
-    ),
-    ({"kind": "noise", "seed": 5, "amplitude": 0.01}, 1.0, 0.0),
-]
-
-
+# --- full length: the crossing suite's courses ----------------------------------------------------
 @pytest.mark.slow
-@pytest.mark.parametrize(("spec", "end", "height"), BAR_COURSES)
-def test_crosses_full_length_courses_within_420_s(spec, end, height) -> None:
-    c = cross(spec, end, 420.0)
-    assert_crossed(c, height)
+@pytest.mark.parametrize("spec", terrains.suite("crossing"), ids=lambda spec: spec["name"])
+def test_crosses_full_length_courses_within_420_s(spec) -> None:
+    c = cross(spec, terrains.course_end(spec), 420.0)
+    assert c.crossed, (c.out.trunk_position[-1, 0], c.out.error, c.out.sim_time)
+    assert c.out.margins.min() >= SM_BAR

@@ -132,8 +132,11 @@ def test_plan_move_reaches_the_margin_inside_the_band() -> None:
     def landing(x: float, pitch: float) -> np.ndarray:
         return np.array([x - 0.15 + 0.03, -0.09, robot.FOOT_RADIUS - 0.005])
 
-    plan = planner.plan_move(feet, np.zeros(4), planner.RR, 0.0, 0.13, 0.03, 0.0, landing)
+    plan = planner.plan_move(feet, np.zeros(4), planner.RR, 0.0, 0.13, 0.03, (0.0, 0.0), landing)
     assert plan is not None and plan.margin == pytest.approx(0.03, abs=1e-4)
     assert plan.limits.z_min <= plan.z <= plan.limits.z_max
     assert plan.landing_x == pytest.approx(plan.x - 0.12)
-    assert planner.plan_move(feet, np.zeros(4), planner.RR, 0.0, 0.13, 0.09, 0.0, landing) is None
+    assert (
+        planner.plan_move(feet, np.zeros(4), planner.RR, 0.0, 0.13, 0.09, (0.0, 0.0), landing)
+        is None
+    )

@@ -283,10 +283,12 @@ def test_the_same_seed_gives_the_same_walk_to_the_bit() -> None:
 
 
 def test_an_unreachable_step_stops_with_error_1_and_keeps_standing() -> None:
-    """A 3 cm step is beyond Bert's joint limits at 2 cm of margin: the planner must stop
-    (Alg. 3, error code 1, thesis §4.4.4) and hold a stable stance instead of falling."""
+    """A 3 cm step: with the trunk pitched with the feet's plane the front feet climb it, but
+    a rear foot cannot follow within Bert's joint limits at any margin down to ``sm_min``, any
+    step length or re-placement: the planner must stop (Alg. 3, error code 1, thesis §4.4.4)
+    and hold a stable stance instead of falling."""
     wall = {"kind": "step", "height": 0.03, "x": 0.4, "depth": None}
-    out = walk(wall, 110.0)
+    out = walk(wall, 250.0)
     assert out.error == Error.HEIGHT_LIMITS
     assert not out.terminated
     stopped = out.phase == Phase.STOP

@@ -49,6 +49,7 @@ class Telemetry:
     step_count: int = 0
     retries: int = 0  # swings re-planned shorter because no ground was found (Fig. 4.21)
     replans: int = 0  # Move CoG plans that needed a shorter step or a lower margin (§4.4.4)
+    replaces: int = 0  # feet stepped again further forward because the next leg had no plan
     contact_force: float = 0.0  # N, eq. 4.5 estimate on the swing leg
     pose_des: np.ndarray = field(default_factory=lambda: np.zeros(4))
     task_des: np.ndarray = field(default_factory=lambda: np.zeros(4))  # [x_b, z_b, roll, pitch]
@@ -130,6 +131,7 @@ class CrawlController:
         self._map_blend: tuple | None = None
         self._swing: SwingPlan | None = None
         self._retry = 0
+        self._replaces = 0
         self._landing_x = 0.0
         self._last: ve.Solution | None = None
         self._error = Error.NONE
@@ -220,15 +222,30 @@ class CrawlController:
 
     def _next_leg_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Next leg (§4.4.3) with Alg. 1, then the stance re-estimation (§4.4.2) and the plan
-        of Move CoG on it (§4.4.4); the measured map is blended in while the CoG moves."""
+        of Move CoG on it (§4.4.4); the measured map is blended in while the CoG moves. Where
+        no plan exists for the next leg, the leg that stepped last is re-placed
+        ``replace_shift`` further forward first (at most ``max_replaces`` times in a row)."""
+        p = self.params
         feet, psi = self._feet.copy(), self._psi.copy()
-        self._switch_leg(planner.next_leg(self._selected))  # Alg. 1 on the map in use
+        previous = self._selected
+        self._switch_leg(planner.next_leg(previous))  # Alg. 1 on the map in use
         self._reestimate(s, _ALL.copy())
-        if not self._plan_move():
-            self._feet, self._psi = feet, psi
-            return "no_band"
+        planned = self._plan_move()
+        if planned:
+            self._replaces = 0
+        elif self._replaces < p.max_replaces:
+            measured = self._feet.copy(), self._psi.copy()
+            self._feet, self._psi = feet.copy(), psi.copy()
+            self._switch_leg(previous)  # Alg. 1 back, on the map in use
+            self._feet, self._psi = measured
+            self._replaces += 1
+            planned = self._plan_move(extra=self._replaces * p.replace_shift)
+            if planned:
+                self.telemetry.replaces += 1
         measured = self._feet.copy(), self._psi.copy()
         self._feet, self._psi = feet, psi
+        if not planned:
+            return "no_band"
         self._blend_map(*measured, self._move_time)
         return "planned"
 
@@ -253,12 +270,21 @@ class CrawlController:
         leg = self._selected
         point = swing_point(self._swing, elapsed, self.params)
         self._feet[leg] = point.foot
-        force = self._leg_force(s, leg)
+        f_x, force = self._leg_force(s, leg)
         self.telemetry.contact_force = force
-        if point.may_land and force > self.params.contact_threshold:
+        p = self.params
+        edge = math.hypot(f_x, force) > p.edge_threshold  # a corner pushes the foot sideways
+        if point.may_land and (force > p.contact_threshold or edge):
             return "contact"
         if point.exhausted:
             if self._retry < len(self.params.retry_scales):
+                # a stance foot may have slid (off an edge): re-estimate the stance (§4.4.2)
+                # and blend the map in during the retry, which is planned on it
+                feet, psi = self._feet.copy(), self._psi.copy()
+                self._reestimate(s, self._stance.copy())
+                measured = self._feet.copy(), self._psi.copy()
+                self._feet, self._psi = feet, psi
+                self._blend_map(*measured, self.params.step_time)
                 self._swing = retry_plan(
                     self._swing, point.foot, self.params.retry_scales[self._retry]
                 )
@@ -295,9 +321,11 @@ class CrawlController:
         self._feet[legs] = body + rel[legs]
         self._psi[legs] = s.q[1::2][legs] + s.pitch
 
-    def _leg_force(self, s: _Sensors, leg: int) -> float:
-        """Vertical ground force on ``leg`` (N) from its spring torques, eq. 4.5."""
-        return float(kin.ground_forces(s.theta, s.q, s.roll, s.pitch)[leg, 2])
+    def _leg_force(self, s: _Sensors, leg: int) -> tuple[float, float]:
+        """Ground force ``(f_x, f_z)`` on ``leg`` (N, heading frame) from its spring torques,
+        eq. 4.5."""
+        f = kin.ground_forces(s.theta, s.q, s.roll, s.pitch)[leg]
+        return float(f[0]), float(f[2])
 
     # --- the map and the equilibrium ----------------------------------------------------------
     def _blend_map(self, feet: np.ndarray, psi: np.ndarray, duration: float) -> None:
@@ -381,38 +409,41 @@ class CrawlController:
         self._a = ve.load_coordinate(current.forces[:, 2], new)
         self._selected = new
 
-    def _plan_move(self) -> bool:
+    def _plan_move(self, extra: float = 0.0) -> bool:
         """Move CoG (§4.4.4): the CoG target for lifting the selected leg, planned on the
-        (re-estimated) map. Tried in order until Alg. 3's band is open: the full step at the
-        SM threshold, shorter steps (``retry_scales``), then the margin lowered by
-        ``margin_step`` down to ``sm_min``; at each, the trunk pitched with the feet's plane
-        (``pitch_gain``) and, failing that, level. False: error code 1."""
+        (re-estimated) map, its swing to land ``extra`` m beyond the pattern of Fig. 4.22.
+        Tried in order until Alg. 3's band is open: the margin from the SM threshold down to
+        ``sm_min`` in ``margin_step`` steps, at each the trunk pitched with the feet's plane
+        (``pitch_gain``) and, failing that, level; then all of it with the step shortened to
+        ``retry_scales[0]``. False: no plan (error code 1 unless a foot can be re-placed)."""
         p = self.params
         leg = self._selected
         plane = planner.foot_plane_pitch(self._feet)
         pitch = float(np.clip(p.pitch_gain * plane, -p.max_pitch, p.max_pitch))
         pitches = (pitch, 0.0) if abs(pitch) > 1e-4 else (0.0,)
         levels = np.arange(p.sm_threshold, p.sm_min - 1e-9, -p.margin_step)
-        lift = self._feet[leg]
-        offset = self._landing_offsets[leg]
+        lift = self._feet[leg].copy()
+        offset = self._landing_offsets[leg] + extra
         sx = robot.SHOULDER_POSITIONS[leg, 0]
 
-        def landing_at(scale: float) -> Callable[[float, float], np.ndarray]:
+        def landing_at(scale: float, depth: float) -> Callable[[float, float], np.ndarray]:
             def landing(x: float, pitch_: float) -> np.ndarray:
                 nominal = x + math.cos(pitch_) * sx + offset
-                z = lift[2] - p.landing_depth
+                z = lift[2] - depth
                 return np.array([lift[0] + scale * (nominal - lift[0]), lift[1], z])
 
             return landing
 
+        depths = (p.landing_depth + p.search_reserve, p.landing_depth)
         tries = [
-            (float(threshold), trunk_pitch, scale)
+            (float(threshold), (0.0, trunk_pitch), scale, depth)
             for scale in (1.0, *p.retry_scales[:1])
             for threshold in levels
             for trunk_pitch in pitches
+            for depth in depths
         ]
         plan = None
-        for k, (threshold, trunk_pitch, scale) in enumerate(tries):
+        for k, (threshold, attitude, scale, depth) in enumerate(tries):
             plan = planner.plan_move(
                 self._feet,
                 self._psi,
@@ -420,13 +451,13 @@ class CrawlController:
                 self._pose.x,
                 self._pose.z,
                 threshold,
-                trunk_pitch,
-                landing_at(scale),
+                attitude,
+                landing_at(scale, depth),
                 p.reach_fraction,
                 p.joint_margin,
             )
             if plan is not None:
-                if k > 0:
+                if k > 1:
                     self.telemetry.replans += 1
                 break
         if plan is None:
@@ -435,7 +466,7 @@ class CrawlController:
         self.telemetry.z_max, self.telemetry.z_min = plan.limits.z_max, plan.limits.z_min
         self._landing_x = plan.landing_x
         self._pose_from = self._pose
-        self._pose_to = ve.Pose(plan.x, plan.z, 0.0, plan.pitch)
+        self._pose_to = ve.Pose(plan.x, plan.z, plan.roll, plan.pitch)
         # a at the target: the most even load share there (Alg. 1's a_{k+1} is only right for
         # the CoG where the switch happened; held fixed while the CoG moves it could ask a
         # foot to pull)

@@ -51,10 +51,14 @@ class GaitParams:
     swing_forward_end: float = 0.85  # of step_time: the foot is above its landing x
     swing_lower_start: float = 0.7  # of step_time: the foot starts down to its landing depth
     contact_threshold: float = 0.3  # N, f_z of eq. 4.5 that ends the step
+    edge_threshold: float = 1.0  # N, |f| of eq. 4.5 that ends it on an edge (f mostly along x)
     landing_depth: float = 0.005  # m, the swing ends this far below the lift-off height
+    search_reserve: float = 0.012  # m, below landing_depth Alg. 3 keeps the landing reachable
     max_descent: float = 0.04  # m, how far below its lift-off height the foot searches
     descent_speed: float = 0.03  # m/s, speed of the search below the lift-off height
     retry_scales: tuple[float, ...] = (0.5, 0.0)  # of the step, for swings that found no ground
+    replace_shift: float = 0.02  # m, how much further a foot is re-placed when the next has no plan
+    max_replaces: int = 2  # re-placements in a row before error code 1
     pitch_gain: float = 1.0  # trunk pitch / pitch of the stance feet's plane (0: level trunk)
     max_pitch: float = math.radians(12.0)  # rad, bound on the planned trunk pitch
     reach_fraction: float = REACH_FRACTION  # of l1 + l2, the longest leg Alg. 3 allows
@@ -71,6 +75,8 @@ class GaitParams:
             "step_height": (0.0, 0.06),
             "body_height": (0.05, 0.16),
             "contact_threshold": (0.0, 20.0),
+            "edge_threshold": (0.0, 20.0),
+            "search_reserve": (0.0, 0.04),
             "reach_fraction": (0.5, 1.0),
             "swing_lift_end": (0.0, 1.0),
             "swing_forward_start": (0.0, 1.0),
@@ -78,6 +84,8 @@ class GaitParams:
             "swing_lower_start": (0.0, 1.0),
             "pitch_gain": (0.0, 1.0),
             "max_pitch": (0.0, math.radians(30.0)),
+            "replace_shift": (0.0, 0.05),
+            "max_replaces": (0, 10),
         }
         for name, (lo, hi) in checks.items():
             value = getattr(self, name)

@@ -60,15 +60,16 @@ def shift_for_margin(
     anchor_psi: np.ndarray | None = None,
     iterations: int = 3,
     pitch: float = 0.0,
+    roll: float = 0.0,
 ) -> tuple[float, float]:
     """Body x (m in F) that puts the CoG ``threshold`` m inside the support triangle (Move CoG,
     §4.4.4), by secant iterations on eq. 4.4; returns ``(x, margin reached)``. The CoG can only
     move along x (planar legs): the y of the feet fixes it sideways. The feet roll with the
     legs when ``anchor_psi`` is given (the margin moves by up to 4 mm otherwise). The trunk has
-    pitch ``pitch`` (rad) and no roll."""
+    the attitude ``roll``, ``pitch`` (rad)."""
 
     def margin(x: float) -> float:
-        cog, centres = cog_of(ve.Pose(x, z, 0.0, pitch), feet, anchor_psi)
+        cog, centres = cog_of(ve.Pose(x, z, roll, pitch), feet, anchor_psi)
         return support_margin(cog[:2], centres[:, :2], lifted)
 
     xa, ma = x0, margin(x0)
@@ -82,14 +83,20 @@ def shift_for_margin(
     return xb, mb
 
 
-def foot_plane_pitch(feet: np.ndarray) -> float:
-    """Pitch (rad, Tab. 2.1 sign: nose up is negative) of the least-squares plane through the
-    foot centres ``feet`` (4, 3; m in F): the trunk attitude that keeps the legs as on level
-    ground when the feet climb or descend (a slope, a step under the front feet only)."""
+def foot_plane_attitude(feet: np.ndarray) -> tuple[float, float]:
+    """Roll and pitch (rad, Tab. 2.1 signs: left side up and nose down are positive) of the
+    least-squares plane through the foot centres ``feet`` (4, 3; m in F): the trunk attitude
+    that keeps the legs as on level ground when the feet climb or descend (a slope, a step or
+    a tile under some feet only)."""
     f = np.asarray(feet, dtype=float)
     a = np.column_stack([np.ones(len(f)), f[:, 0], f[:, 1]])
     coef = np.linalg.lstsq(a, f[:, 2], rcond=None)[0]
-    return -math.atan(float(coef[1]))
+    return math.atan(float(coef[2])), -math.atan(float(coef[1]))
+
+
+def foot_plane_pitch(feet: np.ndarray) -> float:
+    """Pitch (rad) of :func:`foot_plane_attitude`."""
+    return foot_plane_attitude(feet)[1]
 
 
 @dataclass(frozen=True)
@@ -138,32 +145,39 @@ def body_height_limits(
     depth: float = 0.12,
     pitch: float = 0.0,
     extra: tuple[tuple[int, np.ndarray], ...] = (),
+    roll: float = 0.0,
 ) -> HeightLimits:
-    """Alg. 3 ``BodyHeightLimits`` at body x ``x`` (m in F, trunk pitch ``pitch`` rad, no roll)
-    for the feet ``legs`` and the ``extra`` (leg, foot centre) pairs, e.g. where the swing leg
-    will land (its planned landing point and depth).
+    """Alg. 3 ``BodyHeightLimits`` at body x ``x`` (m in F, trunk attitude ``roll``, ``pitch``
+    rad) for the feet ``legs`` and the ``extra`` (leg, foot centre) pairs, e.g. where the swing
+    leg will land (its planned landing point and depth).
 
     ``z_max = min_i (z_foot_i + sqrt((f L)^2 - SF_i^2))`` (the thesis writes ``SF_max`` for
     ``SF_max^2`` and takes the largest distance; with feet at different heights each leg has
-    its own bound; with pitch the shoulders are where the trunk's attitude puts them); ``z_min``
-    is lowered from ``z_max`` in 0.5 mm steps while no joint limit is hit (searching at most
-    ``depth`` m). ``z_max == z_min`` means infeasible: error code 1.
+    its own bound; with an attitude each leg's bound is the root of the same condition in its
+    own plane, a quadratic in z); ``z_min`` is lowered from ``z_max`` in 0.5 mm steps while no
+    joint limit is hit (searching at most ``depth`` m). ``z_max == z_min`` means infeasible:
+    error code 1.
     """
     feet = np.asarray(feet, dtype=float)
     ids = np.array(list(legs) + [leg for leg, _ in extra], dtype=int)
     points = np.vstack([feet[list(legs)]] + [np.asarray(pt, float)[None] for _, pt in extra])
     length = reach_fraction * (robot.L_THIGH + robot.L_SHANK)
-    c, s = math.cos(pitch), math.sin(pitch)
-    sx = robot.SHOULDER_POSITIONS[ids, 0]
-    dx = points[:, 0] - (x + c * sx)  # foot - shoulder along x in F
-    if np.any(np.abs(dx) >= length):
+    rot = kin.trunk_rotation(roll, pitch)
+    body_y = float(np.mean(feet[:, 1] - robot.SHOULDER_POSITIONS[:, 1]))
+    # foot relative to its shoulder in B, affine in the body height z: a - z u
+    a = (points - [x, body_y, 0.0]) @ rot - robot.SHOULDER_POSITIONS[ids]
+    u = rot[2, [0, 2]]  # R^T e_z, its x and z components in B
+    ax, az = a[:, 0], a[:, 2]
+    qa = u @ u
+    qb = ax * u[0] + az * u[1]
+    disc = qb * qb - qa * (ax * ax + az * az - length**2)
+    if np.any(disc <= 0.0):  # some foot is out of reach at any height
         z = float(np.max(points[:, 2]))
         return HeightLimits(z, z)
-    z_max = float(np.min(points[:, 2] + s * sx + np.sqrt(length**2 - dx**2)))
+    z_max = float(np.min((qb + np.sqrt(disc)) / qa))
     zs = z_max - _Z_STEP * np.arange(int(depth / _Z_STEP) + 1)
-    dz = points[None, :, 2] - zs[:, None] + s * sx[None, :]  # foot - shoulder along z in F
-    bx = c * dx[None, :] - s * dz  # in B (R_y(pitch)^T)
-    bz = s * dx[None, :] + c * dz
+    bx = ax[None, :] - zs[:, None] * u[0]
+    bz = az[None, :] - zs[:, None] * u[1]
     q = kin.leg_ik(bx, bz, _KNEE_SIGNS[ids][None, :])
     q1, knee = q[..., 0], q[..., 1] - q[..., 0]
     m = joint_margin
@@ -176,11 +190,12 @@ def body_height_limits(
 
 @dataclass(frozen=True)
 class MovePlan:
-    """Move CoG's target (§4.4.4): body ``x``, ``z`` (m in F) and ``pitch`` (rad), the margin
-    planned there (eq. 4.4, m), Alg. 3's band and the swing's landing x (m in F)."""
+    """Move CoG's target (§4.4.4): body ``x``, ``z`` (m in F), ``roll`` and ``pitch`` (rad),
+    the margin planned there (eq. 4.4, m), Alg. 3's band and the swing's landing x (m in F)."""
 
     x: float
     z: float
+    roll: float
     pitch: float
     margin: float
     limits: HeightLimits
@@ -194,40 +209,38 @@ def plan_move(
     x0: float,
     z0: float,
     threshold: float,
-    pitch: float,
+    attitude: tuple[float, float],
     landing: Callable[[float, float], np.ndarray],
     reach_fraction: float = REACH_FRACTION,
     joint_margin: float = JOINT_MARGIN,
 ) -> MovePlan | None:
-    """Move CoG target for lifting ``leg`` with margin ``threshold`` (eq. 4.4, Alg. 3) at trunk
-    pitch ``pitch``; ``landing(x, pitch)`` is where the swing will land (foot centre (3,) in F)
-    with the body at ``x``: Alg. 3's band must hold the foot there too. None when the band is
-    closed (z_max == z_min, error code 1 unless a re-plan exists)."""
-    x, _ = shift_for_margin(feet, leg, x0, z0, threshold, psi, pitch=pitch)
-    limits = body_height_limits(
-        feet,
-        x,
-        reach_fraction=reach_fraction,
-        joint_margin=joint_margin,
-        pitch=pitch,
-        extra=((leg, landing(x, pitch)),),
-    )
+    """Move CoG target for lifting ``leg`` with margin ``threshold`` (eq. 4.4, Alg. 3) with the
+    trunk at ``attitude`` (roll, pitch; rad); ``landing(x, pitch)`` is where the swing will land
+    (foot centre (3,) in F) with the body at ``x``: Alg. 3's band must hold the foot there too.
+    None when the band is closed (z_max == z_min, error code 1 unless a re-plan exists)."""
+    roll, pitch = attitude
+
+    def band(x: float) -> HeightLimits:
+        return body_height_limits(
+            feet,
+            x,
+            reach_fraction=reach_fraction,
+            joint_margin=joint_margin,
+            pitch=pitch,
+            extra=((leg, landing(x, pitch)),),
+            roll=roll,
+        )
+
+    x, _ = shift_for_margin(feet, leg, x0, z0, threshold, psi, pitch=pitch, roll=roll)
+    limits = band(x)
     if not limits.feasible:
         return None
     z = limits.middle
-    x, margin = shift_for_margin(feet, leg, x, z, threshold, psi, pitch=pitch)
-    # the secant moved x a little: the height must still lie inside the band there
-    limits = body_height_limits(
-        feet,
-        x,
-        reach_fraction=reach_fraction,
-        joint_margin=joint_margin,
-        pitch=pitch,
-        extra=((leg, landing(x, pitch)),),
-    )
+    x, margin = shift_for_margin(feet, leg, x, z, threshold, psi, pitch=pitch, roll=roll)
+    limits = band(x)  # the secant moved x a little: the height must still be inside the band
     if not limits.z_min <= z <= limits.z_max:
         return None
-    return MovePlan(x, z, pitch, margin, limits, float(landing(x, pitch)[0]))
+    return MovePlan(x, z, roll, pitch, margin, limits, float(landing(x, pitch)[0]))
 
 
 @dataclass(frozen=True)

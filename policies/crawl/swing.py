@@ -85,7 +85,8 @@ def swing_point(plan: SwingPlan, elapsed: float, params: GaitParams) -> SwingPoi
 
 def retry_plan(plan: SwingPlan, foot: np.ndarray, scale: float) -> SwingPlan:
     """A new swing from where the foot is now (``foot``, (3,)) to ``scale`` of the planned step
-    (0: back above the lift-off point, where there was ground): shorter, same heights."""
+    (0: back above the lift-off point, where there was ground): shorter, same heights (the
+    trunk holds its pose in F, so the shoulder stays where it is)."""
     target_x = float(plan.start[0] + scale * (plan.target_x - plan.start[0]))
     return SwingPlan(
         np.array(foot, dtype=float),
