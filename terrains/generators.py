@@ -23,7 +23,6 @@ starts with a kink, not a cliff. A node on a course's end already has the final 
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Final
@@ -33,7 +32,7 @@ import numpy as np
 from terrains import heightmap as hm
 from terrains.heightmap import HEIGHT_MAX, NOMINAL_TRUNK_HEIGHT, HeightMap
 from terrains.noise import NOISE_MIN_WAVELENGTH, build_noise, check_noise
-from terrains.params import Param, range_error, resolve
+from terrains.params import Param, check_number, range_error, resolve
 
 MIN_SIZE: Final[float] = 2 * hm.GRID_RESOLUTION  # m, smallest feature size the grid resolves
 MAX_LENGTH: Final[float] = hm.GRID_X_MAX - hm.PAD_X  # m, 2.65: the path ahead of the pad
@@ -73,8 +72,9 @@ class Kind:
         return values
 
     def course_end(self, params: Mapping[str, Any]) -> float:
-        """World x where the obstacles of a map with ``params`` end, m; ValueError if invalid."""
-        return float(self.end(self.validate(params)))
+        """World x where the obstacles of a map with ``params`` end, m (to the nanometre, so
+        that 0.35 + 0.1 reads 0.45); ValueError if invalid."""
+        return round(float(self.end(self.validate(params))), 9)
 
     def generate(self, rng: np.random.Generator, params: Mapping[str, Any]) -> HeightMap:
         """Validate ``params``, then build the map (the shared pipeline of every kind)."""
@@ -520,14 +520,11 @@ def _split_spec(spec: Any) -> tuple[Kind, int | None, dict[str, Any]]:
     name = spec.get("name")
     if name is not None and not isinstance(name, str):
         raise ValueError(f"terrain spec: name must be a string, got {name!r}")
-    goal = spec.get("goal")
-    if goal is not None and not (
-        isinstance(goal, numbers.Real)
-        and not isinstance(goal, bool)
-        and math.isfinite(goal)
-        and goal > 0
-    ):
-        raise ValueError(f"terrain spec: goal must be a number in (0, inf) m, got {goal!r}")
+    if spec.get("goal") is not None:
+        try:
+            check_number("goal", spec["goal"], 0.0, lo_open=True, unit="m")
+        except ValueError as err:
+            raise ValueError(f"terrain spec: {err}") from None
     params = {key: value for key, value in spec.items() if key not in SPEC_KEYS}
     return _kind(spec["kind"]), check_seed(spec.get("seed")), params
 

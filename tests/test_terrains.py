@@ -282,7 +282,9 @@ def test_course_end_validates_without_generating() -> None:
 
 @pytest.mark.parametrize("goal", [0, -1.0, "far", True, math.inf])
 def test_spec_goal_must_be_a_positive_number(goal: object) -> None:
-    with pytest.raises(ValueError, match=r"goal must be a number in \(0, inf\) m"):
+    with pytest.raises(
+        ValueError, match=r"terrain spec: goal must be (a (finite )?number )?in \(0, inf\] m"
+    ):
         terrains.from_spec({"kind": "flat", "goal": goal})
 
 

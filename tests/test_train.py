@@ -103,6 +103,21 @@ def test_short_run_trains_saves_loads_predicts_and_evaluates(algo: str, tmp_path
         assert all(e["status"] in ("success", "timeout") for e in episodes)
 
 
+def test_end_of_training_check_counts_crossings_as_the_evaluation_does() -> None:
+    """One definition of success: ``evaluate_on_suite`` stops an episode when its course is
+    crossed and classifies it with ``policies.evaluation.records.classify``."""
+    near = {"name": "near", "kind": "flat", "seed": 0, "goal": 0.001}  # reached in 10 s
+    far = {"name": "far", "kind": "flat", "seed": 0, "length": 0.1}  # 0.65 m: not in 10 s
+    rows = train.evaluate_on_suite(None, "BertCrawl-v0", {"time_limit": 10.0}, [near, far])
+    assert [r["success"] for r in rows] == [True, False]
+    assert [r["goal_m"] for r in rows] == [0.001, pytest.approx(0.65)]
+    assert rows[0]["distance_m"] < 0.01  # stopped at the goal, not at the time limit
+    assert not rows[1]["fell"] and 0.0 < rows[1]["distance_m"] < 0.65
+    summary = train.summarise(rows)
+    assert summary["success"] == 0.5 and summary["episodes"] == 2
+    assert "| crossed |" in train.markdown_table({"expert": summary})
+
+
 def test_residual_policy_starts_at_zero_and_plain_policy_at_the_standing_pose() -> None:
     for residual, env_id in ((True, "BertCrawlResidual-v0"), (False, "BertCrawl-v0")):
         vec = train.make_vec_env(env_id, train.env_kwargs_for(residual, 1.0), "smoke", 1, 0)

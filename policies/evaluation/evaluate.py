@@ -1,20 +1,23 @@
 """``bert-crawl evaluate``: a policy over a terrain suite, as a table, ``summary.json``, a report
 and plots.
 
-    bert-crawl evaluate                              # expert, thesis suite, ~1 min on 2 cores
+    bert-crawl evaluate                              # expert crosses the thesis' 5 courses
     bert-crawl evaluate --suite rough --episodes 3 --workers 4 --out runs/rough
+    bert-crawl evaluate --suite my_courses.json      # a JSON list of terrain specs of your own
+    bert-crawl evaluate --terrain '{"kind": "step", "height": 0.011}'   # one course
     bert-crawl evaluate --policy models/ppo.zip      # a saved stable-baselines3 model
     bert-crawl evaluate --ray auto                   # spread the episodes over a Ray cluster
 
 For every terrain spec of the suite and every episode it builds
 ``gym.make(env_id, terrain=spec, time_limit=..., **env_kwargs)``, runs the policy with
-:func:`policies.harness.run_episode` until the goal distance is reached (or a fall, a controller
-stop, the time limit), and records the outcome. Episode seeds derive from ``--seed``, the terrain
-index and the episode index (:func:`episode_seed`), so every record in ``summary.json`` holds
-what it takes to replay it (:func:`replay`). Results are appended to ``episodes.jsonl`` as they
-arrive and ``summary.json`` is rewritten after each one, so an interrupted run loses nothing and
-``--resume`` finishes it. The schema of ``summary.json`` is :data:`SUMMARY_SCHEMA`, documented in
-``docs/evaluate.md``.
+:func:`policies.harness.run_episode` until the course is crossed (the trunk has travelled the
+spec's goal, by default :func:`policies.evaluation.courses.crossing_goal`: the rear feet past the
+last obstacle), or a fall, a controller stop, the time limit, and records the outcome. Episode
+seeds derive from ``--seed``, the terrain index and the episode index (:func:`episode_seed`), so
+every record in ``summary.json`` holds what it takes to replay it (:func:`replay`). Results are
+appended to ``episodes.jsonl`` as they arrive and ``summary.json`` is rewritten after each one,
+so an interrupted run loses nothing and ``--resume`` finishes it. The schema of ``summary.json``
+is :data:`SUMMARY_SCHEMA`, documented in ``docs/evaluate.md``.
 
 Python API: :func:`evaluate` (what the CLI calls), :func:`replay`, :func:`episode_seed`,
 :func:`load_trajectory`. The parts: :mod:`~policies.evaluation.schema`,
@@ -35,6 +38,8 @@ from typing import Any
 
 import terrains
 from policies.evaluation.backends import Runner, processes, ray_backend, serial
+from policies.evaluation.courses import goals as course_goals
+from policies.evaluation.courses import parse_terrain, resolve_suite
 from policies.evaluation.episodes import replay, run_task
 from policies.evaluation.records import (
     EpisodeResult,
@@ -48,12 +53,12 @@ from policies.evaluation.schema import STATUSES, SUMMARY_SCHEMA, WALL_TIME_FIELD
 from policies.saved import resolve_policy
 from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
 
-DEFAULT_SUITE = "thesis"  # the thesis' flat, uneven, rough and step cases (5 terrains)
+DEFAULT_SUITE = "thesis"  # the thesis' flat, uneven, rough and step cases (5 courses)
 DEFAULT_EPISODES = 1  # per terrain
-DEFAULT_TIME_LIMIT = 90.0  # s of simulated time per episode (the expert needs ~70 s to the goal)
-DEFAULT_GOAL = 0.35  # m along +x that count as a success: the front feet start 0.2 m before the
-# end of the terrains' level start pad (terrains.heightmap.PAD_X), so 0.35 m puts them 0.15 m
-# into the features (onto the Exp. 1 step at x = 0.4 m; over it: --goal 0.6 --time-limit 200)
+# s of simulated time per episode: the thesis courses' goals are 0.90-1.00 m of trunk travel, which
+# the expert (3-3.5 mm/s) covers in 260-330 s; 420 s leaves room for a slower crossing and keeps
+# the default run (5 courses on 2 workers) at a few minutes of wall time
+DEFAULT_TIME_LIMIT = 420.0
 DEFAULT_WORKERS = 2  # parallel episode processes (1: in this process)
 DEFAULT_OUT = "evaluation"  # output folder
 EPISODES_FILE = "episodes.jsonl"  # one JSON record per finished episode, in arrival order
@@ -82,7 +87,7 @@ def evaluate(
     workers: int = DEFAULT_WORKERS,
     ray_address: str | None = None,
     time_limit: float = DEFAULT_TIME_LIMIT,
-    goal: float = DEFAULT_GOAL,
+    goal: float | None = None,
     video: bool = False,
     resume: bool = False,
     progress: bool = False,
@@ -92,22 +97,24 @@ def evaluate(
 ) -> dict[str, Any]:
     """Evaluate ``policy`` over terrain suite ``suite``; returns the ``summary.json`` document.
 
-    ``time_limit`` in s of simulated time, ``goal`` in m. ``workers`` 1 runs in this process,
+    ``suite``: a suite name (``terrains.SUITES``), the path of a JSON suite file, or a list of
+    specs (:func:`policies.evaluation.courses.resolve_suite`). ``time_limit`` in s of simulated
+    time. ``goal`` (m of trunk travel) overrides every course's own goal (its ``"goal"`` or
+    :func:`~policies.evaluation.courses.crossing_goal`); None keeps them. ``workers`` 1 runs in
+    this process,
     more use a process pool; ``ray_address`` (``"local"``, ``"auto"`` or a cluster address)
     uses Ray instead. ``resume`` keeps the episodes already in ``out/episodes.jsonl``.
     ``max_episodes`` stops after that many new episodes (the run stays incomplete, for
     ``resume``). ``runner`` runs one :class:`EpisodeTask` (default :func:`run_task`); it must be
     a picklable module-level function for the process and Ray backends.
     Raises :class:`EvaluationError` on bad input."""
-    try:
-        specs = terrains.suite(suite)
-    except ValueError as err:
-        raise EvaluationError(str(err)) from None
+    label, specs = resolve_suite(suite)
+    goals = course_goals(specs, goal)
     episodes = check_int("episodes", episodes, 1)
     seed = check_int("seed", seed, 0)
     workers = check_int("workers", workers, 1)
     time_limit = check_positive("time_limit", time_limit)
-    goal = check_positive("goal", goal)
+    goal = None if goal is None else goals[0]
     if ray_address is not None:
         try:
             import ray  # noqa: F401
@@ -122,14 +129,15 @@ def evaluate(
     except OSError as err:
         raise EvaluationError(f"cannot create output folder {str(out)!r}: {err.strerror}") from None
     config = {
-        "suite": suite,
+        "suite": label,
         "policy": spec.name,
         "env_id": spec.env_id,
         "env_kwargs": spec.env_kwargs,
         "episodes": episodes,
         "seed": seed,
         "time_limit": time_limit,
-        "goal": goal,
+        "goal": goal,  # None: every course its own crossing goal
+        "specs": specs,
     }
     jsonl = out / EPISODES_FILE
     records: list[dict[str, Any]] = []
@@ -157,9 +165,10 @@ def evaluate(
                     env_id=spec.env_id,
                     env_kwargs={**spec.env_kwargs, "terrain": terrain, "time_limit": time_limit},
                     policy=spec,
-                    goal=goal,
+                    goal=goals[ti],
                     keep_trajectory=ep == 0,
                     video=video and ti == 0 and ep == 0,
+                    course_end=terrains.course_end(terrain),
                 )
             )
     if max_episodes is not None:
@@ -256,10 +265,18 @@ def _read_partial(out: Path, config: dict[str, Any]) -> list[dict[str, Any]]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``bert-crawl evaluate``."""
-    parser.add_argument(
+    courses = parser.add_mutually_exclusive_group()
+    courses.add_argument(
         "--suite",
         default=DEFAULT_SUITE,
-        help=f"terrain suite, one of {', '.join(terrains.SUITES)} (default {DEFAULT_SUITE})",
+        help=f"terrain suite, one of {', '.join(terrains.SUITES)} (default {DEFAULT_SUITE}), or "
+        "a JSON file: a list of specs {name, kind, seed, parameters, goal (m, optional)}",
+    )
+    courses.add_argument(
+        "--terrain",
+        metavar="JSON",
+        default=None,
+        help='one course, a JSON spec, e.g. \'{"kind": "step", "height": 0.011}\'',
     )
     parser.add_argument(
         "--policy",
@@ -286,7 +303,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"simulated seconds per episode ({DEFAULT_TIME_LIMIT:g})",
     )
     parser.add_argument(
-        "--goal", type=float, default=DEFAULT_GOAL, help=f"success distance, m ({DEFAULT_GOAL:g})"
+        "--goal",
+        type=float,
+        default=None,
+        help="m of trunk travel that count as a success on every terrain (default: each course's "
+        "crossing, its end + 0.2 m)",
     )
     parser.add_argument("--video", action="store_true", help="save an MP4 of the first episode")
     parser.add_argument(
@@ -299,7 +320,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         summary = evaluate(
-            suite=args.suite,
+            suite=args.suite if args.terrain is None else parse_terrain(args.terrain),
             policy=args.policy,
             episodes=args.episodes,
             seed=args.seed,

@@ -171,21 +171,22 @@ def plot_margins(
 
 
 def plot_terrain_bars(summary: dict[str, Any], path: str | Path | None = None) -> Figure:
-    """Bar chart across the terrains of a ``summary.json``: success rate (%), mean distance
-    (mm), minimum true SM at lift-off (mm) and mean speed (mm/s)."""
+    """Bar chart across the terrains of a ``summary.json``: crossed (success rate, %), mean
+    distance (mm) against each course's goal, minimum true SM at lift-off (mm) and mean speed
+    (mm/s)."""
     terrains = summary["terrains"]
     names = [t["name"] for t in terrains]
     x = np.arange(len(names))
     fig = _figure(max(7.0, 1.3 * len(names) + 3.0), 6.5)
     axes = fig.subplots(2, 2, sharex=True).ravel()
-    goal = summary["config"]["goal"]
+    goals = np.array([t["goal"] * _M2MM for t in terrains])
 
     def values(key: str, scale: float) -> np.ndarray:
         return np.array([np.nan if t[key] is None else t[key] * scale for t in terrains])
 
     panels = [
-        ("success_rate", 100.0, "success [%]", "tab:green", None),
-        ("distance_mean", _M2MM, "distance [mm]", "tab:blue", goal * _M2MM),
+        ("success_rate", 100.0, "crossed [%]", "tab:green", None),
+        ("distance_mean", _M2MM, "distance [mm]", "tab:blue", goals),
         ("sm_min", _M2MM, "min SM at lift-off [mm]", "tab:purple", SM_THRESHOLD * _M2MM),
         ("speed_mean", _M2MM, "speed [mm/s]", "tab:orange", None),
     ]
@@ -193,11 +194,14 @@ def plot_terrain_bars(summary: dict[str, Any], path: str | Path | None = None) -
         v = values(key, scale)
         bars = ax.bar(x, np.nan_to_num(v), color=color, width=0.6)
         ax.bar_label(bars, labels=["-" if np.isnan(b) else f"{b:.3g}" for b in v], fontsize=8)
-        top = max([float(np.nanmax(v)) if np.isfinite(v).any() else 0.0, ref or 0.0, 1e-9])
+        highest = 0.0 if ref is None else float(np.max(ref))
+        top = max([float(np.nanmax(v)) if np.isfinite(v).any() else 0.0, highest, 1e-9])
         ax.set_ylim(0.0, 100.0 * 1.15 if key == "success_rate" else top * 1.25)
-        if ref is not None:
-            ref_name = "goal" if key == "distance_mean" else "SM threshold"
-            ax.axhline(ref, color="gray", ls="--", lw=1.0, label=f"{ref_name} {ref:.0f} mm")
+        if key == "distance_mean":  # each course's own goal, a dash across its bar
+            ax.hlines(ref, x - 0.4, x + 0.4, color="black", ls="--", lw=1.2, label="goal")
+            ax.legend(loc="lower right", fontsize=8)
+        elif ref is not None:
+            ax.axhline(ref, color="gray", ls="--", lw=1.0, label=f"SM threshold {ref:.0f} mm")
             ax.legend(loc="lower right", fontsize=8)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3, axis="y")

@@ -1,5 +1,6 @@
-"""One episode of an evaluation: the task a worker runs, the record it returns, and the
-trajectory it may keep on disk (``.npz``). Units m, s, rad."""
+"""One episode of an evaluation: the task a worker runs, the record it returns, its outcome
+(:func:`classify`, the project's one definition of success: a course crossed) and the trajectory
+it may keep on disk (``.npz``). Units m, s, rad."""
 
 from __future__ import annotations
 
@@ -33,10 +34,11 @@ class EpisodeTask:
     env_id: str
     env_kwargs: dict[str, Any]
     policy: PolicySpec
-    goal: float  # m
+    goal: float  # m of trunk travel along +x that cross the course (courses.crossing_goal)
     keep_trajectory: bool
     video: bool
     marker_dir: str | None = None  # the process pool marks running episodes here
+    course_end: float | None = None  # world x where the course's obstacles end, m
 
     @property
     def key(self) -> str:
@@ -73,6 +75,7 @@ def _base_record(task: EpisodeTask) -> dict[str, Any]:
         "env_kwargs": task.env_kwargs,
         "policy": task.policy.name,
         "goal": task.goal,
+        "course_end": task.course_end,
         "status": "error",
         "success": False,
         "reason": "",
@@ -99,7 +102,13 @@ def _base_record(task: EpisodeTask) -> dict[str, Any]:
 
 
 def classify(traj: Trajectory, goal: float) -> tuple[str, str]:
-    """Status (one of :data:`STATUSES`) and a one-line reason for a finished episode."""
+    """Status (one of :data:`STATUSES`) and a one-line reason for a finished episode.
+
+    ``success`` is a crossing: the trunk travelled ``goal`` m along +x (for a course,
+    :func:`policies.evaluation.courses.crossing_goal`) within the episode's time limit, without a
+    fall (the env terminated), a physics divergence or a controller stop. Every success rate in
+    the project (``bert-crawl evaluate``, ``bert-crawl train``'s end-of-training check) is this
+    one."""
     stopped = traj.error != 0 or (traj.phase.size > 0 and traj.phase[-1] == Phase.STOP)
     if traj.physics_warning and traj.terminated:
         return "diverged", f"physics diverged at t = {traj.sim_time:.2f} s"
@@ -109,8 +118,8 @@ def classify(traj: Trajectory, goal: float) -> tuple[str, str]:
         name = Error(traj.error).name if traj.error in Error._value2member_map_ else "?"
         return "stop", f"controller stopped with error {traj.error} ({name})"
     if traj.distance >= goal:
-        return "success", f"goal {goal:g} m reached at t = {traj.sim_time:.2f} s"
-    return "timeout", f"{traj.distance:.3f} m of {goal:g} m in {traj.sim_time:.1f} s"
+        return "success", f"crossed: {goal:.3f} m of trunk travel at t = {traj.sim_time:.1f} s"
+    return "timeout", f"{traj.distance:.3f} m of the {goal:.3f} m goal in {traj.sim_time:.1f} s"
 
 
 def episode_record(task: EpisodeTask, traj: Trajectory) -> dict[str, Any]:

@@ -11,6 +11,9 @@ from typing import Any
 
 import numpy as np
 
+import terrains
+from policies.evaluation.courses import CROSSING_MARGIN, HALF_BODY, TRUNK_START_X
+from policies.evaluation.courses import goals as course_goals
 from policies.evaluation.records import load_trajectory
 from policies.evaluation.schema import FAILED_STATUSES, SCHEMA_VERSION
 
@@ -22,8 +25,11 @@ def _mean(values: list[float | None]) -> float | None:
     return float(np.mean(xs)) if xs else None
 
 
-def terrain_summary(index: int, spec: dict[str, Any], episodes: list[dict]) -> dict[str, Any]:
-    """Aggregate one terrain's episode records (units m, m/s, rad, s)."""
+def terrain_summary(
+    index: int, spec: dict[str, Any], episodes: list[dict], goal: float
+) -> dict[str, Any]:
+    """Aggregate one terrain's episode records (units m, m/s, rad, s); ``goal`` m of trunk
+    travel, ``successes`` the episodes that crossed."""
     failed = [e for e in episodes if e["status"] in FAILED_STATUSES]
     ran = [e for e in episodes if e["status"] not in FAILED_STATUSES]  # means over valid episodes
     margins = [m for e in ran for m in e["margins"]]
@@ -37,6 +43,8 @@ def terrain_summary(index: int, spec: dict[str, Any], episodes: list[dict]) -> d
         "name": spec["name"],
         "index": index,
         "spec": spec,
+        "goal": goal,
+        "course_end": terrains.course_end(spec),
         "episodes": len(episodes),
         "successes": sum(e["success"] for e in episodes),
         "success_rate": (sum(e["success"] for e in episodes) / len(episodes)) if episodes else None,
@@ -63,9 +71,10 @@ def build_summary(
 ) -> dict[str, Any]:
     """The ``summary.json`` document (validates against :data:`SUMMARY_SCHEMA`)."""
     records = sorted(records, key=lambda r: (r["terrain_index"], r["episode"]))
+    goals = course_goals(specs, config["goal"])
     terrains_ = [
-        terrain_summary(i, spec, [r for r in records if r["terrain_index"] == i])
-        for i, spec in enumerate(specs)
+        terrain_summary(i, spec, [r for r in records if r["terrain_index"] == i], goal)
+        for i, (spec, goal) in enumerate(zip(specs, goals, strict=True))
     ]
     return {
         "schema_version": SCHEMA_VERSION,
@@ -90,7 +99,9 @@ def _fmt(value: float | None, scale: float = 1.0, digits: int = 1) -> str:
 
 TABLE_COLUMNS = (
     "terrain",
-    "success",
+    "course end [m]",
+    "goal [m]",
+    "crossed",
     "dist [m]",
     "speed [mm/s]",
     "SM min [mm]",
@@ -114,6 +125,8 @@ def table_rows(summary: dict[str, Any]) -> list[list[str]]:
         rows.append(
             [
                 t["name"],
+                _fmt(t["course_end"], 1.0, 2),
+                _fmt(t["goal"], 1.0, 2),
                 f"{t['successes']}/{t['episodes']}",
                 _fmt(t["distance_mean"], 1.0, 3),
                 _fmt(t["speed_mean"], 1e3, 2),
@@ -188,14 +201,23 @@ def write_outputs(summary: dict[str, Any], out: Path) -> list[Path]:
         "",
         f"Policy `{cfg['policy']}` on `{cfg['env_id']}`, suite `{cfg['suite']}`, "
         f"{cfg['episodes']} episode(s) per terrain, seed {cfg['seed']}, time limit "
-        f"{cfg['time_limit']:g} s, goal {cfg['goal']:g} m. "
-        f"Backend {summary['execution']['backend']} with {summary['execution']['workers']} "
+        f"{cfg['time_limit']:g} s, "
+        + (
+            "goal: each course crossed. "
+            if cfg["goal"] is None
+            else f"goal {cfg['goal']:g} m of trunk travel on every terrain. "
+        )
+        + f"Backend {summary['execution']['backend']} with {summary['execution']['workers']} "
         f"worker(s), {summary['execution']['wall_time']:.1f} s wall time"
         + ("." if summary["complete"] else " (**incomplete run**: use `--resume`)."),
         "",
-        "Success: the goal distance reached without a fall or a controller stop. SM: the true "
-        "stability margin at lift-off (thesis Def. 4.3). defl: mean |motor - joint angle| "
-        "(spring deflection). RTF: simulated / wall time.",
+        "course end: world x where the obstacles end. goal: trunk travel along +x that crosses "
+        f"the course (course end + {HALF_BODY:g} m to the rear shoulders + {CROSSING_MARGIN:g} m, "
+        f"so the rear feet are past the last obstacle; the trunk starts at x = {TRUNK_START_X:g})."
+        " crossed: the goal reached within "
+        "the time limit without a fall or a controller stop. SM: the true stability margin at "
+        "lift-off (thesis Def. 4.3). defl: mean |motor - joint angle| (spring deflection). "
+        "RTF: simulated / wall time.",
         "",
         format_table(summary, markdown=True),
         "",
@@ -204,7 +226,7 @@ def write_outputs(summary: dict[str, Any], out: Path) -> list[Path]:
     ]
     failed = [e for e in summary["episodes"] if e["status"] != "success"]
     if failed:
-        lines += ["## Episodes that did not succeed", ""]
+        lines += ["## Episodes that did not cross", ""]
         lines += [
             f"- `{e['terrain']}` episode {e['episode']} (seed {e['seed']}): "
             f"**{e['status']}**, {e['reason']}"

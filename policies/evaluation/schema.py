@@ -5,10 +5,11 @@ from __future__ import annotations
 
 from typing import Any
 
-SCHEMA_VERSION = 1  # of summary.json; bump on incompatible changes
+SCHEMA_VERSION = 2  # of summary.json; bump on incompatible changes (2: goals per course)
 
 STATUSES = ("success", "timeout", "fall", "stop", "diverged", "crashed", "error")
-"""Episode outcomes: ``success`` goal reached without fall or stop; ``timeout`` time limit
+"""Episode outcomes: ``success`` the course crossed (the goal distance of trunk travel reached
+without a fall or a stop, :func:`policies.evaluation.records.classify`); ``timeout`` time limit
 first; ``fall`` the env terminated (trunk on the ground or tilted); ``stop`` the controller
 stopped with an error code; ``diverged`` the physics diverged (``info["physics_warning"]``);
 ``crashed`` the worker process died; ``error`` the episode raised an exception."""
@@ -29,6 +30,7 @@ _EPISODE_SCHEMA: dict[str, Any] = {
         "env_kwargs",
         "policy",
         "goal",
+        "course_end",
         "status",
         "success",
         "reason",
@@ -57,6 +59,7 @@ _EPISODE_SCHEMA: dict[str, Any] = {
         "env_kwargs": {"type": "object", "required": ["terrain", "time_limit"]},
         "policy": {"type": "string"},
         "goal": _NUM,
+        "course_end": _NUM_OR_NULL,
         "status": {"enum": list(STATUSES)},
         "success": {"type": "boolean"},
         "reason": {"type": "string"},
@@ -87,6 +90,8 @@ _TERRAIN_SCHEMA: dict[str, Any] = {
         "name",
         "index",
         "spec",
+        "goal",
+        "course_end",
         "episodes",
         "successes",
         "success_rate",
@@ -106,6 +111,8 @@ _TERRAIN_SCHEMA: dict[str, Any] = {
         "name": {"type": "string"},
         "index": _INT,
         "spec": {"type": "object", "required": ["kind"]},
+        "goal": _NUM,
+        "course_end": _NUM,
         "episodes": _INT,
         "successes": _INT,
         "success_rate": _NUM_OR_NULL,
@@ -140,6 +147,7 @@ SUMMARY_SCHEMA: dict[str, Any] = {
                 "seed",
                 "time_limit",
                 "goal",
+                "specs",
             ],
             "properties": {
                 "suite": {"type": "string"},
@@ -149,7 +157,8 @@ SUMMARY_SCHEMA: dict[str, Any] = {
                 "episodes": _INT,
                 "seed": _INT,
                 "time_limit": _NUM,
-                "goal": _NUM,
+                "goal": _NUM_OR_NULL,
+                "specs": {"type": "array", "items": {"type": "object", "required": ["kind"]}},
             },
         },
         "execution": {

@@ -239,24 +239,33 @@ def evaluate_on_suite(
     seed: int = 0,
 ) -> list[dict[str, Any]]:
     """Run ``policy`` (an SB3 model, or None for the expert on plain BertCrawl-v0) once on each
-    suite entry with :func:`policies.harness.run_episode`; one row per entry. A quick check for
-    the end of training: *success* here means the time limit was reached without a fall and
-    with forward progress (``bert-crawl evaluate`` uses a goal distance instead)."""
+    suite entry with :func:`policies.harness.run_episode`, until the entry's course is crossed
+    or the episode ends; one row per entry. A quick check for the end of training with the
+    evaluation's one definition of success (:func:`policies.evaluation.records.classify`): the
+    course crossed (:func:`~policies.evaluation.courses.crossing_goal` m of trunk travel) within
+    ``env_kwargs["time_limit"]``, without a fall or a controller stop."""
     import bert_gym  # noqa: F401
+    from policies.crawl.policy import CrawlPolicy
+    from policies.evaluation.courses import crossing_goal
+    from policies.evaluation.episodes import stop_condition
+    from policies.evaluation.records import classify
     from policies.harness import run_episode
 
     rows = []
     for entry in entries:
+        goal = crossing_goal(entry)
+        actor = CrawlPolicy() if policy is None else policy
         env = gym.make(env_id, terrain=entry, **env_kwargs)
         try:
-            traj = run_episode(env, policy, seed=seed)
+            traj = run_episode(env, actor, seed=seed, until=stop_condition(actor, goal))
         finally:
             env.close()
         margins = traj.margins
         rows.append(
             {
                 "terrain": entry["name"],
-                "success": bool(traj.truncated and not traj.terminated and traj.distance > 0),
+                "goal_m": goal,
+                "success": classify(traj, goal)[0] == "success",
                 "fell": bool(traj.terminated),
                 "distance_m": traj.distance,
                 "speed_mm_s": 1e3 * traj.speed,
@@ -269,8 +278,9 @@ def evaluate_on_suite(
 
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, float]:
-    """Suite-level columns: success rate, mean distance (m) and speed (mm/s), min and median
-    stability margin at lift-off over all entries (mm), falls."""
+    """Suite-level columns: success rate (courses crossed, as ``bert-crawl evaluate`` counts
+    them), mean distance (m) and speed (mm/s), min and median stability margin at lift-off over
+    all entries (mm), falls."""
 
     def finite(key: str) -> np.ndarray:
         v = np.array([r[key] for r in rows], dtype=float)
@@ -291,7 +301,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, float]:
 def markdown_table(summaries: dict[str, dict[str, float]]) -> str:
     """A markdown table of :func:`summarise` results, one row per policy."""
     head = (
-        "| policy | episodes | success | distance (m) | speed (mm/s) | min SM (mm) "
+        "| policy | episodes | crossed | distance (m) | speed (mm/s) | min SM (mm) "
         "| median SM (mm) | falls |"
     )
     lines = [head, "|" + "---|" * 8]

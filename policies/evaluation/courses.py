@@ -1,0 +1,133 @@
+"""Which courses an evaluation walks and what crossing one means.
+
+A terrain spec is a *course* (:func:`terrains.course_end`): level ground, obstacles up to world
+x = ``course_end``, level ground again. A course is **crossed** when the trunk has travelled
+:func:`crossing_goal` metres along +x within the time limit, without a fall or a controller stop
+(the one definition of success, :func:`policies.evaluation.records.classify`). The goal puts the
+rear feet past the last obstacle: the trunk starts at x = 0 (the model's home pose), the rear
+shoulders are half the hip-to-shoulder distance behind it (``robot.L_HS / 2`` = 0.15 m) and the
+rear feet stand under them, so the trunk must reach ``course_end + L_HS / 2`` plus a margin of
+one gait step (CROSSING_MARGIN), which keeps a rear foot that lags its shoulder past the end too.
+
+Suites come from :func:`terrains.suite` by name, or from a JSON file of the user's own
+(:func:`load_suite`), or as one spec (:func:`parse_terrain`). Bad input raises
+:class:`~policies.usage.UsageError` with one line naming the file and entry.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Final
+
+import terrains
+from bert_gym import robot
+from policies.usage import UsageError, check_positive
+
+CROSSING_MARGIN: Final[float] = 0.05  # m past course_end for the rear feet: one 5 cm gait step
+HALF_BODY: Final[float] = robot.L_HS / 2  # m, trunk centre to the rear shoulders (thesis §1.3)
+TRUNK_START_X: Final[float] = 0.0  # m, world x of the trunk at reset (home pose over the pad)
+# the front feet are HALF_BODY ahead of the trunk: at the largest goal they still stand on the map
+MAX_GOAL: Final[float] = terrains.GRID_X_MAX - HALF_BODY - CROSSING_MARGIN - TRUNK_START_X
+
+
+def crossing_goal(spec: Mapping[str, Any]) -> float:
+    """Metres of trunk travel along +x that cross course ``spec``: its ``"goal"`` if it has one,
+    else ``course_end - TRUNK_START_X + HALF_BODY + CROSSING_MARGIN`` (0.95 m for a default
+    0.4 m course, 0.9 m for the thesis' Exp. 1 step). ValueError for an invalid spec."""
+    end = terrains.course_end(spec)  # validates the spec, its goal included
+    if spec.get("goal") is not None:
+        return float(spec["goal"])
+    return round(end - TRUNK_START_X + HALF_BODY + CROSSING_MARGIN, 9)  # m, to the nanometre
+
+
+def load_suite(suite: str) -> tuple[str, list[dict[str, Any]]]:
+    """``(label, specs)`` of a suite name (one of ``terrains.SUITES``) or of a JSON suite file.
+
+    A file holds a JSON list of specs ``{"name", "kind", "seed", **params, "goal"?}``; a missing
+    ``name`` becomes ``"<kind>_<index>"``, a missing ``seed`` 0 (so that every episode can be
+    replayed). The label is the suite name or the file's path as given."""
+    if suite in terrains.SUITES:
+        return suite, terrains.suite(suite)
+    path = Path(suite)
+    if path.suffix.lower() != ".json" and not path.exists():
+        raise UsageError(
+            f"unknown terrain suite {suite!r}: give one of {', '.join(terrains.SUITES)} "
+            "or a JSON file of terrain specs"
+        )
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise UsageError(f"suite file {suite}: cannot read it ({err.strerror})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise UsageError(f"suite file {suite}: not JSON ({err.msg} at line {err.lineno})") from None
+    if not isinstance(data, list) or not data:
+        kinds = {dict: "object", str: "string", int: "number", float: "number", bool: "boolean"}
+        got = "an empty list" if data == [] else f"a JSON {kinds.get(type(data), 'null')}"
+        raise UsageError(f"suite file {suite}: must be a non-empty JSON list of specs, got {got}")
+    return suite, check_specs(data, f"suite file {suite}")
+
+
+def resolve_suite(suite: str | list[dict[str, Any]]) -> tuple[str, list[dict[str, Any]]]:
+    """``(label, specs)`` of ``suite``: a suite name, a JSON suite file's path
+    (:func:`load_suite`), or a list of specs (label ``"custom"``, checked like a file)."""
+    if isinstance(suite, str):
+        return load_suite(suite)
+    if isinstance(suite, list) and suite:
+        return "custom", check_specs(suite, "suite")
+    raise UsageError(f"suite must be a suite name, a JSON file or a list of specs, got {suite!r}")
+
+
+def parse_terrain(text: str) -> list[dict[str, Any]]:
+    """The one-spec suite of ``--terrain '{"kind": ...}'`` (a JSON object, defaults as in a
+    suite file, the name defaulting to the kind)."""
+    try:
+        spec = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise UsageError(f"--terrain: not JSON ({err.msg}): {text!r}") from None
+    if not isinstance(spec, dict):
+        raise UsageError(f"--terrain: must be a JSON object with a 'kind', got {text!r}")
+    spec.setdefault("name", spec.get("kind") if isinstance(spec.get("kind"), str) else "terrain")
+    return check_specs([spec], "--terrain")
+
+
+def check_specs(specs: list[Any], where: str) -> list[dict[str, Any]]:
+    """``specs`` checked (a dict each, valid for ``terrains``, a goal on the map, unique names)
+    and completed with default names and seeds; UsageError naming ``where`` and the entry."""
+    out: list[dict[str, Any]] = []
+    names: dict[str, int] = {}
+    for index, spec in enumerate(specs):
+        label = f"{where}: entry {index}"
+        if not isinstance(spec, dict):
+            raise UsageError(f"{label}: must be a JSON object with a 'kind', got {spec!r}")
+        if isinstance(spec.get("name"), str):
+            label += f" ({spec['name']!r})"
+        entry = dict(spec)
+        entry.setdefault("seed", 0)
+        try:
+            goal = crossing_goal(entry)
+        except ValueError as err:
+            raise UsageError(f"{label}: {err}") from None
+        if entry.setdefault("name", f"{entry['kind']}_{index}") in names:
+            raise UsageError(
+                f"{label}: duplicate name {entry['name']!r} (also entry {names[entry['name']]})"
+            )
+        if not goal <= MAX_GOAL:
+            raise UsageError(
+                f"{label}: the goal {goal:g} m of trunk travel is beyond the map (at most "
+                f"{MAX_GOAL:g} m: the map ends at x = {terrains.GRID_X_MAX:g} m)"
+            )
+        names[entry["name"]] = index
+        out.append(entry)
+    return out
+
+
+def goals(specs: list[Mapping[str, Any]], override: float | None) -> list[float]:
+    """The goal of every spec, m of trunk travel: ``override`` for all if given (a number > 0),
+    else each spec's :func:`crossing_goal`."""
+    if override is not None:
+        return [check_positive("goal", override)] * len(specs)
+    return [crossing_goal(spec) for spec in specs]
