@@ -100,12 +100,12 @@ CI_COURSES = [
     pytest.param(
         {
             "kind": "stairs",
-            "seed": 2,
+            "seed": 304,
             "rise": 0.01,
             "n_steps": 2,
-            "run": 0.08,
+            "run": 0.1,
             "landing": 0.1,
-            "x": 0.36,
+            "x": 0.4,
         },
         0.015,
         id="stairs_2x10mm",
