@@ -69,6 +69,10 @@ def resolve_policy(policy: str) -> PolicySpec:
     if policy == "expert":
         return PolicySpec("expert")
     path = Path(policy)
+    if path.is_dir():
+        raise UsageError(
+            f"policy {policy!r} is a directory; give the model's .zip file (or 'expert')"
+        )
     if not path.is_file():
         raise UsageError(f"policy file {policy!r} does not exist (or use 'expert')")
     sidecar = path.with_suffix(".json")

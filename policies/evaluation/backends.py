@@ -8,6 +8,7 @@ import dataclasses
 import multiprocessing
 import os
 import shutil
+import socket
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from policies.evaluation.records import EpisodeResult, EpisodeTask, failed_record
+from policies.usage import UsageError
 
 Runner = Callable[[EpisodeTask], EpisodeResult]  # runs one episode (picklable, module-level)
 
@@ -111,21 +113,59 @@ def _call(runner: Runner, task: EpisodeTask) -> EpisodeResult:
     return runner(task)
 
 
-def ray_backend(
-    tasks: list[EpisodeTask], workers: int, address: str, runner: Runner
-) -> Iterator[EpisodeResult]:
-    """Ray tasks (one CPU each, no retries); a lost worker becomes a ``crashed`` record."""
+_PROBE_TIMEOUT = 5.0  # s to open a TCP connection to a Ray cluster's address before ray.init
+
+
+def _probe(address: str) -> None:
+    """Fail fast, in one line, on a cluster address nothing answers at: ``ray.init`` itself
+    retries an unreachable address for minutes, printing warnings."""
+    hostport = address.removeprefix("ray://")
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise UsageError(
+            f"--ray {address!r}: expected 'local', 'auto' or a cluster address HOST:PORT "
+            "(or ray://HOST:PORT)"
+        )
+    try:
+        socket.getaddrinfo(host, int(port), type=socket.SOCK_STREAM)
+    except socket.gaierror as err:
+        raise UsageError(f"--ray {address!r}: unknown host {host!r} ({err.strerror})") from None
+    try:
+        socket.create_connection((host, int(port)), timeout=_PROBE_TIMEOUT).close()
+    except OSError as err:
+        reason = err.strerror or type(err).__name__
+        raise UsageError(f"--ray {address!r}: no Ray cluster answers there ({reason})") from None
+
+
+def connect_ray(address: str, workers: int) -> None:
+    """Start or join Ray (``"local"``, ``"auto"`` or a cluster address) before anything is
+    written; :class:`~policies.usage.UsageError` in one line if that is impossible. The caller
+    runs :func:`ray_backend` next and calls ``ray.shutdown()`` when done."""
     import ray
 
-    if address == "local":
-        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    elif address == "auto":
-        try:
-            ray.init(address="auto", log_to_driver=False)
-        except ConnectionError:
+    if address not in ("local", "auto"):
+        _probe(address)
+    try:
+        if address == "local":
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    else:
-        ray.init(address=address, log_to_driver=False)
+        elif address == "auto":
+            try:
+                ray.init(address="auto", log_to_driver=False)
+            except ConnectionError:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+    except Exception as err:  # Ray raises ConnectionError, RuntimeError, ValueError, ...
+        ray.shutdown()
+        reason = str(err).splitlines()[0][:200] if str(err) else type(err).__name__
+        raise UsageError(f"--ray {address!r}: cannot start Ray: {reason}") from None
+
+
+def ray_backend(tasks: list[EpisodeTask], runner: Runner) -> Iterator[EpisodeResult]:
+    """Ray tasks (one CPU each, no retries) on the Ray that :func:`connect_ray` joined; a lost
+    worker becomes a ``crashed`` record. Shuts Ray down when exhausted or closed."""
+    import ray
+
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_call)
         refs = {remote.remote(runner, t): t for t in tasks}
