@@ -30,14 +30,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import terrains
-from policies.evaluation.backends import Runner, processes, ray_backend, serial
+from policies.evaluation.backends import Runner, connect_ray, processes, ray_backend, serial
 from policies.evaluation.courses import goals as course_goals
 from policies.evaluation.courses import parse_terrain, resolve_suite
 from policies.evaluation.episodes import replay, run_task
@@ -49,6 +48,13 @@ from policies.evaluation.records import (
     save_trajectory,
 )
 from policies.evaluation.report import build_summary, format_table, write_json, write_outputs
+from policies.evaluation.resume import (
+    EPISODES_FILE,
+    Earlier,
+    check_out,
+    prepare_out,
+    read_earlier,
+)
 from policies.evaluation.schema import STATUSES, SUMMARY_SCHEMA, WALL_TIME_FIELDS
 from policies.saved import resolve_policy
 from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
@@ -61,8 +67,6 @@ DEFAULT_EPISODES = 1  # per terrain
 DEFAULT_TIME_LIMIT = 420.0
 DEFAULT_WORKERS = 2  # parallel episode processes (1: in this process)
 DEFAULT_OUT = "evaluation"  # output folder
-EPISODES_FILE = "episodes.jsonl"  # one JSON record per finished episode, in arrival order
-RUN_FILE = "run.json"  # the run's configuration, checked by --resume
 
 EvaluationError = UsageError  # bad input to evaluate(): the CLI prints it as one line
 
@@ -117,17 +121,16 @@ def evaluate(
     goal = None if goal is None else goals[0]
     if ray_address is not None:
         try:
-            import ray  # noqa: F401
+            import ray
         except ImportError:
             raise EvaluationError(
                 "--ray needs Ray: pip install 'bert-gym[ray]' (or pip install 'ray>=2.60')"
             ) from None
     spec = resolve_policy(policy)
     out = Path(out).resolve()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise EvaluationError(f"cannot create output folder {str(out)!r}: {err.strerror}") from None
+    check_out(out)
+    if max_episodes is not None:
+        max_episodes = check_int("max_episodes", max_episodes, 0)
     config = {
         "suite": label,
         "policy": spec.name,
@@ -139,16 +142,9 @@ def evaluate(
         "goal": goal,  # None: every course its own crossing goal
         "specs": specs,
     }
-    jsonl = out / EPISODES_FILE
-    records: list[dict[str, Any]] = []
-    if resume:
-        records = _read_partial(out, config)
-    else:
-        jsonl.write_text("")
-        for old in (out / "trajectories", out / "plots"):
-            shutil.rmtree(old, ignore_errors=True)
-    write_json(out / RUN_FILE, config)
-    (out / "trajectories").mkdir(exist_ok=True)
+    # nothing in ``out`` is touched until the run can start (issue 14): read, connect, write
+    earlier: Earlier | None = read_earlier(out, config, specs) if resume else None
+    records: list[dict[str, Any]] = [] if earlier is None else list(earlier.records)
 
     done = {(r["terrain_index"], r["episode"]) for r in records}
     tasks = []
@@ -172,10 +168,20 @@ def evaluate(
                 )
             )
     if max_episodes is not None:
-        tasks = tasks[: check_int("max_episodes", max_episodes, 0)]
+        tasks = tasks[:max_episodes]
     total = len(specs) * episodes
     if ray_address is not None:
-        backend, results = "ray", ray_backend(tasks, workers, ray_address, runner)
+        connect_ray(ray_address, workers)  # UsageError before anything is written
+    try:
+        prepare_out(out, config, earlier)
+    except BaseException:
+        if ray_address is not None:
+            import ray
+
+            ray.shutdown()
+        raise
+    if ray_address is not None:
+        backend, results = "ray", ray_backend(tasks, runner)
     elif workers > 1 and len(tasks) > 1:
         backend, results = "processes", processes(tasks, workers, out, runner)
     else:
@@ -235,32 +241,6 @@ def _store(result: EpisodeResult, out: Path) -> dict[str, Any]:
         f.flush()
         os.fsync(f.fileno())
     return rec
-
-
-def _read_partial(out: Path, config: dict[str, Any]) -> list[dict[str, Any]]:
-    """Records of a previous run in ``out`` with the same configuration (for --resume)."""
-    run_file = out / RUN_FILE
-    if not run_file.is_file():
-        return []
-    previous = json.loads(run_file.read_text())
-    if previous != config:
-        changed = sorted(k for k in config if previous.get(k) != config[k])
-        raise EvaluationError(
-            f"--resume: {out} holds a run with other settings ({', '.join(changed)}); "
-            "use the same arguments or another --out"
-        )
-    records = {}
-    jsonl = out / EPISODES_FILE
-    if jsonl.is_file():
-        for line in jsonl.read_text().splitlines():
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # a line cut short by the interruption
-            records[(rec["terrain_index"], rec["episode"])] = rec
-    # rewrite without the torn line, so appends start on a clean line
-    jsonl.write_text("".join(json.dumps(r) + "\n" for r in records.values()))
-    return list(records.values())
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
