@@ -153,3 +153,14 @@ def test_bad_arguments_fail_with_one_line(argv, message, tmp_path, capsys) -> No
     err = capsys.readouterr().err
     assert code == cli.EXIT_USAGE
     assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_final_evaluation_scales_with_the_run() -> None:
+    # a 2048-step smoke run (41 s simulated) evaluates one entry, not the whole suite
+    assert train.eval_entries(None, 16, 2048, 30.0) == 1
+    # 120k steps at 50 Hz = 2400 s; a quarter of it is 600 s = 10 entries of 2 x 30 s
+    assert train.eval_entries(None, 16, 120_000, 30.0) == 10
+    assert train.eval_entries(None, 16, 10_000_000, 30.0) == 16
+    assert train.eval_entries(3, 16, 2048, 30.0) == 3
+    assert train.eval_entries(0, 16, 10**6, 30.0) == 0
+    assert train.eval_entries(99, 16, 2048, 30.0) == 16

@@ -51,6 +51,7 @@ import numpy as np
 
 import terrains
 from bert_gym import model as bert_model
+from bert_gym.env import DEFAULT_CONTROL_FREQUENCY
 from policies.learning.residual import DEFAULT_RESIDUAL_SCALE
 from policies.saved import ALGOS, save_model
 from policies.usage import EXIT_USAGE
@@ -231,6 +232,20 @@ def _callbacks(
 
 
 # --- evaluation -------------------------------------------------------------------------------
+EVAL_FRACTION = 0.25  # the final evaluation simulates at most this fraction of the training
+
+
+def eval_entries(requested: int | None, available: int, timesteps: int, time_limit: float) -> int:
+    """How many suite entries the final evaluation runs: ``requested`` (clamped to the suite),
+    or by default as many as keep its simulated time (expert and policy, ``time_limit`` s each
+    per entry) within :data:`EVAL_FRACTION` of the training's (``timesteps`` at 50 Hz), at
+    least one."""
+    if requested is not None:
+        return min(max(0, requested), available)
+    budget = EVAL_FRACTION * timesteps / DEFAULT_CONTROL_FREQUENCY
+    return min(available, max(1, int(budget // (2.0 * time_limit))))
+
+
 def evaluate_on_suite(
     policy: Any,
     env_id: str,
@@ -346,7 +361,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--eval-entries",
         type=int,
         default=None,
-        help="evaluate on the first N suite entries only (default all; 0 skips)",
+        help="evaluate on the first N suite entries (0 skips; default: as many as keep the "
+        f"evaluation's simulated time within {EVAL_FRACTION:g} of the training's, at least 1)",
     )
     parser.add_argument(
         "--hp", default="{}", help="JSON overrides of the defaults, e.g. '{\"n_steps\": 64}'"
@@ -443,7 +459,7 @@ def run(args: argparse.Namespace) -> int:
     (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
     print(f"trained {model.num_timesteps} steps in {wall:.0f} s; saved {path}")
 
-    n_eval = len(entries) if args.eval_entries is None else max(0, args.eval_entries)
+    n_eval = eval_entries(args.eval_entries, len(entries), args.timesteps, args.time_limit)
     if n_eval == 0:
         return 0
     held_out = entries[:n_eval]
