@@ -61,6 +61,10 @@ def test_dataset_loads_with_declared_size(root: Path) -> None:
         assert ep.observations.shape == (len(ep) + 1, 38)
         assert ep.actions.shape == (len(ep), 8)
         assert ep.infos["stability_margin"].shape == (len(ep) + 1,)
+        assert set(np.unique(ep.infos["support_feet"])) <= {0, 1, 2, 3, 4}
+        for key, values in ep.infos.items():  # a dataset never holds an infinity or a NaN
+            if np.asarray(values).dtype.kind == "f":
+                assert np.all(np.isfinite(values)), key
         assert ep.truncations[-1] and not ep.terminations.any()
     assert sorted(p.name for p in root.iterdir()) == ["bert"]  # no temporary leftovers
 

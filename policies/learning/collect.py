@@ -18,8 +18,10 @@ with the stored values and the stored actions reproduce the observations.
 
 **Data** per episode (Minari's layout: T actions, T+1 observations and infos): observations
 (38 floats, see ``BertCrawl-v0``), actions (rad), rewards, terminations, truncations and the
-numeric infos (``stability_margin`` m, ``contact``, ``contact_forces`` N, ``trunk_position``
-m, ``trunk_rpy`` rad, ``distance`` m, ``reward_<term>``, ...). The dataset metadata holds
+numeric infos (``stability_margin`` m, ``support_feet``, ``contact``, ``contact_forces`` N,
+``trunk_position`` m, ``trunk_rpy`` rad, ``distance`` m, ``reward_<term>``, ...), every value
+finite (with no foot down ``stability_margin`` is minus the distance from the CoG to the nearest
+foot: filter on ``support_feet`` rather than on infinities). The dataset metadata holds
 ``bert_gym``: the env id, entry point and kwargs, the suite, the seeds and each episode's
 terrain spec.
 
