@@ -132,3 +132,27 @@ def test_friction_coefficient_is_0_3(physics_name: str) -> None:
     speed, ratio = push(0.45, 0.3)
     assert speed > 0.05
     assert ratio == pytest.approx(robot.FRICTION, rel=0.02)
+
+
+@pytest.mark.parametrize("kind", sorted(terrain_boxes.PIECEWISE_FLAT_KINDS))
+def test_every_level_terrain_kind_stands_on_one_contact_per_foot(kind: str) -> None:
+    """At reset on every piecewise-flat kind (boxes): one contact per foot, each at the thesis'
+    static depth (load / 1e6 N/m within 30 %). Slopes and noise stay on the heightfield, where a
+    foot standing at grid nodes has 6 (docs/model.md)."""
+    import gymnasium as gym
+
+    import bert_gym  # noqa: F401
+
+    env = gym.make("BertCrawl-v0", terrain=kind, reset_noise_scale=0.0)
+    u = env.unwrapped
+    env.reset(seed=0)
+    hold = u.data.ctrl[u._actuator_ids].copy()
+    for _ in range(50):
+        env.step(hold)
+    m, d = u.model, u.data
+    f6 = np.zeros(6)
+    for leg, idx in foot_contacts(m, d).items():
+        assert len(idx) == 1, (kind, leg)
+        mujoco.mj_contactForce(m, d, idx[0], f6)
+        assert -d.contact.dist[idx[0]] == pytest.approx(f6[0] / robot.CONTACT_STIFFNESS, rel=0.3)
+    env.close()
