@@ -38,9 +38,6 @@ Actuation = Literal["sea", "ideal"]
 ACTUATIONS: tuple[str, ...] = ("sea", "ideal")
 ASSETS_DIR = Path(__file__).parent / "assets"
 
-_ROTOR_MASS = 1e-4  # kg, token mass of a rotor body (MuJoCo needs one); taken off the trunk
-_TRUNK_INERTIA_MASS = robot.M_TRUNK  # kg, for the box inertia formula
-
 
 @dataclass(frozen=True)
 class HeightfieldGrid:
@@ -240,13 +237,13 @@ def _robot_xml(
     sea = actuation == "sea"
     pose = standing_pose()
     sx, sy, sz = robot.TRUNK_SIZE
-    m_trunk = robot.M_TRUNK - (8 * _ROTOR_MASS if sea else 0.0)
+    m_trunk = robot.M_TRUNK - (8 * robot.SERVO_ROTOR_MASS if sea else 0.0)
     inertia = [
         m_trunk / 12.0 * (sy**2 + sz**2),
         m_trunk / 12.0 * (sx**2 + sz**2),
         m_trunk / 12.0 * (sx**2 + sy**2),
     ]
-    r_leg = 0.007  # m, capsule radius of thigh and shank (visual and collision)
+    r_leg = robot.LEG_RADIUS  # m, thigh and shank capsules (visual and collision)
     l1, l2 = robot.L_THIGH, robot.L_SHANK
 
     def seg_inertia(m: float, length: float) -> str:
@@ -267,7 +264,7 @@ def _robot_xml(
                 rotors += (
                     f'      <body name="rotor{s}_{leg}" pos="{shoulder}">\n'
                     f'        <joint name="motor{s}_{leg}" class="rotor"/>\n'
-                    f'        <inertial pos="0 0 0" mass="{_ROTOR_MASS}" diaginertia="1e-8 1e-8 1e-8"/>\n'
+                    f'        <inertial pos="0 0 0" mass="{robot.SERVO_ROTOR_MASS}" diaginertia="1e-8 1e-8 1e-8"/>\n'
                     f"      </body>\n"
                 )
         legs.append(

@@ -38,6 +38,7 @@ L_HH: Final[float] = 0.18  # m, hip-to-hip (= shoulder-to-shoulder) distance alo
 L_THIGH: Final[float] = 0.08  # m, l1, shoulder to knee (thesis §1.3)
 L_SHANK: Final[float] = 0.08  # m, l2, knee to foot centre (thesis §1.3)
 FOOT_RADIUS: Final[float] = 0.010  # m, spherical foot (choice: the thesis feet are points)
+LEG_RADIUS: Final[float] = 0.007  # m, capsule radius of thigh and shank (choice)
 
 # Shoulder/hip positions in the body frame, thesis Tab. 2.1 (rows in leg order), m.
 SHOULDER_POSITIONS: Final[np.ndarray] = np.array(
@@ -87,6 +88,8 @@ SERVO_NO_LOAD_SPEED: Final[float] = math.radians(60.0) / 0.11  # rad/s, 0.11 s/6
 SERVO_DAMPING: Final[float] = SERVO_STALL_TORQUE / SERVO_NO_LOAD_SPEED  # Nm s/rad, 0.360
 SERVO_KP: Final[float] = 40.0  # Nm/rad, servo position gain (choice: not published)
 SERVO_ROTOR_INERTIA: Final[float] = 2e-4  # kg m^2, reflected rotor inertia (choice)
+# Token mass of each rotor body, which MuJoCo needs; the model takes it off the trunk (choice).
+SERVO_ROTOR_MASS: Final[float] = 1e-4  # kg
 
 # --- contact, thesis ch. 5 ----------------------------------------------------------------------
 # The thesis' ground: a unilateral spring-damper per foot plus Coulomb friction. How MuJoCo's
