@@ -392,41 +392,10 @@ def task_coordinates(q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
     return out
 
 
-# --- stability margin (thesis Def. 4.3, eq. 4.4, Alg. 2) -----------------------------------
-def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+# --- stability margin (thesis Def. 4.3; eq. 4.4 and Alg. 2 live in the planner) -------------
+def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z component of the cross product of planar vectors ``a``, ``b`` (..., 2)."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def line_distance(point: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> float:
-    """Distance from ``point`` to the line through ``q1`` and ``q2`` (eq. 4.4 without sign)."""
-    e = np.asarray(q2, float)[:2] - np.asarray(q1, float)[:2]
-    cross = _cross2(e, np.asarray(point, float)[:2] - np.asarray(q1, float)[:2])
-    return float(abs(cross) / np.linalg.norm(e))
-
-
-def same_side(c1: np.ndarray, c2: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
-    """Alg. 2 ``SameSide``: true if ``c1`` and ``c2`` lie on the same side of line ``ab``."""
-    e = np.asarray(b, float)[:2] - np.asarray(a, float)[:2]
-    cp1 = _cross2(e, np.asarray(c1, float)[:2] - np.asarray(a, float)[:2])
-    cp2 = _cross2(e, np.asarray(c2, float)[:2] - np.asarray(a, float)[:2])
-    return bool(cp1 * cp2 >= 0.0)
-
-
-def triangle_margin(
-    point: np.ndarray, edge: tuple[np.ndarray, np.ndarray], third: np.ndarray
-) -> float:
-    """Eq. 4.4 with Alg. 2: signed distance of ``point`` to the triangle edge ``edge``.
-
-    ``edge`` is the pair of feet of Tab. 4.3 for the leg about to be lifted, ``third`` the
-    remaining stance foot. The sign is +1 inside the triangle, -1 outside (Alg. 2).
-    """
-    q1, q2 = edge
-    inside = (
-        same_side(point, q1, q2, third)
-        and same_side(point, q2, q1, third)
-        and same_side(point, third, q1, q2)
-    )
-    return (1.0 if inside else -1.0) * line_distance(point, q1, q2)
 
 
 def _convex_hull(points: np.ndarray) -> np.ndarray:
@@ -440,7 +409,7 @@ def _convex_hull(points: np.ndarray) -> np.ndarray:
         for p in seq:
             while (
                 len(out) >= 2
-                and _cross2(np.subtract(out[-1], out[-2]), np.subtract(p, out[-2])) <= 0
+                and cross2(np.subtract(out[-1], out[-2]), np.subtract(p, out[-2])) <= 0
             ):
                 out.pop()
             out.append(p)
@@ -473,7 +442,7 @@ def stability_margin(cog_xy: np.ndarray, support_xy: np.ndarray) -> float:
     if len(hull) == 2:
         return -_segment_distance(p, hull[0], hull[1])
     edges = np.roll(hull, -1, axis=0) - hull
-    signed = _cross2(edges, p - hull) / np.linalg.norm(edges, axis=1)  # > 0 left of ccw edge
+    signed = cross2(edges, p - hull) / np.linalg.norm(edges, axis=1)  # > 0 left of ccw edge
     if np.all(signed >= 0.0):
         return float(signed.min())
     n = len(hull)

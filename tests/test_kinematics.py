@@ -7,6 +7,7 @@ import pytest
 
 from bert_gym import kinematics as kin
 from bert_gym import robot
+from policies.crawl import planner
 
 RNG_SEED = 20170101
 
@@ -140,7 +141,7 @@ def test_triangle_margin_eq_4_4_and_alg_2_agree_with_def_4_3_on_the_critical_edg
     # and eq. 4.4 (which only looks at the Tab. 4.3 edge) over-estimates Def. 4.3
     for x in np.linspace(-0.1, 0.09, 11):
         p = np.array([x, 0.0])
-        margin = kin.triangle_margin(p, (rl, fr), fl)
+        margin = planner.triangle_margin(p, (rl, fr), fl)
         assert margin == pytest.approx(kin.stability_margin(p, np.stack([fr, fl, rl])), abs=1e-12)
 
 

@@ -149,12 +149,12 @@ def test_margin_term_penalises_lift_offs_below_the_threshold() -> None:
         env = gym.make(
             "BertCrawlResidual-v0", terrain="flat", time_limit=30.0, margin_threshold=threshold
         )
-        obs, info = env.reset(seed=0)
+        _, info = env.reset(seed=0)
         contact = np.asarray(info["contact"], dtype=bool)
         terms, shortfalls = [], []
         done = False
         while not done:
-            obs, _, term, trunc, info = env.step(np.zeros(8, dtype=np.float32))
+            _, _, term, trunc, info = env.step(np.zeros(8, dtype=np.float32))
             now = np.asarray(info["contact"], dtype=bool)
             if now.sum() == 3 and (contact & ~now).sum() == 1:
                 shortfalls.append(threshold - info["stability_margin"])

@@ -31,12 +31,44 @@ def next_leg(current: int) -> int:
     return GAIT_SEQUENCE[(GAIT_SEQUENCE.index(current) + 1) % len(GAIT_SEQUENCE)]
 
 
+def line_distance(point: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> float:
+    """Distance from ``point`` to the line through ``q1`` and ``q2`` (eq. 4.4 without sign)."""
+    e = np.asarray(q2, float)[:2] - np.asarray(q1, float)[:2]
+    cross = kin.cross2(e, np.asarray(point, float)[:2] - np.asarray(q1, float)[:2])
+    return float(abs(cross) / np.linalg.norm(e))
+
+
+def same_side(c1: np.ndarray, c2: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """Alg. 2 ``SameSide``: true if ``c1`` and ``c2`` lie on the same side of line ``ab``."""
+    e = np.asarray(b, float)[:2] - np.asarray(a, float)[:2]
+    cp1 = kin.cross2(e, np.asarray(c1, float)[:2] - np.asarray(a, float)[:2])
+    cp2 = kin.cross2(e, np.asarray(c2, float)[:2] - np.asarray(a, float)[:2])
+    return bool(cp1 * cp2 >= 0.0)
+
+
+def triangle_margin(
+    point: np.ndarray, edge: tuple[np.ndarray, np.ndarray], third: np.ndarray
+) -> float:
+    """Eq. 4.4 with Alg. 2: signed distance of ``point`` to the triangle edge ``edge``.
+
+    ``edge`` is the pair of feet of Tab. 4.3 for the leg about to be lifted, ``third`` the
+    remaining stance foot. The sign is +1 inside the triangle, -1 outside (Alg. 2).
+    """
+    q1, q2 = edge
+    inside = (
+        same_side(point, q1, q2, third)
+        and same_side(point, q2, q1, third)
+        and same_side(point, third, q1, q2)
+    )
+    return (1.0 if inside else -1.0) * line_distance(point, q1, q2)
+
+
 def support_margin(cog_xy: np.ndarray, soles_xy: np.ndarray, lifted: int) -> float:
     """Eq. 4.4 with Alg. 2: margin of ``cog_xy`` in the triangle left when ``lifted`` is up,
     measured to the edge of Tab. 4.3; soles in leg order (4, 2), m."""
     a, b = CRITICAL_EDGE[lifted]
     third = next(i for i in range(robot.N_LEGS) if i not in (lifted, a, b))
-    return kin.triangle_margin(cog_xy, (soles_xy[a], soles_xy[b]), soles_xy[third])
+    return triangle_margin(cog_xy, (soles_xy[a], soles_xy[b]), soles_xy[third])
 
 
 def cog_of(
