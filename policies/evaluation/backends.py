@@ -121,6 +121,7 @@ def _probe(address: str) -> None:
     retries an unreachable address for minutes, printing warnings."""
     hostport = address.removeprefix("ray://")
     host, _, port = hostport.rpartition(":")
+    host = host.removeprefix("[").removesuffix("]")  # [::1]:6379
     if not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise UsageError(
             f"--ray {address!r}: expected 'local', 'auto' or a cluster address HOST:PORT "
