@@ -414,8 +414,10 @@ class CrawlController:
         (re-estimated) map, its swing to land ``extra`` m beyond the pattern of Fig. 4.22.
         Tried in order until Alg. 3's band is open: the margin from the SM threshold down to
         ``sm_min`` in ``margin_step`` steps, at each the trunk pitched with the feet's plane
-        (``pitch_gain``) and, failing that, level; then all of it with the step shortened to
-        ``retry_scales[0]``. False: no plan (error code 1 unless a foot can be re-placed)."""
+        (``pitch_gain``) and, failing that, level, at each the landing point kept reachable
+        ``search_reserve`` below the landing depth (Fig. 4.21's search) and, failing that, at
+        the landing depth; then all of it with the step shortened to ``retry_scales[0]``.
+        False: no plan (error code 1 unless a foot can be re-placed)."""
         p = self.params
         leg = self._selected
         plane = planner.foot_plane_pitch(self._feet)
