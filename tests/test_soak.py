@@ -1,8 +1,9 @@
 """Soak: random actions over every terrain kind at full difficulty never raise, never warn,
 and never give a non-finite observation, reward or ``info`` value (issue 14 F4).
 
-At CI size a few thousand steps in all (run alone: about 10 s of stepping on a free core);
-``--run-slow`` adds a 10**6-step soak over all kinds (about an hour)."""
+At CI size 3,600 steps in all (26 s for this file, measured on two shared cores at load 6-7);
+``--run-slow`` adds a 10**6-step soak over all kinds (hours at that load; figures in
+docs/reliability.md)."""
 
 from __future__ import annotations
 
