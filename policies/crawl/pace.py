@@ -1,0 +1,270 @@
+"""The speed command sets the pace (issue 10): commanded speed -> gait settings, and the SEA
+model's natural frequencies that bound how short a transition may be.
+
+Pure functions on numbers only (no simulator). :func:`pace` maps ``command_velocity`` (m/s) to
+a :class:`Pace`: the :class:`policies.crawl.params.GaitParams` overrides of one measured pace
+table (:data:`PACES`, from ``benchmarks/gait_speed.py``, flat ground, ``docs/gait-speed.md``)
+interpolated so that the planned speed equals the command, 0 (or less) standing still, and the
+command clamped to the fastest pace that holds the margin.
+
+Natural frequencies (:func:`trunk_modes`, :func:`leg_modes`): a linearisation of the model of
+``bert_gym/robot.py`` (thesis §1.3, eq. 3.9). Each joint has a spring ``k`` in series with the
+servo's position loop ``kp`` (``k_s = k kp / (k + kp)``). With the feet pinned, a small trunk
+motion ``g = (x, z, pitch)`` moves shoulder i by ``A_i g`` in its leg plane, and the leg
+resists with the Cartesian stiffness ``K_i = J_i^-T k_s J_i^-1`` (``J_i`` the leg Jacobian of
+Tab. 2.2, eq. 4.5's transpose) plus the geometric stiffness of the preload ``M g / 4`` per foot
+(``-dJ^-T/dq tau``: the bent leg under load is softer; computed by differences of eq. 4.5, see
+:func:`trunk_modes`). The trunk's stiffness is ``K = sum A_i^T K_i A_i`` and its modes solve
+``det(K - w^2 M) = 0`` with ``M = diag(m, m, I_pitch)`` (the legs' masses lumped at the
+shoulders); roll rocks about the ground line. The contact spring (1e6 N/m) is far stiffer and
+left out. ``benchmarks/trunk_modes.py`` measures the modes in the simulator (within 5 %:
+``docs/gait-speed.md``).
+
+A quintic transition of amplitude ``D`` and duration ``T`` (§3.4) leaves a mode of angular
+frequency ``w`` ringing with amplitude :func:`quintic_residual` ``<= 120 D / (w T)^3`` (the jump
+of the quintic's jerk, ``60 D / T^3``, at both ends; exact value by the Duhamel integral). The
+shortest transition that keeps the residual below a tolerance is :func:`min_transition_time`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Final
+
+import numpy as np
+
+from bert_gym import kinematics as kin
+from bert_gym import robot
+
+# --- natural frequencies -----------------------------------------------------------------------
+
+
+def series_stiffness(k: float = robot.SPRING_STIFFNESS, kp: float | None = robot.SERVO_KP) -> float:
+    """Joint stiffness of the spring ``k`` in series with the servo gain ``kp`` (Nm/rad)."""
+    return k if kp is None else k * kp / (k + kp)
+
+
+def nominal_leg(height: float) -> tuple[float, float]:
+    """``(q1, q2)`` (rad) of a front leg, knee inside, with its foot centre ``height`` m below
+    the shoulder (leg IK, eqs. 2.9-2.15). Rear legs mirror it (same stiffness)."""
+    q = kin.leg_ik(0.0, -height, robot.KNEE_INSIDE_SIGN[0])
+    return float(q[0]), float(q[1])
+
+
+def _leg_plane_forces(g: np.ndarray, height: float, theta: np.ndarray, ratio: float) -> np.ndarray:
+    """Net ground wrench ``[F_x, F_z, M_pitch]`` (N, N, Nm about B, world) on the trunk of pose
+    ``g = (x, z, pitch)`` (m, m, rad; 0 = nominal) with the feet pinned under the nominal
+    shoulders ``height`` m below them and the motors at ``theta`` (8, rad). The motors give way
+    by ``1 - ratio`` of each joint's motion (the servo in series with the spring)."""
+    x, z, pitch = g
+    c, s = math.cos(pitch), math.sin(pitch)
+    rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # R_y(pitch)
+    body = np.array([x, 0.0, z])
+    feet = robot.SHOULDER_POSITIONS + np.array([0.0, 0.0, -height])  # world, pinned
+    rel_body = (feet - body) @ rot  # rows: R^T (p - B)
+    q = kin.feet_ik(rel_body)
+    q0 = kin.feet_ik(robot.SHOULDER_POSITIONS + np.array([0.0, 0.0, -height]))
+    forces = kin.ground_forces(theta + (1.0 - ratio) * (q - q0), q, 0.0, pitch)  # heading frame
+    total = forces.sum(axis=0)
+    arms = feet - body
+    moment_y = float(np.sum(arms[:, 2] * forces[:, 0] - arms[:, 0] * forces[:, 2]))
+    return np.array([total[0], total[2], moment_y])
+
+
+def trunk_modes(
+    body_height: float = 0.14,
+    k: float = robot.SPRING_STIFFNESS,
+    kp: float | None = robot.SERVO_KP,
+) -> dict[str, float]:
+    """Natural frequencies (Hz) of the trunk on its four leg springs, feet under the shoulders.
+
+    ``body_height`` (m): shoulders above the soles (``GaitParams.body_height``). Returns
+    ``{"surge", "heave", "pitch", "roll"}``. Surge, heave and pitch: the planar model of the
+    module docstring, its stiffness by central differences of the legs' ground forces (eq. 4.5,
+    so the load's geometric stiffness is in it: it halves the surge stiffness) with the trunk's
+    CoG at B. Roll: the legs are planar (stiff sideways), so the trunk rocks about the ground
+    line on the vertical leg stiffness ``k_z`` (from the heave row):
+    ``K = 4 k_z (L_HH/2)^2 - m g h`` against ``I_roll + m h^2`` (``h``: B above the soles).
+    """
+    if k != robot.SPRING_STIFFNESS:
+        raise ValueError("the model reads k from bert_gym.robot (eq. 4.5)")
+    height = body_height - robot.FOOT_RADIUS  # shoulder to foot centre
+    ratio = series_stiffness(k, kp) / k
+    feet_rel = robot.SHOULDER_POSITIONS + np.array([0.0, 0.0, -height])
+    q0 = kin.feet_ik(feet_rel)
+    weight = np.zeros((robot.N_LEGS, 2))
+    weight[:, 1] = robot.M_TOTAL * robot.GRAVITY / robot.N_LEGS  # f_z on every foot
+    tau = kin.torques_from_foot_forces(q0, weight) + kin.leg_gravity_torques(q0)
+    theta0 = q0 + tau / k
+    steps = np.array([1e-5, 1e-5, 1e-4])
+    stiffness = np.zeros((3, 3))
+    for j in range(3):
+        d = np.zeros(3)
+        d[j] = steps[j]
+        plus = _leg_plane_forces(d, height, theta0, ratio)
+        minus = _leg_plane_forces(-d, height, theta0, ratio)
+        stiffness[:, j] = -(plus - minus) / (2 * steps[j])
+    m_leg = robot.M_THIGH + robot.M_SHANK
+    lx, ly, lz = robot.TRUNK_SIZE
+    mass = robot.M_TOTAL
+    i_pitch = robot.M_TRUNK * (lx**2 + lz**2) / 12 + 4 * m_leg * (robot.L_HS / 2) ** 2
+    i_roll = robot.M_TRUNK * (ly**2 + lz**2) / 12 + 4 * m_leg * (robot.L_HH / 2) ** 2
+    w2 = np.linalg.eigvals(np.linalg.solve(np.diag([mass, mass, i_pitch]), stiffness)).real
+    hz = np.sqrt(np.maximum(w2, 0.0)) / (2 * math.pi)
+    # name the modes by the axis that dominates each eigenvector's kinetic energy
+    _, vectors = np.linalg.eig(np.linalg.solve(np.diag([mass, mass, i_pitch]), stiffness))
+    energy = np.abs(vectors.real) ** 2 * np.array([mass, mass, i_pitch])[:, None]
+    names = ("surge", "heave", "pitch")
+    out = {names[int(np.argmax(energy[:, i]))]: float(hz[i]) for i in range(3)}
+    k_z = stiffness[1, 1] / robot.N_LEGS
+    h = height + robot.FOOT_RADIUS
+    k_roll = robot.N_LEGS * k_z * (robot.L_HH / 2) ** 2 - mass * robot.GRAVITY * h
+    out["roll"] = math.sqrt(max(k_roll, 0.0) / (i_roll + mass * h**2)) / (2 * math.pi)
+    return {name: out.get(name, float("nan")) for name in ("surge", "heave", "pitch", "roll")}
+
+
+def leg_modes(
+    body_height: float = 0.14,
+    k: float = robot.SPRING_STIFFNESS,
+    kp: float | None = robot.SERVO_KP,
+) -> dict[str, float]:
+    """Natural frequencies (Hz) of a swing leg on its two springs, trunk and servos held.
+
+    Thigh and shank are uniform rods (masses of §1.3, the foot's mass in the shank) with the
+    output shafts' armature; the coordinates are ``(q1, q2)`` of the belt coupling, each on its
+    own spring (``K = k_s I``). Returns ``{"leg_slow", "leg_fast"}``.
+    """
+    q1, q2 = nominal_leg(body_height - robot.FOOT_RADIUS)
+    l1, l2, m1, m2 = robot.L_THIGH, robot.L_SHANK, robot.M_THIGH, robot.M_SHANK
+    arm = robot.JOINT_ARMATURE
+    m11 = m1 * l1**2 / 3 + m2 * l1**2 + arm
+    m22 = m2 * l2**2 / 3 + arm
+    m12 = m2 * l1 * l2 / 2 * math.cos(q1 - q2)
+    inertia = np.array([[m11, m12], [m12, m22]])
+    w2 = np.linalg.eigvals(np.linalg.solve(inertia, series_stiffness(k, kp) * np.eye(2))).real
+    hz = np.sort(np.sqrt(w2)) / (2 * math.pi)
+    return {"leg_slow": float(hz[0]), "leg_fast": float(hz[1])}
+
+
+def quintic_residual(duration: float, frequency: float, amplitude: float = 1.0) -> float:
+    """Amplitude (units of ``amplitude``) an undamped mode of ``frequency`` Hz rings with after
+    a quintic transition (§3.4, rest to rest) of ``amplitude`` in ``duration`` s.
+
+    Duhamel: for ``e'' + w^2 e = -u''``, the free oscillation after the transition has amplitude
+    ``|int_0^T u''(t) exp(i w t) dt| / w``.
+    """
+    w = 2 * math.pi * frequency
+    tau = np.linspace(0.0, 1.0, 4001)
+    acc = amplitude / duration**2 * (60 * tau - 180 * tau**2 + 120 * tau**3)
+    phase = np.exp(1j * w * duration * tau)
+    integral = np.trapezoid(acc * phase, dx=duration / (len(tau) - 1))
+    return float(abs(integral) / w)
+
+
+def min_transition_time(amplitude: float, frequency: float, tolerance: float) -> float:
+    """Shortest quintic duration (s) whose residual ringing, bounded by its envelope
+    ``120 amplitude / (w T)^3``, stays within ``tolerance`` (same unit as ``amplitude``)."""
+    if amplitude <= 0 or tolerance <= 0 or frequency <= 0:
+        raise ValueError("amplitude, tolerance and frequency must be > 0")
+    return (120.0 * amplitude / tolerance) ** (1.0 / 3.0) / (2 * math.pi * frequency)
+
+
+# --- the pace table ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Pace:
+    """The gait a speed command asks for.
+
+    ``command`` the speed asked for and ``planned`` the one this pace is expected to walk (m/s,
+    flat ground; ``planned < command`` when clamped); ``walking`` False means stand still in a
+    four-foot stance; ``overrides`` are :class:`GaitParams` overrides for ``CrawlPolicy``.
+    """
+
+    command: float
+    planned: float
+    walking: bool
+    clamped: bool
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+# Measured anchors (benchmarks/gait_speed.py, flat, seed 0, steady speed over whole gait cycles
+# in t = 20-60 s, min true SM at every lift-off; docs/gait-speed.md): (m/s, overrides), sorted
+# by speed, each parameter monotone along the list. Move CoG, bound by the surge mode (1.8 Hz),
+# is shortened last and least; Unload (ends at lift-off) is kept at 0.6 s; the stride grows
+# within what Alg. 3 plans (the workspace allows S = 8 cm at a 3.5 cm pattern margin).
+_FAST = {"stance_time": 0.1, "load_time": 0.3, "step_time": 0.4}
+PACES: Final[tuple[tuple[float, dict[str, Any]], ...]] = (
+    (0.00393, {}),  # thesis defaults: min SM 3.01 cm
+    (0.00554, _FAST | {"step_length": 0.06}),  # min SM 2.99 cm
+    (0.00701, _FAST | {"step_length": 0.07}),  # min SM 2.98 cm
+    (0.00763, _FAST | {"step_length": 0.08}),  # min SM 2.95 cm
+    (0.00856, _FAST | {"step_length": 0.08, "cog_speed": 0.12}),  # min SM 2.95 cm
+)
+# The settings the speed-margin picture marks (the anchors of the mapping).
+CANDIDATES: Final[tuple[dict[str, Any], ...]] = tuple(o for _, o in PACES)
+MAX_SPEED: Final[float] = PACES[-1][0]  # m/s, the fastest pace that holds SM >= 2.9 cm
+DEADBAND: Final[float] = 1e-4  # m/s, commands at or below this stand still
+_DEFAULTS: Final[dict[str, Any]] = {
+    "stance_time": 0.2,
+    "step_length": 0.05,
+    "cog_speed": 0.1,
+    "min_move_time": 0.8,
+    "unload_time": 0.6,
+    "load_time": 0.6,
+    "step_time": 0.8,
+}  # GaitParams' defaults of the parameters the pace sets (a test holds them equal)
+_SLOW_PERIOD: Final[float] = 3.30  # s, the measured step period of the slowest anchor
+
+
+def _filled(overrides: dict[str, Any]) -> dict[str, float]:
+    return {name: float(overrides.get(name, value)) for name, value in _DEFAULTS.items()}
+
+
+def pace(command: float) -> Pace:
+    """The gait for ``command`` (m/s forward, the observation's ``command_velocity``).
+
+    * ``command <= DEADBAND``: stand (``walking`` False, ``planned`` 0; ``overrides`` are the
+      slowest pace's, so that a later command changes only what it must).
+    * up to the slowest anchor (3.9 mm/s): the thesis gait with a longer dwell in Stance
+      (``stance_time``), which adds a settled pause and keeps the margin; speed ``v0 P0 /
+      (P0 + dwell)`` with the measured step period ``P0``.
+    * between anchors of :data:`PACES`: every parameter interpolated linearly at the fraction
+      of the speed interval the command lies at (planned speed = command).
+    * above :data:`MAX_SPEED`: clamped to the fastest anchor (``clamped``; ``planned`` =
+      :data:`MAX_SPEED`).
+
+    The overrides hold only parameters that differ from the thesis defaults' values.
+    """
+    v = float(command)
+    if not math.isfinite(v):
+        raise ValueError(f"command must be finite, got {command!r}")
+    if v <= DEADBAND:
+        return Pace(v, 0.0, False, False, _trimmed(_filled(PACES[0][1])))
+    speeds = [s for s, _ in PACES]
+    if v >= MAX_SPEED:
+        return Pace(v, MAX_SPEED, True, v > MAX_SPEED, _trimmed(_filled(PACES[-1][1])))
+    if v <= speeds[0]:
+        values = _filled(PACES[0][1])
+        values["stance_time"] += _SLOW_PERIOD * (speeds[0] / v - 1.0)
+        return Pace(v, v, True, False, _trimmed(values))
+    i = int(np.searchsorted(speeds, v)) - 1
+    lam = (v - speeds[i]) / (speeds[i + 1] - speeds[i])
+    lo, hi = _filled(PACES[i][1]), _filled(PACES[i + 1][1])
+    values = {name: (1.0 - lam) * lo[name] + lam * hi[name] for name in _DEFAULTS}
+    return Pace(v, v, True, False, _trimmed(values))
+
+
+def _trimmed(values: dict[str, float]) -> dict[str, Any]:
+    """``values`` without the entries equal to the defaults, rounded to 1e-6 (s, m, m/s)."""
+    return {
+        name: round(value, 6)
+        for name, value in values.items()
+        if abs(value - _DEFAULTS[name]) > 1e-9
+    }
+
+
+def pace_overrides(command: float) -> dict[str, Any]:
+    """``pace(command).overrides``: keyword arguments for ``CrawlPolicy(**overrides)``."""
+    return pace(command).overrides
