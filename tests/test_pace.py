@@ -94,6 +94,24 @@ def test_surge_mode_measured_in_the_simulator() -> None:
     )
 
 
+def test_command_zero_stands_still() -> None:
+    """Issue 10: command 0 stands in a four-foot stance: no lift-off, under 5 mm of drift in
+    30 s (after Init, which poses the trunk, at 1.5 s)."""
+    import gymnasium as gym
+
+    from policies.crawl.policy import CrawlPolicy
+    from policies.harness import run_episode
+
+    assert not pace.pace(0.0).walking
+    env = gym.make("BertCrawl-v0", command_velocity=pace.pace(0.0).planned, time_limit=31.5)
+    traj = run_episode(env, CrawlPolicy(**pace.pace_overrides(0.0)), seed=0)
+    env.close()
+    assert not traj.liftoffs and not traj.terminated and traj.error == 0
+    after_init = traj.trunk_position[traj.time >= 1.5]
+    drift = np.linalg.norm(after_init[:, :2] - after_init[0, :2], axis=1).max()
+    assert drift < 0.005
+
+
 def _walk(command: float, t0: float, t1: float) -> dict:
     import gait_speed
 
