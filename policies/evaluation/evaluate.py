@@ -105,9 +105,8 @@ def evaluate(
     specs (:func:`policies.evaluation.courses.resolve_suite`). ``time_limit`` in s of simulated
     time. ``goal`` (m of trunk travel) overrides every course's own goal (its ``"goal"`` or
     :func:`~policies.evaluation.courses.crossing_goal`); None keeps them. ``workers`` 1 runs in
-    this process,
-    more use a process pool; ``ray_address`` (``"local"``, ``"auto"`` or a cluster address)
-    uses Ray instead. ``resume`` keeps the episodes already in ``out/episodes.jsonl``.
+    this process, more use a process pool; ``ray_address`` (``"local"``, ``"auto"`` or a cluster
+    address) uses Ray instead. ``resume`` keeps the episodes already in ``out/episodes.jsonl``.
     ``max_episodes`` stops after that many new episodes (the run stays incomplete, for
     ``resume``). ``runner`` runs one :class:`EpisodeTask` (default :func:`run_task`); it must be
     a picklable module-level function for the process and Ray backends.
