@@ -70,6 +70,14 @@ def serial(tasks: list[EpisodeTask], runner: Runner) -> Iterator[EpisodeResult]:
         yield runner(task)
 
 
+def _run_marked(runner: Runner, task: EpisodeTask) -> EpisodeResult:
+    """``runner(task)`` in a pool worker, after marking the task as started (whatever the
+    runner), so that a worker dying in it is attributed to it."""
+    if task.marker_dir is not None:
+        Path(task.marker_dir, task.key.replace(":", "_")).touch()
+    return runner(task)
+
+
 def processes(
     tasks: list[EpisodeTask], workers: int, out: Path, runner: Runner
 ) -> Iterator[EpisodeResult]:
@@ -91,7 +99,7 @@ def processes(
             initializer=_worker_init,
             initargs=(os.getpid(),),
         ) as pool:
-            futures = {pool.submit(runner, t): t for t in marked}
+            futures = {pool.submit(_run_marked, runner, t): t for t in marked}
             remaining = set(futures)
             while remaining:
                 done, remaining = wait(remaining, return_when=FIRST_COMPLETED)
@@ -103,6 +111,8 @@ def processes(
         started = {p.name for p in marker_dir.iterdir()}
         shutil.rmtree(marker_dir, ignore_errors=True)
         suspects = [t for t in broken if t.key.replace(":", "_") in started]
+        if broken and not suspects:  # died before any marked itself: isolate all, so it ends
+            suspects = broken
         pending = [dataclasses.replace(t, marker_dir=None) for t in broken if t not in suspects]
         for task in suspects:
             yield _run_isolated(dataclasses.replace(task, marker_dir=None), runner)
