@@ -22,7 +22,7 @@ or ``(..., 4, 2)``; foot positions are ``(..., 4, 3)`` in leg order Fr, Fl, Rl, 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 
@@ -32,6 +32,8 @@ _L1 = robot.L_THIGH
 _L2 = robot.L_SHANK
 _SHOULDERS = robot.SHOULDER_POSITIONS
 _KNEE_SIGN = np.asarray(robot.KNEE_INSIDE_SIGN, dtype=float)
+_SHOULDERS_XYZ: tuple[tuple[float, float, float], ...] = tuple(map(tuple, _SHOULDERS.tolist()))
+_Num = TypeVar("_Num", float, np.ndarray)  # a formula written once for floats and for arrays
 
 
 def _as_legs(q: np.ndarray) -> np.ndarray:
@@ -62,10 +64,15 @@ def rot_y(angle: float | np.ndarray) -> np.ndarray:
 def trunk_rotation(roll: float, pitch: float) -> np.ndarray:
     """Trunk attitude ``R_x(roll) R_y(pitch)`` of thesis Tab. 2.1 (heading frame <- body)."""
     if np.ndim(roll) == 0 and np.ndim(pitch) == 0:  # the controller's hot path: scalars
-        cr, sr = math.cos(roll), math.sin(roll)
-        cp, sp = math.cos(pitch), math.sin(pitch)
-        return np.array([[cp, 0.0, sp], [sr * sp, cr, -sr * cp], [-cr * sp, sr, cr * cp]])
+        return np.array(trunk_rotation_rows(roll, pitch))
     return rot_x(roll) @ rot_y(pitch)
+
+
+def trunk_rotation_rows(roll: float, pitch: float) -> tuple[tuple[float, float, float], ...]:
+    """:func:`trunk_rotation` of scalar angles (rad) as three rows of Python floats."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    return ((cp, 0.0, sp), (sr * sp, cr, -sr * cp), (-cr * sp, sr, cr * cp))
 
 
 def roll_pitch_from_gravity(gravity_body: np.ndarray) -> tuple[float, float]:
@@ -75,19 +82,28 @@ def roll_pitch_from_gravity(gravity_body: np.ndarray) -> tuple[float, float]:
     accelerometer reads at rest, normalised). With ``R = R_z(yaw) R_x(roll) R_y(pitch)`` it is
     ``[-sin(pitch) cos(roll), sin(roll), cos(pitch) cos(roll)]``, independent of yaw.
     """
-    g = np.asarray(gravity_body, dtype=float)
-    g = g / np.linalg.norm(g)
-    roll = float(np.arcsin(np.clip(g[1], -1.0, 1.0)))
-    pitch = float(np.arctan2(-g[0], g[2]))
+    if isinstance(gravity_body, list):  # the env's readings: floats already
+        gx, gy, gz = gravity_body
+    else:
+        gx, gy, gz = np.asarray(gravity_body, dtype=float).tolist()  # scalar math: ~1 us a call
+    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if norm == 0.0:  # no direction at all: undefined, as 0/0
+        return math.nan, math.nan
+    roll = math.asin(min(max(gy / norm, -1.0), 1.0))
+    pitch = math.atan2(-gx / norm, gz / norm)
     return roll, pitch
 
 
 # --- forward kinematics (thesis Tab. 2.1-2.2) ---------------------------------------------
 def leg_fk(q1: np.ndarray | float, q2: np.ndarray | float) -> np.ndarray:
     """Foot centre relative to its shoulder in B, ``(..., 2)`` as ``[x, z]`` in m (Tab. 2.2)."""
-    return np.stack(
-        [-_L1 * np.sin(q1) - _L2 * np.sin(q2), -_L1 * np.cos(q1) - _L2 * np.cos(q2)], axis=-1
-    )
+    return np.stack(_foot_xz(np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2)), axis=-1)
+
+
+def _foot_xz(s1: _Num, c1: _Num, s2: _Num, c2: _Num) -> tuple[_Num, _Num]:
+    """Tab. 2.2 from the sines and cosines of ``q1`` and ``q2``: the foot centre ``(x, z)``
+    relative to its shoulder in B, m. Floats or arrays alike (the one FK formula)."""
+    return -_L1 * s1 - _L2 * s2, -_L1 * c1 - _L2 * c2
 
 
 def knee_fk(q1: np.ndarray | float) -> np.ndarray:
@@ -310,21 +326,35 @@ def diagonal_intersection(feet_xy: np.ndarray) -> np.ndarray:
 
     Raises ``ValueError`` when the diagonals are parallel (degenerate quadrilateral).
     """
-    f = np.asarray(feet_xy, dtype=float)[:, :2]
-    u = f[2] - f[0]  # Fr -> Rl
-    v = f[3] - f[1]  # Fl -> Rr
-    det = u[0] * (-v[1]) - u[1] * (-v[0])
+    f = np.asarray(feet_xy, dtype=float)[:, :2].tolist()
+    return np.array(_diagonal_intersection(f))
+
+
+def _diagonal_intersection(f: list[list[float]]) -> tuple[float, float]:
+    """:func:`diagonal_intersection` of four ``[x, y]`` float pairs, as ``(x, y)`` (m)."""
+    (x0, y0, *_), (x1, y1, *_), (x2, y2, *_), (x3, y3, *_) = f
+    ux, uy = x2 - x0, y2 - y0  # Fr -> Rl
+    vx, vy = x3 - x1, y3 - y1  # Fl -> Rr
+    det = ux * (-vy) - uy * (-vx)
     if abs(det) < 1e-12:
         raise ValueError("support quadrilateral is degenerate: its diagonals are parallel")
-    rhs = f[1] - f[0]
-    s = (rhs[0] * (-v[1]) - rhs[1] * (-v[0])) / det
-    return f[0] + s * u
+    rx, ry = x1 - x0, y1 - y0
+    s = (rx * (-vy) - ry * (-vx)) / det
+    return x0 + s * ux, y0 + s * uy
 
 
 def side_lengths(feet_xy: np.ndarray) -> np.ndarray:
     """Side lengths ``[d1, d2, d3, d4]`` (m) of the feet quadrilateral Fr-Fl-Rl-Rr (eq. 2.1)."""
     f = np.asarray(feet_xy, dtype=float)[..., :2]
-    return np.linalg.norm(np.roll(f, -1, axis=-2) - f, axis=-1)
+    e = np.roll(f, -1, axis=-2) - f
+    return _length(e[..., 0], e[..., 1])
+
+
+def _length(dx: _Num, dy: _Num) -> _Num:
+    """Euclidean length of ``(dx, dy)``, m, floats or arrays (as ``np.linalg.norm``, bit for bit;
+    ``x ** 0.5`` is not sqrt for floats)."""
+    square = dx * dx + dy * dy
+    return math.sqrt(square) if isinstance(square, float) else np.sqrt(square)
 
 
 def _angle(u: np.ndarray, v: np.ndarray) -> float:
@@ -381,48 +411,76 @@ def task_coordinates(q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
     mean height of the four soles (the reference plane of §4.4.1 when all four feet touch level
     ground), ``d`` the side lengths of the feet quadrilateral (eq. 2.1). Units m and rad.
     """
-    feet = soles(feet_heading(q, roll, pitch))
-    w = diagonal_intersection(feet)
-    out = np.empty(8)
-    out[0] = -w[0]
-    out[1] = -feet[:, 2].mean()
-    out[2] = roll
-    out[3] = pitch
-    out[4:] = side_lengths(feet)
-    return out
+    q = np.asarray(q, dtype=float)
+    if q.shape != (robot.N_JOINTS,):
+        q = _as_legs(q)  # (4, 2) passes, any other shape raises
+    return np.array(task_coordinate_values(q.ravel().tolist(), float(roll), float(pitch)))
+
+
+def task_coordinate_values(q: list[float], roll: float, pitch: float) -> list[float]:
+    """:func:`task_coordinates` of eight joint angles (rad, thesis order) as Python floats, in
+    Python floats throughout: a few us, for the env's every step. The formulas are the
+    vectorised functions' own (_foot_xz of leg_fk, trunk_rotation_rows, soles' FOOT_RADIUS,
+    _diagonal_intersection, _length of side_lengths); tests/test_env_speed_paths.py holds the
+    result to those functions within 1e-12."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = trunk_rotation_rows(roll, pitch)
+    feet = []  # soles in the heading frame: feet_heading, then soles
+    for (sx, sy, sz), q1, q2 in zip(_SHOULDERS_XYZ, q[0::2], q[1::2], strict=True):
+        x, z = _foot_xz(math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2))
+        bx, by, bz = sx + x, sy, sz + z  # _planar_to_body
+        hx = r00 * bx + r01 * by + r02 * bz
+        hy = r10 * bx + r11 * by + r12 * bz
+        feet.append([hx, hy, r20 * bx + r21 * by + r22 * bz - robot.FOOT_RADIUS])
+    wx, _ = _diagonal_intersection(feet)
+    nxt = feet[1:] + feet[:1]
+    sides = [_length(b[0] - a[0], b[1] - a[1]) for a, b in zip(feet, nxt, strict=True)]
+    z_mean = (feet[0][2] + feet[1][2] + feet[2][2] + feet[3][2]) / 4.0
+    return [-wx, -z_mean, roll, pitch, *sides]
 
 
 # --- stability margin (thesis Def. 4.3; eq. 4.4 and Alg. 2 live in the planner) -------------
 def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """z component of the cross product of planar vectors ``a``, ``b`` (..., 2)."""
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return _cross(a[..., 0], a[..., 1], b[..., 0], b[..., 1])
 
 
-def _convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull of a few 2-D points (monotone chain)."""
-    pts = sorted({(float(x), float(y)) for x, y in np.asarray(points)[:, :2]})
+def _cross(ax: _Num, ay: _Num, bx: _Num, by: _Num) -> _Num:
+    """:func:`cross2` of ``(ax, ay)`` and ``(bx, by)``, floats or arrays."""
+    return ax * by - ay * bx
+
+
+_Point = tuple[float, float]
+
+
+def _convex_hull(points: list[list[float]]) -> list[_Point]:
+    """Counter-clockwise convex hull of a few 2-D points ``[x, y]`` (monotone chain)."""
+    pts = sorted({(float(x), float(y)) for x, y in points})
     if len(pts) <= 2:
-        return np.array(pts)
+        return pts
 
-    def half(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        out: list[tuple[float, float]] = []
+    def half(seq: list[_Point]) -> list[_Point]:
+        out: list[_Point] = []
         for p in seq:
-            while (
-                len(out) >= 2
-                and cross2(np.subtract(out[-1], out[-2]), np.subtract(p, out[-2])) <= 0
-            ):
+            while len(out) >= 2 and _turn(out[-2], out[-1], p) <= 0:
                 out.pop()
             out.append(p)
         return out
 
     lower, upper = half(pts), half(pts[::-1])
-    return np.array(lower[:-1] + upper[:-1])
+    return lower[:-1] + upper[:-1]
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    e = b - a
-    t = np.clip(((p - a) @ e) / max(e @ e, 1e-300), 0.0, 1.0)
-    return float(np.linalg.norm(p - (a + t * e)))
+def _turn(a: _Point, b: _Point, c: _Point) -> float:
+    """:func:`cross2` of ``b - a`` and ``c - a``: > 0 for a left turn at ``b``."""
+    return _cross(b[0] - a[0], b[1] - a[1], c[0] - a[0], c[1] - a[1])
+
+
+def _segment_distance(p: _Point, a: _Point, b: _Point) -> float:
+    """Distance (m) from ``p`` to the segment ``ab``, all float pairs."""
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    t = ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / max(ex * ex + ey * ey, 1e-300)
+    t = min(max(t, 0.0), 1.0)
+    return _length(p[0] - (a[0] + t * ex), p[1] - (a[1] + t * ey))
 
 
 def stability_margin(cog_xy: np.ndarray, support_xy: np.ndarray) -> float:
@@ -430,20 +488,29 @@ def stability_margin(cog_xy: np.ndarray, support_xy: np.ndarray) -> float:
     the boundary of the support polygon (the convex hull of ``support_xy``), positive inside.
 
     With fewer than three support points the polygon has no interior and the margin is minus
-    the distance to it (``-inf`` with no support at all).
+    the distance to it (``-inf`` with no support at all). Computed in Python floats
+    (:func:`support_margin`): a few points, and the env asks every step.
     """
-    p = np.asarray(cog_xy, dtype=float)[:2]
-    pts = np.asarray(support_xy, dtype=float).reshape(-1, np.shape(support_xy)[-1])[:, :2]
-    if len(pts) == 0:
-        return -np.inf
+    px, py = np.asarray(cog_xy, dtype=float)[:2].tolist()
+    support = np.asarray(support_xy, dtype=float)
+    return support_margin(px, py, support.reshape(-1, support.shape[-1])[:, :2].tolist())
+
+
+def support_margin(px: float, py: float, pts: list[list[float]]) -> float:
+    """:func:`stability_margin` (m) of the CoG projection ``(px, py)`` and the support points
+    ``[[x, y], ...]`` (m), all Python floats: the one implementation of Def. 4.3."""
+    if not pts:
+        return -math.inf
     hull = _convex_hull(pts)
     if len(hull) == 1:
-        return -float(np.linalg.norm(p - hull[0]))
+        return -_length(px - hull[0][0], py - hull[0][1])
     if len(hull) == 2:
-        return -_segment_distance(p, hull[0], hull[1])
-    edges = np.roll(hull, -1, axis=0) - hull
-    signed = cross2(edges, p - hull) / np.linalg.norm(edges, axis=1)  # > 0 left of ccw edge
-    if np.all(signed >= 0.0):
-        return float(signed.min())
-    n = len(hull)
-    return -min(_segment_distance(p, hull[i], hull[(i + 1) % n]) for i in range(n))
+        return -_segment_distance((px, py), hull[0], hull[1])
+    edges = list(zip(hull, hull[1:] + hull[:1], strict=True))
+    signed = [  # > 0 left of the ccw edge
+        _cross(bx - ax, by - ay, px - ax, py - ay) / _length(bx - ax, by - ay)
+        for (ax, ay), (bx, by) in edges
+    ]
+    if all(s >= 0.0 for s in signed):
+        return min(signed)
+    return -min(_segment_distance((px, py), a, b) for a, b in edges)
