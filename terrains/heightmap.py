@@ -16,7 +16,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Final
+from typing import Final, TypeVar
 
 import numpy as np
 
@@ -49,6 +49,8 @@ PAD_BLEND: Final[float] = 0.25  # m, smooth kinds fade in from the pad (and out)
 NOMINAL_TRUNK_HEIGHT: Final[float] = 0.13  # m, trunk above the floor (thesis Exp. 1 scale)
 
 COORD_TOL: Final[float] = 1e-9  # m, a node this close to an edge counts as lying on it
+
+_Num = TypeVar("_Num", float, np.ndarray)  # a formula written once for floats and for arrays
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,6 +142,8 @@ class HeightMap:
         on every node and on smooth terrain, and differ by at most a fraction of a cell's height
         change inside a cell.
         """
+        if isinstance(x, float | int) and isinstance(y, float | int):  # the env's per-step query
+            return self._height_at_point(float(x), float(y))
         xa, ya = np.broadcast_arrays(
             np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
         )
@@ -149,18 +153,46 @@ class HeightMap:
         v = _snap(np.clip((ya - self.y_min) / self.resolution, 0.0, self.ny - 1), self.resolution)
         i0 = np.minimum(np.floor(u).astype(np.intp), self.nx - 2)
         j0 = np.minimum(np.floor(v).astype(np.intp), self.ny - 2)
-        fu, fv = u - i0, v - j0
         h = self.heights
-        lower = h[j0, i0] * (1.0 - fu) + h[j0, i0 + 1] * fu
-        upper = h[j0 + 1, i0] * (1.0 - fu) + h[j0 + 1, i0 + 1] * fu
-        out = lower * (1.0 - fv) + upper * fv
+        out = _bilinear(h[j0, i0], h[j0, i0 + 1], h[j0 + 1, i0], h[j0 + 1, i0 + 1], u - i0, v - j0)
         return float(out) if out.ndim == 0 else out
+
+    def _height_at_point(self, x: float, y: float) -> float:
+        """:meth:`height_at` of one point (m) in Python floats: ~1 us instead of ~30."""
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError("height_at: x and y must be finite")
+        h = self.heights
+        ny, nx = h.shape
+        u = _snap_float(
+            min(max((x - self.x_min) / self.resolution, 0.0), nx - 1.0), self.resolution
+        )
+        v = _snap_float(
+            min(max((y - self.y_min) / self.resolution, 0.0), ny - 1.0), self.resolution
+        )
+        i0 = min(math.floor(u), nx - 2)
+        j0 = min(math.floor(v), ny - 2)
+        corners = h[j0 : j0 + 2, i0 : i0 + 2].tolist()
+        return _bilinear(*corners[0], *corners[1], u - i0, v - j0)
+
+
+def _bilinear(h00: _Num, h01: _Num, h10: _Num, h11: _Num, fu: _Num, fv: _Num) -> _Num:
+    """Bilinear interpolation between the heights of a cell's nodes (m), ``h[j, i]`` named
+    ``h<j><i>``, at the fractions ``fu`` along x and ``fv`` along y; floats or arrays."""
+    lower = h00 * (1.0 - fu) + h01 * fu
+    upper = h10 * (1.0 - fu) + h11 * fu
+    return lower * (1.0 - fv) + upper * fv
 
 
 def _snap(u: np.ndarray, resolution: float) -> np.ndarray:
     """Grid coordinates ``u`` (in cells) rounded to the node when within COORD_TOL of it."""
     nearest = np.round(u)
     return np.where(np.abs(u - nearest) * resolution <= COORD_TOL, nearest, u)
+
+
+def _snap_float(u: float, resolution: float) -> float:
+    """:func:`_snap` of one float (``round`` is half-to-even, as ``np.round``)."""
+    nearest = float(round(u))
+    return nearest if abs(u - nearest) * resolution <= COORD_TOL else u
 
 
 def grid_xs() -> np.ndarray:
