@@ -12,8 +12,9 @@ from gymnasium import error, spaces
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 import terrains
-from bert_gym import kinematics, model, observation, robot, terrain_boxes
+from bert_gym import model, observation, robot, terrain_boxes
 from bert_gym.arguments import check_constructor, check_options, check_seed
+from bert_gym.readings import Contacts, Readings
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
 DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
@@ -242,33 +243,15 @@ class BertCrawlEnv(MujocoEnv):
     def _lookup_ids(self) -> None:
         m = self.model
         legs = robot.LEG_NAMES
-
-        def sensor_adr(name: str) -> int:
-            return int(m.sensor(name).adr[0])
-
-        self._hip_adr = np.array([sensor_adr(f"hip_{leg}") for leg in legs])
-        self._knee_adr = np.array([sensor_adr(f"knee_{leg}") for leg in legs])
-        self._hipv_adr = np.array([sensor_adr(f"hip_vel_{leg}") for leg in legs])
-        self._kneev_adr = np.array([sensor_adr(f"knee_vel_{leg}") for leg in legs])
-        if self._actuation == "sea":
-            self._motor_adr = np.array(
-                [sensor_adr(f"motor{s}_{leg}") for leg in legs for s in (1, 2)]
-            )
-        else:
-            self._motor_adr = None
-        quat = m.sensor("imu_quat")
-        self._quat_slice = slice(int(quat.adr[0]), int(quat.adr[0]) + 4)
-        gyro = m.sensor("imu_gyro")
-        self._gyro_slice = slice(int(gyro.adr[0]), int(gyro.adr[0]) + 3)
-        self._trunk_body = m.body("trunk").id
-        self._trunk_geom = m.geom("trunk").id
         self._terrain_geom = m.geom("terrain").id
         self._hfield = m.hfield("terrain").id
         pool = model.PHYSICS[self._physics].terrain_boxes
         self._boxes = terrain_boxes.BoxTerrain(m, self._terrain_geom) if pool else None
-        self._foot_geoms = np.array([m.geom(f"foot_{leg}").id for leg in legs])
-        self._geom_to_foot = -np.ones(m.ngeom, dtype=int)
-        self._geom_to_foot[self._foot_geoms] = np.arange(robot.N_LEGS)
+        self._readings = Readings(
+            m, self._actuation, self.observation_space.low, self.observation_space.high
+        )
+        self._opt = m.opt  # live views: fetched once, a few us a step saved
+        self._warning_number = self.data.warning.number
         self._actuator_ids = np.array(
             [m.actuator(f"servo{s}_{leg}").id for leg in legs for s in (1, 2)]
         )
@@ -371,22 +354,24 @@ class BertCrawlEnv(MujocoEnv):
         a = a.astype(np.float64, copy=False)
         if a.shape != (robot.N_JOINTS,):
             raise ValueError(f"action must have shape (8,) (desired motor angles), got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not math.isfinite(a.sum()) and not np.isfinite(a).all():  # (a sum may overflow)
             raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
-        a = np.clip(a, self._action_low, self._action_high)
-        ctrl = self.data.ctrl.copy()
-        ctrl[self._actuator_ids] = a
-        self._step_mujoco_simulation(ctrl, self.frame_skip)
+        a = np.minimum(np.maximum(a, self._action_low), self._action_high)  # np.clip, cheaper
+        d = self.data
+        d.ctrl[self._actuator_ids] = a
+        mujoco.mj_step(self.model, d, nstep=self.frame_skip)
+        mujoco.mj_forward(self.model, d)  # as _step_mujoco_simulation: readings of this state
 
-        warnings = self._read_warnings()
-        new = warnings - self._warning_counts
-        self._warning_counts = warnings
-        diverged = bool(
-            any(new[w] > 0 for w in _DIVERGENCE_WARNINGS)
-            or not np.all(np.isfinite(self.data.qpos))
-            or not np.all(np.isfinite(self.data.qvel))
-        )
-        physics_warning = diverged or bool(new.any())
+        physics_warning = self._warning_number.tolist() != self._warning_counts.tolist()
+        diverged = False
+        if physics_warning:  # a new warning (or a reset elsewhere): which kind
+            new = self._warning_number - self._warning_counts
+            self._warning_counts = self._read_warnings()
+            diverged = any(new[w] > 0 for w in _DIVERGENCE_WARNINGS)
+        qpos = d.qpos.tolist()
+        if not (diverged or math.isfinite(sum(qpos) + sum(d.qvel.tolist()))):  # rare: each
+            diverged = not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+        physics_warning = physics_warning or diverged
         if diverged:
             obs = self._last_obs.copy()
             terms = dict.fromkeys(self._weights, 0.0)
@@ -394,21 +379,25 @@ class BertCrawlEnv(MujocoEnv):
             return obs, 0.0, True, False, info
 
         obs = self._get_obs()
-        x = float(self.data.qpos[self._root_qpos])
-        rpy = self._trunk_rpy()
-        ground = self._terrain_under_trunk()
-        clearance = self.data.qpos[self._root_qpos + 2] - ground - 0.5 * robot.TRUNK_SIZE[2]
+        x, y, z = qpos[self._root_qpos : self._root_qpos + 3]
+        roll, pitch, yaw = self._readings.trunk_rpy(d)
+        ground = self._heightmap.height_at(x, y)  # finite: the state is
+        clearance = z - ground - 0.5 * robot.TRUNK_SIZE[2]
+        contacts = self._readings.contacts(self.model, d)
         terminated = (
-            self._trunk_on_ground()
-            or max(abs(rpy[0]), abs(rpy[1])) > self._max_tilt
+            contacts.trunk
+            or max(abs(roll), abs(pitch)) > self._max_tilt
             or clearance < _MIN_TRUNK_CLEARANCE
         )
+        rpy = np.array([roll, pitch, yaw])
         terms = self._reward_terms(x, rpy, a, terminated)
         self._x_prev = x
         self._prev_action = a
         self._last_obs = obs
-        truncated = (not terminated) and self.data.time >= self._time_limit - 1e-9
-        info = self._get_info(terms, physics_warning=physics_warning, rpy=rpy, ground=ground)
+        truncated = (not terminated) and d.time >= self._time_limit - 1e-9
+        info = self._get_info(
+            terms, physics_warning, rpy=rpy, ground=ground, contacts=contacts, position=(x, y, z)
+        )
         if self.render_mode == "human":
             self.render()
         return obs.copy(), float(sum(terms.values())), bool(terminated), bool(truncated), info
@@ -422,82 +411,31 @@ class BertCrawlEnv(MujocoEnv):
 
     # --- readings ---------------------------------------------------------------------------
     def _read_warnings(self) -> np.ndarray:
-        return np.array(self.data.warning.number, dtype=np.int64)  # vectorised view, ~1 us
+        return np.array(self._warning_number, dtype=np.int64)  # vectorised view, ~1 us
 
     def _trunk_rpy(self) -> np.ndarray:
         """Roll, pitch (Tab. 2.1: R = R_z(yaw) R_x(roll) R_y(pitch)) and yaw of the trunk, rad."""
-        mat = self.data.xmat[self._trunk_body].reshape(3, 3)
-        roll, pitch = kinematics.roll_pitch_from_gravity(mat[2])
-        yaw = math.atan2(-mat[0, 1], mat[1, 1])
-        return np.array([roll, pitch, yaw])
-
-    def _joint_angles(self) -> np.ndarray:
-        s = self.data.sensordata
-        q = np.empty(robot.N_JOINTS)
-        q[0::2] = s[self._hip_adr]
-        q[1::2] = s[self._hip_adr] + s[self._knee_adr]
-        return q
+        return np.array(self._readings.trunk_rpy(self.data))
 
     def _get_obs(self) -> np.ndarray:
-        s = self.data.sensordata
-        q = self._joint_angles()
-        dq = np.empty(robot.N_JOINTS)
-        dq[0::2] = s[self._hipv_adr]
-        dq[1::2] = s[self._hipv_adr] + s[self._kneev_adr]
-        if self._motor_adr is not None:
-            theta = s[self._motor_adr]
-        else:
-            theta = self.data.ctrl[self._actuator_ids]
-        quat = s[self._quat_slice]
-        mat = np.empty(9)
-        mujoco.mju_quat2Mat(mat, quat)
-        roll, pitch = kinematics.roll_pitch_from_gravity(mat.reshape(3, 3)[2])
-        imu = np.array([roll, pitch, *s[self._gyro_slice]])
-        task = kinematics.task_coordinates(q, roll, pitch)
-        obs = np.concatenate([theta, q, dq, imu, task, [self._command]]).astype(np.float32)
-        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+        return self._readings.observation(self.data, self._command)  # bert_gym.readings
 
     def _terrain_under_trunk(self) -> float:
         """Terrain height under the trunk's centre, m (0 if the state is not finite)."""
         x, y = self.data.qpos[self._root_qpos : self._root_qpos + 2]
         if not (math.isfinite(x) and math.isfinite(y)):
             return 0.0
-        return float(self._heightmap.height_at(x, y))
-
-    def _trunk_on_ground(self) -> bool:
-        geoms = self.data.contact.geom[: self.data.ncon]
-        return bool(np.any((geoms == self._trunk_geom).any(axis=1)))
+        return float(self._heightmap.height_at(float(x), float(y)))
 
     def foot_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per foot: in contact (bool), total normal force (N), mean contact point (m, world)."""
-        d = self.data
-        in_contact = np.zeros(robot.N_LEGS, dtype=bool)
-        forces = np.zeros(robot.N_LEGS)
-        points = np.zeros((robot.N_LEGS, 3))
-        counts = np.zeros(robot.N_LEGS)
-        f6 = np.zeros(6)
-        for i in range(d.ncon):
-            g = d.contact.geom[i]
-            leg = max(self._geom_to_foot[g[0]], self._geom_to_foot[g[1]])
-            if leg < 0:
-                continue
-            mujoco.mj_contactForce(self.model, d, i, f6)
-            in_contact[leg] = True
-            forces[leg] += f6[0]
-            points[leg] += d.contact.pos[i]
-            counts[leg] += 1
-        points[in_contact] /= counts[in_contact, None]
-        return in_contact, forces, points
+        return self._readings.contacts(self.model, self.data)[:3]
 
     def true_stability_margin(self, in_contact: np.ndarray, points: np.ndarray) -> float:
         """Thesis Def. 4.3 with the true CoG and the feet actually in contact, m. With no foot in
         contact, minus the horizontal distance from the CoG to the nearest foot centre: finite,
         and continuous with the one-foot case (minus the distance to that foot's contact)."""
-        cog = self.data.subtree_com[self._trunk_body, :2]
-        if not in_contact.any():
-            feet = self.data.geom_xpos[self._foot_geoms, :2]
-            return -float(np.sqrt(np.min(np.sum((feet - cog) ** 2, axis=1))))
-        return kinematics.stability_margin(cog, points[in_contact, :2])
+        return self._readings.stability_margin(self.data, points[in_contact, :2].tolist())
 
     def _get_info(
         self,
@@ -506,24 +444,28 @@ class BertCrawlEnv(MujocoEnv):
         diverged: bool = False,
         rpy: np.ndarray | None = None,
         ground: float | None = None,
+        contacts: Contacts | None = None,
+        position: tuple[float, float, float] | None = None,
     ) -> dict[str, Any]:
         if diverged:  # the state is garbage: the last valid step's readings, as for the obs
             info = {k: copy.copy(v) for k, v in self._last_info.items()}
             info["physics_warning"] = True
         else:
-            pos = self.data.qpos[self._root_qpos : self._root_qpos + 3].copy()
-            in_contact, forces, points = self.foot_contacts()
+            if position is None:
+                position = self.data.qpos[self._root_qpos : self._root_qpos + 3].tolist()
+            if contacts is None:
+                contacts = self._readings.contacts(self.model, self.data)
             ground = self._terrain_under_trunk() if ground is None else ground
             info = {
-                "trunk_position": pos,
+                "trunk_position": np.array(position),
                 "trunk_rpy": self._trunk_rpy() if rpy is None else rpy,
-                "contact": in_contact,
-                "contact_forces": forces,
-                "stability_margin": self.true_stability_margin(in_contact, points),
-                "support_feet": int(in_contact.sum()),
+                "contact": contacts.in_contact,
+                "contact_forces": contacts.forces,
+                "stability_margin": self._readings.stability_margin(self.data, contacts.support),
+                "support_feet": len(contacts.support),
                 "terrain_height": ground,
-                "height_above_terrain": float(pos[2] - ground),
-                "distance": float(pos[0] - self._x0),
+                "height_above_terrain": float(position[2] - ground),
+                "distance": float(position[0] - self._x0),
                 "physics_warning": bool(physics_warning),
                 "terrain": dict(self._terrain_used),
             }
@@ -537,10 +479,11 @@ class BertCrawlEnv(MujocoEnv):
     ) -> dict[str, float]:
         w = self._weights
         return {
-            "forward": w["forward"] * (x - self._x_prev) / self.dt,
+            "forward": w["forward"] * (x - self._x_prev) / (self._opt.timestep * self.frame_skip),
             "healthy": 0.0 if terminated else w["healthy"],
             "orientation": -w["orientation"] * float(rpy[0] ** 2 + rpy[1] ** 2),
-            "action_rate": -w["action_rate"] * float(np.sum((action - self._prev_action) ** 2)),
+            "action_rate": -w["action_rate"]
+            * float(np.add.reduce((action - self._prev_action) ** 2)),
         }
 
     def render(self) -> np.ndarray | None:

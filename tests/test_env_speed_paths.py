@@ -1,0 +1,213 @@
+"""The env's per-step fast paths (``bert_gym.readings``, the scalar cores of
+``bert_gym.kinematics``, ``HeightMap.height_at`` of one point) equal the general, vectorised
+computations: every observation and info value on a walk within 1e-12 (float32 observations to
+the ulp of their float64 reference), heights bit for bit."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull, QhullError
+
+import bert_gym  # noqa: F401  (registers BertCrawl-v0)
+import terrains
+from bert_gym import kinematics as kin
+from bert_gym import observation, robot
+
+TOL = 1e-12
+
+
+def reference_roll_pitch(up: np.ndarray) -> tuple[float, float]:
+    """Roll, pitch (rad) from the up axis seen in B, with numpy's functions."""
+    g = np.asarray(up, dtype=float) / np.linalg.norm(up)
+    return float(np.arcsin(np.clip(g[1], -1.0, 1.0))), float(np.arctan2(-g[0], g[2]))
+
+
+def reference_task(q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
+    """Task coordinates from the vectorised functions (feet_heading, soles, ...)."""
+    feet = kin.soles(kin.feet_heading(q, roll, pitch))
+    w = kin.diagonal_intersection(feet[:, :2])
+    d = kin.side_lengths(feet[:, :2])
+    return np.array([-w[0], -feet[:, 2].mean(), roll, pitch, *d])
+
+
+def _segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    e = b - a
+    t = np.clip((p - a) @ e / max(e @ e, 1e-300), 0.0, 1.0)
+    return float(np.linalg.norm(p - a - t * e))
+
+
+def reference_margin(p: np.ndarray, pts: np.ndarray) -> float:
+    """Def. 4.3 by brute force: Qhull's hull, inside by every edge, distances to every edge."""
+    pts = np.unique(np.asarray(pts, dtype=float), axis=0)
+    if len(pts) == 0:
+        return -np.inf
+    if len(pts) == 1:
+        return -float(np.linalg.norm(p - pts[0]))
+    try:
+        hull = pts[ConvexHull(pts).vertices]  # counter-clockwise
+    except QhullError:  # collinear: the segment between the extremes
+        order = np.lexsort((pts[:, 1], pts[:, 0]))
+        return -_segment(p, pts[order[0]], pts[order[-1]])
+    if len(pts) == 2:
+        return -_segment(p, pts[0], pts[1])
+    edges = [(hull[i], hull[(i + 1) % len(hull)]) for i in range(len(hull))]
+    dist = min(_segment(p, a, b) for a, b in edges)
+    inside = all((b - a)[0] * (p - a)[1] - (b - a)[1] * (p - a)[0] >= 0.0 for a, b in edges)
+    return dist if inside else -dist
+
+
+def reference_contacts(env: gym.Env) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """Per foot in contact, normal force (mj_contactForce), mean point; trunk touching."""
+    u = env.unwrapped
+    m, d = u.model, u.data
+    feet = [m.geom(f"foot_{leg}").id for leg in robot.LEG_NAMES]
+    trunk = m.geom("trunk").id
+    on, force, points, count = np.zeros(4, bool), np.zeros(4), np.zeros((4, 3)), np.zeros(4)
+    f6 = np.zeros(6)
+    touch = False
+    for i in range(d.ncon):
+        g = list(d.contact.geom[i])
+        touch = touch or trunk in g
+        legs = [feet.index(x) for x in g if x in feet]
+        if not legs:
+            continue
+        mujoco.mj_contactForce(m, d, i, f6)
+        on[legs[0]] = True
+        force[legs[0]] += f6[0]
+        points[legs[0]] += d.contact.pos[i]
+        count[legs[0]] += 1
+    points[on] /= count[on, None]
+    return on, force, points, touch
+
+
+def check_step(env: gym.Env, obs: np.ndarray, info: dict) -> None:
+    """Every observation and info value against the references, for the current state."""
+    u = env.unwrapped
+    m, d = u.model, u.data
+
+    def sensor(name: str) -> np.ndarray:
+        s = m.sensor(name)
+        return d.sensordata[s.adr[0] : s.adr[0] + s.dim[0]]
+
+    legs = robot.LEG_NAMES
+    hip = np.array([sensor(f"hip_{leg}")[0] for leg in legs])
+    knee = np.array([sensor(f"knee_{leg}")[0] for leg in legs])
+    q = np.stack([hip, hip + knee], axis=-1).ravel()
+    hv = np.array([sensor(f"hip_vel_{leg}")[0] for leg in legs])
+    kv = np.array([sensor(f"knee_vel_{leg}")[0] for leg in legs])
+    dq = np.stack([hv, hv + kv], axis=-1).ravel()
+    if u._actuation == "sea":
+        theta = np.array([sensor(f"motor{s}_{leg}")[0] for leg in legs for s in (1, 2)])
+    else:
+        theta = d.ctrl[u._actuator_ids]
+    mat = np.empty(9)
+    mujoco.mju_quat2Mat(mat, sensor("imu_quat"))
+    roll, pitch = reference_roll_pitch(mat[6:9])
+    task = reference_task(q, roll, pitch)
+    fast = kin.task_coordinate_values(q.tolist(), *kin.roll_pitch_from_gravity(mat[6:9]))
+    np.testing.assert_allclose(fast, task, rtol=0, atol=TOL)
+    ref = np.concatenate([theta, q, dq, [roll, pitch], sensor("imu_gyro"), task, [u._command]])
+    ref32 = np.clip(ref.astype(np.float32), -observation.HIGH, observation.HIGH)
+    np.testing.assert_array_max_ulp(obs, ref32, maxulp=1)  # 1e-12 in float64 can round over
+
+    np.testing.assert_array_equal(info["trunk_position"], d.qpos[u._root_qpos : u._root_qpos + 3])
+    xmat = d.xmat[m.body("trunk").id].reshape(3, 3)
+    rpy = [*reference_roll_pitch(xmat[2]), np.arctan2(-xmat[0, 1], xmat[1, 1])]
+    np.testing.assert_allclose(info["trunk_rpy"], rpy, rtol=0, atol=TOL)
+    on, force, points, _ = reference_contacts(env)
+    np.testing.assert_array_equal(info["contact"], on)
+    np.testing.assert_allclose(info["contact_forces"], force, rtol=0, atol=TOL)
+    assert info["support_feet"] == on.sum()
+    cog = d.subtree_com[m.body("trunk").id, :2]
+    if on.any():
+        margin = reference_margin(cog, points[on, :2])
+    else:
+        feet = d.geom_xpos[[m.geom(f"foot_{leg}").id for leg in legs], :2]
+        margin = -float(np.min(np.linalg.norm(feet - cog, axis=1)))
+    assert info["stability_margin"] == pytest.approx(margin, abs=TOL)
+    x, y, z = d.qpos[u._root_qpos : u._root_qpos + 3]
+    height = u.heightmap.height_at(np.array([x]), np.array([y]))[0]  # the vectorised path
+    assert info["terrain_height"] == height
+    assert info["height_above_terrain"] == pytest.approx(z - height, abs=TOL)
+
+
+@pytest.mark.parametrize(
+    ("terrain", "kwargs"),
+    [
+        ("tiles", {}),
+        ("noise", {}),
+        ("stairs", {"actuation": "ideal"}),
+        ("tiles", {"physics": "thesis"}),
+    ],
+)
+def test_observation_and_info_equal_the_general_computation_on_a_walk(
+    terrain: str, kwargs: dict
+) -> None:
+    env = gym.make("BertCrawl-v0", terrain={"kind": terrain, "difficulty": 1.0}, **kwargs)
+    obs, info = env.reset(seed=3)
+    check_step(env, obs, info)
+    rng = np.random.default_rng(3)
+    mid = (env.action_space.low + env.action_space.high) / 2
+    action = env.unwrapped._prev_action.copy()
+    for t in range(120):  # slow wandering about the standing pose, with a few large kicks
+        prev = action
+        action = action + rng.normal(0.0, 0.3 if t % 40 == 39 else 0.02, 8)
+        action = np.clip(0.98 * action + 0.02 * mid, env.action_space.low, env.action_space.high)
+        obs, reward, terminated, truncated, info = env.step(action)
+        check_step(env, obs, info)
+        u = env.unwrapped
+        w = u._weights
+        expected = {
+            "orientation": -w["orientation"]
+            * (info["trunk_rpy"][0] ** 2 + info["trunk_rpy"][1] ** 2),
+            "action_rate": -w["action_rate"] * float(np.sum((action - prev) ** 2)),
+        }
+        for name, value in expected.items():
+            assert info[f"reward_{name}"] == pytest.approx(value, abs=TOL)
+        assert reward == pytest.approx(sum(info[f"reward_{k}"] for k in w), abs=TOL)
+        if terminated or truncated:
+            obs, info = env.reset()
+            check_step(env, obs, info)
+            action = env.unwrapped._prev_action.copy()
+    env.close()
+
+
+@pytest.mark.parametrize("kind", terrains.KINDS)
+def test_height_of_one_point_is_the_vectorised_height_bit_for_bit(kind: str) -> None:
+    hm = terrains.from_spec({"kind": kind, "difficulty": 1.0, "seed": 5})
+    rng = np.random.default_rng(5)
+    nodes = np.round(rng.uniform(-1.0, 3.0, (2, 3000)), 2)  # on, and just off, the nodes
+    jitter = rng.choice([0.0, 1e-10, -1e-10, 5e-9, -5e-9], (2, 3000))
+    xs = np.concatenate([rng.uniform(-1.5, 3.5, 3000), nodes[0] + jitter[0]])
+    ys = np.concatenate([rng.uniform(-0.8, 0.8, 3000), np.clip(nodes[1], -0.6, 0.6) + jitter[1]])
+    vector = hm.height_at(xs, ys)
+    scalar = np.array([hm.height_at(x, y) for x, y in zip(xs.tolist(), ys.tolist(), strict=True)])
+    np.testing.assert_array_equal(scalar, vector)
+    assert isinstance(hm.height_at(np.float64(xs[0]), 0), float)
+    with pytest.raises(ValueError, match="finite"):
+        hm.height_at(float("nan"), 0.0)
+
+
+def test_scalar_kinematics_equal_the_vectorised_functions() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(2000):
+        q = rng.uniform(-1.5, 1.5, 8)
+        roll, pitch = rng.uniform(-0.6, 0.6, 2)
+        np.testing.assert_allclose(
+            kin.task_coordinates(q, roll, pitch), reference_task(q, roll, pitch), rtol=0, atol=TOL
+        )
+        up = rng.normal(size=3)
+        rp = kin.roll_pitch_from_gravity(up)
+        assert rp == kin.roll_pitch_from_gravity(up.tolist())
+        np.testing.assert_allclose(rp, reference_roll_pitch(up), rtol=0, atol=1e-9)  # |roll|~pi/2
+        pts = rng.uniform(-0.2, 0.2, (rng.integers(1, 6), 2))
+        if len(pts) >= 3 and rng.random() < 0.2:
+            pts[2] = 0.3 * pts[0] + 0.7 * pts[1]  # a point on an edge
+        p = rng.uniform(-0.3, 0.3, 2)
+        assert kin.stability_margin(p, pts) == pytest.approx(reference_margin(p, pts), abs=TOL)
+    np.testing.assert_allclose(
+        kin.trunk_rotation(0.3, -0.2), kin.rot_x(0.3) @ kin.rot_y(-0.2), rtol=0, atol=TOL
+    )
