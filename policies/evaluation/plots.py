@@ -161,7 +161,8 @@ def plot_margins(
     if not traj.liftoffs:
         ax.text(0.5, 0.5, "no lift-off", transform=ax.transAxes, ha="center", va="center")
     else:
-        ax.set_xticks(np.arange(1, len(traj.liftoffs) + 1))
+        n = len(traj.liftoffs)  # a label every lift-off up to 25, then every 5th, 10th, ...
+        ax.set_xticks(np.arange(1, n + 1, 1 if n <= 25 else 5 * math.ceil(n / 125)))
     ax.set_xlabel("lift-off number")
     ax.set_ylabel("stability margin [mm]")
     ax.grid(alpha=0.3, axis="y")
