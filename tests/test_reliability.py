@@ -55,6 +55,14 @@ def run_dir(earlier: Path, tmp_path: Path) -> Path:
     return Path(shutil.copytree(earlier, tmp_path / "run"))
 
 
+def _resume_cli(run_dir: Path) -> subprocess.CompletedProcess:
+    """``bert-crawl evaluate --resume`` on the smoke run in ``run_dir``."""
+    return _cli(
+        "evaluate", "--suite", SUITE, "--time-limit", str(TIME_LIMIT), "--workers", "1",
+        "--out", str(run_dir), "--resume",
+    )  # fmt: skip
+
+
 def _one_line_error(proc: subprocess.CompletedProcess) -> str:
     assert proc.returncode == EXIT_USAGE, proc.stderr
     assert "Traceback" not in proc.stderr
@@ -93,11 +101,7 @@ def test_truncated_run_json_is_named_in_one_line(run_dir: Path) -> None:
     run = run_dir / resume.RUN_FILE
     run.write_bytes(run.read_bytes()[:40])
     before = _snapshot(run_dir)
-    proc = _cli(
-        "evaluate", "--suite", SUITE, "--time-limit", str(TIME_LIMIT), "--workers", "1",
-        "--out", str(run_dir), "--resume",
-    )  # fmt: skip
-    line = _one_line_error(proc)
+    line = _one_line_error(_resume_cli(run_dir))
     assert f"{run}, line " in line and "not valid JSON" in line
     assert _snapshot(run_dir) == before
 
@@ -125,11 +129,7 @@ def test_foreign_line_in_episodes_is_named_with_its_number(run_dir: Path, foreig
     lines = jsonl.read_text().splitlines(keepends=True)
     jsonl.write_text(lines[0] + foreign + "\n" + "".join(lines[1:]))
     before = _snapshot(run_dir)
-    proc = _cli(
-        "evaluate", "--suite", SUITE, "--time-limit", str(TIME_LIMIT), "--workers", "1",
-        "--out", str(run_dir), "--resume",
-    )  # fmt: skip
-    line = _one_line_error(proc)
+    line = _one_line_error(_resume_cli(run_dir))
     assert f"{jsonl}, line 2" in line
     assert _snapshot(run_dir) == before
 
