@@ -49,7 +49,9 @@ def measure(
 ) -> dict[str, Any]:
     """Walk ``CrawlPolicy(**overrides)`` for ``t1`` s on flat ground and measure it.
 
-    ``command`` (m/s) is the env's ``command_velocity`` (today it only switches walking on).
+    ``command`` (m/s) is the env's ``command_velocity``; the sweep holds the settings fixed
+    (``follow_command=False``: the command only switches walking on), unless ``overrides``
+    says otherwise.
     Returns the settings with ``speed`` (m/s, whole gait cycles within ``[t0, t1]``,
     :func:`steady_speed`), ``min_sm`` and ``median_sm`` (m, over every lift-off; NaN without
     one), ``liftoffs`` (count),
@@ -57,7 +59,7 @@ def measure(
     """
     env = gym.make("BertCrawl-v0", time_limit=t1, command_velocity=command)
     try:
-        traj = run_episode(env, CrawlPolicy(**overrides), seed=seed)
+        traj = run_episode(env, CrawlPolicy(**({"follow_command": False} | overrides)), seed=seed)
     finally:
         env.close()
     speed, period = steady_speed(traj.time, traj.trunk_position[:, 0], traj.liftoffs, t0)

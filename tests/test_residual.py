@@ -20,7 +20,8 @@ TERRAIN = {"kind": "tiles", "seed": 5, "max_height": 0.005, "tile_size": 0.1}
 
 
 def test_zero_residual_reproduces_the_expert_bit_for_bit() -> None:
-    """A full 20 s episode: every observation, reward and trunk position is identical."""
+    """A full 20 s episode: every observation, reward (the base env's terms; the wrapper adds
+    its margin term) and trunk position is identical."""
     base = gym.make("BertCrawl-v0", terrain=TERRAIN, time_limit=20.0)
     expert = run_episode(base, None, seed=11)
     env = gym.make("BertCrawlResidual-v0", terrain=TERRAIN, time_limit=20.0)
@@ -32,8 +33,10 @@ def test_zero_residual_reproduces_the_expert_bit_for_bit() -> None:
         done = terminated or truncated
         positions.append(info["trunk_position"])
         motor.append(obs[base_part])
-        rewards.append(reward)
-        np.testing.assert_array_equal(info["applied_action"], info["expert_action"])
+        rewards.append(reward - info["reward_margin"])  # the base env's terms
+        bounds = env.unwrapped.action_space  # the base env's motor-angle bounds (rad)
+        clipped = np.clip(info["expert_action"], bounds.low, bounds.high)
+        np.testing.assert_array_equal(info["applied_action"], clipped)
     assert truncated and not expert.terminated
     assert len(positions) == len(expert.trunk_position) == 1000
     np.testing.assert_array_equal(np.array(positions), expert.trunk_position)
@@ -41,6 +44,21 @@ def test_zero_residual_reproduces_the_expert_bit_for_bit() -> None:
     assert sum(rewards) == expert.reward
     # run_episode itself drives the residual env with the expert's info keys: same distance
     assert info["distance"] == expert.distance
+
+
+def test_info_reports_the_planned_pace() -> None:
+    """Issue 10: the residual env's info carries the pace the expert planned for the command:
+    0 before the first Stance and while standing, MAX_SPEED (clamped) for 10 mm/s on flat."""
+    from policies.crawl import pace
+
+    for command, planned, clamped in ((0.01, pace.MAX_SPEED, True), (0.0, 0.0, False)):
+        env = make_residual_env(terrain="flat", time_limit=5.0, command_velocity=command)
+        env.reset(seed=0)
+        infos = [env.step(np.zeros(8, dtype=np.float32))[-1] for _ in range(150)]
+        env.close()
+        assert infos[0]["planned_speed"] == 0.0  # Init
+        assert infos[-1]["planned_speed"] == pytest.approx(planned)
+        assert infos[-1]["pace_clamped"] is clamped
 
 
 def test_reset_restarts_the_expert() -> None:

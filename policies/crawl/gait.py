@@ -15,14 +15,15 @@ fixed between re-estimations; all plans are relative to the feet.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Collection
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import observation, robot
 from policies.crawl import equilibrium as ve
+from policies.crawl import pace as pacing
 from policies.crawl import planner
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
 from policies.crawl.hermite import quintic
@@ -51,6 +52,10 @@ class Telemetry:
     replans: int = 0  # Move CoG plans that needed a shorter step or a lower margin (§4.4.4)
     replaces: int = 0  # feet stepped again further forward because the next leg had no plan
     contact_force: float = 0.0  # N, eq. 4.5 estimate on the swing leg
+    command: float = 0.0  # m/s, the speed command read in the last Stance
+    planned_speed: float = 0.0  # m/s, the pace planned for it (flat ground; 0: standing)
+    pace_clamped: bool = False  # the command was above the fastest pace that holds the margin
+    rough: bool = False  # the mapped ground is uneven: the pace is at most rough_max_speed
     pose_des: np.ndarray = field(default_factory=lambda: np.zeros(4))
     task_des: np.ndarray = field(default_factory=lambda: np.zeros(4))  # [x_b, z_b, roll, pitch]
 
@@ -79,20 +84,30 @@ class _Sensors:
 
 
 class CrawlController:
-    """One Bert's walking controller; :meth:`act` maps an observation to servo commands."""
+    """One Bert's walking controller; :meth:`act` maps an observation to servo commands.
 
-    def __init__(self, params: GaitParams | None = None) -> None:
-        self.params = GaitParams() if params is None else params
-        self.dt = 1.0 / self.params.control_frequency
-        p = self.params
-        # where the feet land (Fig. 4.22): the periodic gait's pattern, computed once (cached)
-        self._landing_offsets, self.pattern_margin = planner.feasible_landing_offsets(
-            p.step_length,
-            p.sm_threshold,
-            min(p.sm_min, p.sm_threshold),
-            p.reach_fraction,
-            p.joint_margin,
-        )
+    ``params`` are the gait's parameters. With ``params.follow_command`` (the default) the
+    speed command of the observation sets the pace (issue 10, :func:`policies.crawl.pace.pace`):
+    in every Stance the controller reads ``command_velocity`` (m/s) and, if the pace it asks
+    for differs from the one in use, takes the pace's values of the timing and stride
+    parameters (:data:`policies.crawl.pace.PACE_FIELDS`) for the next step, except those named
+    in ``pinned`` (kept as ``params`` has them). A command at or below
+    :data:`policies.crawl.pace.DEADBAND` stands still in the four-foot stance; one above
+    :data:`policies.crawl.pace.MAX_SPEED` is clamped (``telemetry.pace_clamped``). The pace
+    changes only in Stance (all four feet down, no transition running), so a new command is
+    followed from the next step on. Without ``follow_command`` the parameters stay as given
+    and any command > 0 walks.
+    """
+
+    def __init__(self, params: GaitParams | None = None, pinned: Collection[str] = ()) -> None:
+        self.base_params = GaitParams() if params is None else params
+        unknown = set(pinned) - set(pacing.PACE_FIELDS)
+        if unknown:
+            raise ValueError(
+                f"pinned must name pace parameters {pacing.PACE_FIELDS}, got {sorted(unknown)}"
+            )
+        self.pinned = frozenset(pinned)
+        self.dt = 1.0 / self.base_params.control_frequency
         self._handlers: dict[Phase, Callable[[float, _Sensors], str | None]] = {
             Phase.INIT: self._init_tick,
             Phase.STANCE: self._stance_tick,
@@ -110,8 +125,49 @@ class CrawlController:
         }
         self.reset()
 
+    def _use_params(self, params: GaitParams) -> None:
+        """Walk with ``params`` from now on; the foot pattern of Fig. 4.22 follows its stride
+        (``planner.feasible_landing_offsets``, cached per stride)."""
+        self.params = params
+        self._landing_offsets, self.pattern_margin = planner.feasible_landing_offsets(
+            params.step_length,
+            params.sm_threshold,
+            min(params.sm_min, params.sm_threshold),
+            params.reach_fraction,
+            params.joint_margin,
+        )
+
+    def _follow_command(self, command: float) -> bool:
+        """The pace for ``command`` (m/s) on the ground under the feet, taken in Stance; True
+        if it walks. Where the mapped soles' heights spread more than ``rough_height`` the
+        command is clamped to ``rough_max_speed`` (docs/gait-speed.md: the fastest pace's 8 cm
+        stride and short transitions stop on 12 mm tiles, a 6 degree slope and Exp. 2)."""
+        t = self.telemetry
+        base = self.base_params
+        soles = self._feet[:, 2]
+        rough = float(soles.max() - soles.min()) > base.rough_height
+        t.command, t.rough = command, rough
+        if not base.follow_command:
+            t.planned_speed, t.pace_clamped = float("nan"), False
+            return command > 0.0
+        key = min(command, base.rough_max_speed) if rough else command
+        if key != self._paced_command:
+            self._paced_command, self._pace = key, pacing.pace(key)
+            values = {
+                name: value
+                for name, value in pacing.pace_values(self._pace).items()
+                if name not in self.pinned
+            }
+            if any(getattr(self.params, name) != value for name, value in values.items()):
+                self._use_params(replace(base, **values))
+        t.planned_speed, t.pace_clamped = self._pace.planned, self._pace.planned < command
+        return self._pace.walking
+
     def reset(self) -> None:
         """Forget everything: the next :meth:`act` runs Init."""
+        self._use_params(self.base_params)
+        self._paced_command: float | None = None
+        self._pace = pacing.pace(0.0)
         self.telemetry = Telemetry()
         self._t = 0.0
         self._phase = Phase.INIT
@@ -211,7 +267,8 @@ class CrawlController:
         if self._pending is not None:
             self._start_balance(*self._pending)
             return "balance"
-        if elapsed >= self.params.stance_time and s.command > 0.0:
+        walking = self._follow_command(s.command)
+        if elapsed >= self.params.stance_time and walking:
             return "go"
         return None
 

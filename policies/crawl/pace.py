@@ -193,15 +193,17 @@ class Pace:
 # in t = 20-60 s, min true SM at every lift-off; docs/gait-speed.md): (m/s, overrides), sorted
 # by speed, each parameter monotone along the list. Move CoG, bound by the surge mode (1.8 Hz),
 # is shortened last and least; Unload (ends at lift-off) is kept at 0.6 s; the stride grows
-# within what Alg. 3 plans (the workspace allows S = 8 cm at a 3.5 cm pattern margin).
-_FAST = {"stance_time": 0.1, "load_time": 0.3, "step_time": 0.4}
+# within what Alg. 3 plans (the workspace allows S = 8 cm at a 3.5 cm pattern margin). A 0.4 s
+# swing ends its forward motion before it lowers (``swing_forward_end`` 0.7): decelerating
+# the leg while it comes down loads the springs by up to 0.3 N, which eq. 4.5 reads as ground
+# contact 1-2 cm above it (measured: 7 of 25 landings at 0.85; none at 0.7).
+_FAST = {"stance_time": 0.1, "load_time": 0.3, "step_time": 0.4, "swing_forward_end": 0.7}
 PACES: Final[tuple[tuple[float, dict[str, Any]], ...]] = (
     (0.00393, {}),  # thesis defaults: min SM 3.01 cm
-    (0.00554, _FAST | {"step_length": 0.06}),  # min SM 2.99 cm
-    (0.00701, _FAST | {"step_length": 0.07}),  # min SM 2.98 cm
-    (0.00763, _FAST | {"step_length": 0.08}),  # min SM 2.95 cm
-    (0.00856, _FAST | {"step_length": 0.08, "cog_speed": 0.12}),  # min SM 2.95 cm
-)
+    (0.00586, _FAST | {"step_length": 0.06}),  # min SM 2.99 cm
+    (0.00700, _FAST | {"step_length": 0.07}),  # min SM 2.92 cm
+    (0.00814, _FAST | {"step_length": 0.08}),  # min SM 2.98 cm
+)  # cog_speed 0.12 on top: 8.28 mm/s at 2.89 cm, below the 2.9 cm the pace must hold
 # The settings the speed-margin picture marks (the anchors of the mapping).
 CANDIDATES: Final[tuple[dict[str, Any], ...]] = tuple(o for _, o in PACES)
 MAX_SPEED: Final[float] = PACES[-1][0]  # m/s, the fastest pace that holds SM >= 2.9 cm
@@ -214,7 +216,9 @@ _DEFAULTS: Final[dict[str, Any]] = {
     "unload_time": 0.6,
     "load_time": 0.6,
     "step_time": 0.8,
+    "swing_forward_end": 0.85,
 }  # GaitParams' defaults of the parameters the pace sets (a test holds them equal)
+PACE_FIELDS: Final[tuple[str, ...]] = tuple(_DEFAULTS)  # the GaitParams fields a pace sets
 _SLOW_PERIOD: Final[float] = 3.30  # s, the measured step period of the slowest anchor
 
 
@@ -263,6 +267,12 @@ def _trimmed(values: dict[str, float]) -> dict[str, Any]:
         for name, value in values.items()
         if abs(value - _DEFAULTS[name]) > 1e-9
     }
+
+
+def pace_values(chosen: Pace) -> dict[str, float]:
+    """Every :data:`PACE_FIELDS` value of ``chosen`` (s, m, m/s): its overrides on top of the
+    thesis defaults. What :class:`policies.crawl.gait.CrawlController` walks with."""
+    return _filled(chosen.overrides)
 
 
 def pace_overrides(command: float) -> dict[str, Any]:

@@ -57,6 +57,8 @@ class GaitParams:
     max_descent: float = 0.04  # m, how far below its lift-off height the foot searches
     descent_speed: float = 0.03  # m/s, speed of the search below the lift-off height
     retry_scales: tuple[float, ...] = (0.5, 0.0)  # of the step, for swings that found no ground
+    rough_max_speed: float = 0.00393  # m/s, the fastest pace where the mapped ground is uneven
+    rough_height: float = 0.003  # m, spread of the mapped soles' heights that counts as uneven
     replace_shift: float = 0.02  # m, how much further a foot is re-placed when the next has no plan
     max_replaces: int = 2  # re-placements in a row before error code 1
     pitch_gain: float = 1.0  # trunk pitch / pitch of the stance feet's plane (0: level trunk)
@@ -64,6 +66,7 @@ class GaitParams:
     reach_fraction: float = REACH_FRACTION  # of l1 + l2, the longest leg Alg. 3 allows
     joint_margin: float = JOINT_MARGIN  # rad, kept from the Tab. 4.1 limits
     servo_kp: float | None = robot.SERVO_KP  # Nm/rad; None for actuation="ideal"
+    follow_command: bool = True  # the speed command sets the pace (policies.crawl.pace)
 
     def __post_init__(self) -> None:
         checks = {
@@ -85,6 +88,8 @@ class GaitParams:
             "pitch_gain": (0.0, 1.0),
             "max_pitch": (0.0, math.radians(30.0)),
             "replace_shift": (0.0, 0.05),
+            "rough_max_speed": (0.0, 0.2),
+            "rough_height": (0.0, 0.1),
             "max_replaces": (0, 10),
         }
         for name, (lo, hi) in checks.items():

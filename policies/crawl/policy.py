@@ -9,6 +9,7 @@ import numpy as np
 
 from bert_gym import observation
 from policies.crawl.gait import CrawlController, GaitParams, Telemetry
+from policies.crawl.pace import PACE_FIELDS
 
 
 class CrawlPolicy:
@@ -30,6 +31,14 @@ class CrawlPolicy:
     Keyword arguments override :class:`policies.crawl.gait.GaitParams` (thesis defaults, e.g.
     ``sm_threshold=0.03`` m); ``actuation="ideal"`` drops the servo-compliance correction for
     ``BertCrawl-v0(actuation="ideal")``.
+
+    **Pace.** The observation's speed command (``command_velocity``, m/s) sets the gait's timing
+    and stride (:func:`policies.crawl.pace.pace`): 0 stands still, up to
+    :data:`policies.crawl.pace.MAX_SPEED` (8.1 mm/s on flat ground) the planned speed is the
+    command, above it the pace is clamped; ``telemetry[i].planned_speed`` and ``.pace_clamped``
+    report it. A pace parameter (:data:`policies.crawl.pace.PACE_FIELDS`) given as a keyword is
+    pinned to that value; ``follow_command=False`` keeps all parameters as given (the thesis
+    gait at the defaults, walking whenever the command is > 0).
     """
 
     def __init__(self, actuation: str = "sea", **params: Any) -> None:
@@ -45,7 +54,8 @@ class CrawlPolicy:
             )
         self.params = replace(base, **params)
         self.actuation = actuation
-        CrawlController(self.params)  # a gait must exist for these parameters (ValueError)
+        self.pinned = frozenset(params) & frozenset(PACE_FIELDS)
+        CrawlController(self.params, self.pinned)  # a gait must exist for them (ValueError)
         self.telemetry: list[Telemetry] = []
         self._controllers: list[CrawlController] = []  # used when predict gets no state
 
@@ -56,7 +66,7 @@ class CrawlPolicy:
 
     def new_controller(self) -> CrawlController:
         """A fresh controller with this policy's parameters."""
-        return CrawlController(self.params)
+        return CrawlController(self.params, self.pinned)
 
     def predict(
         self,

@@ -56,8 +56,10 @@ class ResidualCrawlWrapper(gym.Wrapper):
     (rad, what was sent to the base env, after clipping; at reset the expert's first command)
     and ``expert_phase`` (int, the phase in which the expert computed the next action),
     ``expert_error`` (its error code, :class:`policies.crawl.gait.Error`), ``planned_margin``
-    (m, the margin the expert planned for its current step; 0 before its first plan) and
-    ``reward_margin``.
+    (m, the margin the expert planned for its current step; 0 before its first plan),
+    ``planned_speed`` (m/s, the pace the expert planned for the speed command, flat-ground
+    estimate, 0 while standing or before the first Stance), ``pace_clamped`` (the command is
+    above what the pace allows here) and ``reward_margin``.
 
     **Reward**: the base env's terms (forward progress, alive, attitude, action rate) plus a
     stability-margin term: at a lift-off (a step in which one foot leaves the ground while the
@@ -168,6 +170,10 @@ class ResidualCrawlWrapper(gym.Wrapper):
         info["expert_error"] = self._error  # the inner controller's error code (0: none)
         planned = float(self.expert.telemetry[0].planned_sm)
         info["planned_margin"] = planned if math.isfinite(planned) else 0.0
+        telemetry = self.expert.telemetry[0]
+        speed = float(telemetry.planned_speed)
+        info["planned_speed"] = speed if math.isfinite(speed) else 0.0
+        info["pace_clamped"] = bool(telemetry.pace_clamped)
         return info
 
     def _margin_term(self, info: dict[str, Any]) -> float:
