@@ -126,7 +126,7 @@ _CROSSING: Final[tuple[_Spec, ...]] = (
     {
         "name": "crossing_sparse_blocks",
         "kind": "tiles",
-        "seed": 302,
+        "seed": 322,  # blocks on both feet's lines (302 put none there: the walk was flat)
         "min_height": 0.008,
         "max_height": 0.015,
         "coverage": 0.25,

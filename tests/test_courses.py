@@ -279,3 +279,22 @@ def test_expert_crosses_a_ci_course_of_every_kind(kind: str, ci_crossings: dict)
     assert rec["goal"] == pytest.approx(terrains.course_end(entry) + 0.2)
     assert rec["status"] == "success", rec["reason"]
     assert rec["distance"] >= rec["goal"] and rec["sim_time"] <= CI_TIME_LIMIT
+
+
+def test_sparse_blocks_course_puts_blocks_under_both_feet_lines() -> None:
+    """The crossing suite's sparse-blocks course has blocks where Bert's feet walk (y = +-9 cm,
+    a 2.4 cm band) on both sides within the course, so that crossing it means stepping on them
+    (its earlier seed, 302, had none there and measured a flat walk)."""
+    import numpy as np
+
+    import terrains
+    from bert_gym import robot
+
+    spec = terrains.suite_entry("crossing_sparse_blocks")
+    hm = terrains.from_spec(spec)
+    xs = hm.x_min + hm.resolution * np.arange(hm.heights.shape[1])
+    ys = hm.y_min + hm.resolution * np.arange(hm.heights.shape[0])
+    inside = (xs > 0.35) & (xs < terrains.course_end(spec))
+    for y in (robot.SHOULDER_POSITIONS[0, 1], robot.SHOULDER_POSITIONS[1, 1]):
+        band = hm.heights[np.abs(ys - y) < 0.012][:, inside].max(axis=0)
+        assert 0.1 < (band > 0.005).mean() < 0.9

@@ -188,3 +188,42 @@ def test_margin_term_penalises_lift_offs_below_the_threshold() -> None:
     np.testing.assert_allclose(penalties, [-200.0 * s for s in shortfalls], rtol=1e-12)
     terms, _ = run(0.0)
     assert all(t == 0.0 for t in terms)
+
+
+def test_gait_residual_scales_the_pace_and_zero_is_the_expert() -> None:
+    """Issue 12: the gait-level residual (3 entries after the joints') modulates the expert's
+    gait through ``request_gait``: zero reproduces the expert bit for bit, ``g0 = -1`` halves
+    the speed the pace is planned for (10 mm/s -> 5 mm/s: unclamped), and the stride and the
+    margin target follow ``g2`` and ``g1``."""
+    from policies.crawl import pace
+    from policies.learning.residual import GAIT_RESIDUAL_EXPONENTS
+
+    def run(env, action, steps=300):
+        env.reset(seed=4)
+        return [env.step(action)[-1] for _ in range(steps)]
+
+    plain = make_residual_env(terrain="flat", time_limit=10.0)
+    both = make_residual_env(terrain="flat", time_limit=10.0, gait_residual=True)
+    gait = make_residual_env(
+        terrain="flat", time_limit=10.0, gait_residual=True, joint_residual=False
+    )
+    assert both.action_space.shape == (8 + len(GAIT_RESIDUAL_EXPONENTS),)
+    assert gait.action_space.shape == (len(GAIT_RESIDUAL_EXPONENTS),)
+    expert = run(plain, np.zeros(8, dtype=np.float32))
+    zero = run(both, np.zeros(11, dtype=np.float32))
+    np.testing.assert_array_equal(
+        [i["trunk_position"] for i in expert], [i["trunk_position"] for i in zero]
+    )
+    slow = run(gait, np.array([-1.0, 0.0, 0.0], dtype=np.float32))
+    assert expert[-1]["planned_speed"] == pace.MAX_SPEED
+    assert slow[-1]["planned_speed"] == pytest.approx(0.005, rel=1e-6)
+    assert not slow[-1]["pace_clamped"]
+    assert slow[-1]["distance"] < expert[-1]["distance"]
+    run(gait, np.array([0.0, 1.0, -1.0], dtype=np.float32), steps=150)
+    params = gait.expert_controller.params
+    assert params.step_length == pytest.approx(round(0.08 * 2**-0.25, 3))
+    assert params.sm_threshold == pytest.approx(round(0.03 * 2**0.2, 3))
+    with pytest.raises(ValueError, match="both be False"):
+        make_residual_env(terrain="flat", joint_residual=False)
+    for env in (plain, both, gait):
+        env.close()

@@ -147,25 +147,34 @@ class CrawlController:
         soles = self._feet[:, 2]
         rough = float(soles.max() - soles.min()) > base.rough_height
         t.command, t.rough = command, rough
-        if not base.follow_command:
+        values: dict[str, float] = {}
+        if base.follow_command:
+            key = min(command, base.rough_max_speed) if rough else command
+            key *= self._request.get("speed", 1.0)
+            if key != self._paced_command:
+                self._paced_command, self._pace = key, pacing.pace(key)
+            values = pacing.pace_values(self._pace, self.pinned)
+            walking = self._pace.walking
+            t.planned_speed = self._pace.planned
+            t.pace_clamped = self._pace.clamped or (rough and command > base.rough_max_speed)
+        else:
+            walking = command > 0.0
             t.planned_speed, t.pace_clamped = float("nan"), False
-            return command > 0.0
-        key = min(command, base.rough_max_speed) if rough else command
-        if key != self._paced_command:
-            self._paced_command, self._pace = key, pacing.pace(key)
-            values = {
-                name: value
-                for name, value in pacing.pace_values(self._pace).items()
-                if name not in self.pinned
-            }
-            if any(getattr(self.params, name) != value for name, value in values.items()):
-                self._use_params(replace(base, **values))
-        t.planned_speed, t.pace_clamped = self._pace.planned, self._pace.planned < command
-        return self._pace.walking
+        values = pacing.requested_values(values, base, self._request)
+        if any(getattr(self.params, name) != value for name, value in values.items()):
+            self._use_params(replace(base, **values))
+        return walking
+
+    def request_gait(self, **factors: float) -> None:
+        """Scale the gait from the next Stance on (a gait-level residual, issue 12): factors of
+        :data:`policies.crawl.pace.GAIT_REQUEST_FIELDS` (see :func:`pace.requested_values`)
+        that hold until the next request; 1 (or an empty request) is the expert, bit for bit."""
+        self._request = pacing.check_request(factors)
 
     def reset(self) -> None:
         """Forget everything: the next :meth:`act` runs Init."""
         self._use_params(self.base_params)
+        self._request: dict[str, float] = {}
         self._paced_command: float | None = None
         self._pace = pacing.pace(0.0)
         self.telemetry = Telemetry()

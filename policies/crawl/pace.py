@@ -269,10 +269,46 @@ def _trimmed(values: dict[str, float]) -> dict[str, Any]:
     }
 
 
-def pace_values(chosen: Pace) -> dict[str, float]:
-    """Every :data:`PACE_FIELDS` value of ``chosen`` (s, m, m/s): its overrides on top of the
-    thesis defaults. What :class:`policies.crawl.gait.CrawlController` walks with."""
-    return _filled(chosen.overrides)
+def pace_values(chosen: Pace, pinned: frozenset[str] = frozenset()) -> dict[str, float]:
+    """Every :data:`PACE_FIELDS` value of ``chosen`` (s, m, m/s) but those in ``pinned``: its
+    overrides on top of the thesis defaults. What :class:`policies.crawl.gait.CrawlController`
+    walks with."""
+    return {name: v for name, v in _filled(chosen.overrides).items() if name not in pinned}
+
+
+# --- the gait-level residual's requests (CrawlController.request_gait) ---------------------------
+
+# What a request scales: the pace (the speed it is planned for, the command or on uneven ground
+# ``rough_max_speed``), the margin Move CoG aims for and the stride.
+GAIT_REQUEST_FIELDS: Final[tuple[str, ...]] = ("speed", "sm_threshold", "step_length")
+_REQUEST_MAX: Final[dict[str, float]] = {"sm_threshold": 0.09, "step_length": 0.1}  # GaitParams
+
+
+def check_request(factors: dict[str, Any]) -> dict[str, float]:
+    """``factors`` validated (each of :data:`GAIT_REQUEST_FIELDS`, in (0, 4]); those equal to
+    1 dropped, so that a neutral request leaves the gait exactly as it is."""
+    unknown = set(factors) - set(GAIT_REQUEST_FIELDS)
+    if unknown:
+        raise ValueError(f"request_gait takes {GAIT_REQUEST_FIELDS}, got unknown {sorted(unknown)}")
+    for name, value in factors.items():
+        if not (isinstance(value, (int, float)) and 0.0 < value <= 4.0):
+            raise ValueError(f"request_gait factor {name} must be in (0, 4], got {value!r}")
+    return {name: float(value) for name, value in factors.items() if value != 1.0}
+
+
+def requested_values(values: dict[str, float], base: Any, request: dict[str, float]) -> dict:
+    """``values`` (GaitParams overrides) with the ``sm_threshold`` and ``step_length`` factors
+    of ``request`` applied to them (or to ``base``'s, a GaitParams), rounded to 1 mm so that
+    the foot pattern of each is planned once (``planner.feasible_landing_offsets`` is cached)
+    and capped at GaitParams' bounds; ``sm_min`` follows a lower threshold down."""
+    out = dict(values)
+    for name in ("sm_threshold", "step_length"):
+        if name in request:
+            value = out.get(name, getattr(base, name)) * request[name]
+            out[name] = round(min(value, _REQUEST_MAX[name]), 3)
+    if "sm_threshold" in out:
+        out["sm_min"] = min(base.sm_min, out["sm_threshold"])
+    return out
 
 
 def pace_overrides(command: float) -> dict[str, Any]:

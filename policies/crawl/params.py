@@ -57,7 +57,7 @@ class GaitParams:
     max_descent: float = 0.04  # m, how far below its lift-off height the foot searches
     descent_speed: float = 0.03  # m/s, speed of the search below the lift-off height
     retry_scales: tuple[float, ...] = (0.5, 0.0)  # of the step, for swings that found no ground
-    rough_max_speed: float = 0.00393  # m/s, the fastest pace where the mapped ground is uneven
+    rough_max_speed: float = 0.0045  # m/s, the fastest pace where the mapped ground is uneven
     rough_height: float = 0.003  # m, spread of the mapped soles' heights that counts as uneven
     replace_shift: float = 0.02  # m, how much further a foot is re-placed when the next has no plan
     max_replaces: int = 2  # re-placements in a row before error code 1

@@ -15,6 +15,14 @@ env's action bounds. The expert (:class:`policies.CrawlPolicy`) sees exactly the
 the base env returns and its controller is reset at every reset, so a zero residual reproduces
 the expert's trajectory bit for bit.
 
+With ``gait_residual=True`` the action gains three gait-level entries ``g`` (PMTG-style: the
+policy modulates the gait generator rather than its joints): the expert's pace is scaled by
+``2^g0`` (the speed it plans for, :func:`policies.crawl.pace.pace`), its margin target
+(``sm_threshold``) by ``2^(0.2 g1)`` and its stride by ``2^(0.25 g2)``, through
+:meth:`policies.crawl.gait.CrawlController.request_gait`. The controller takes them in Stance,
+i.e. once per step (about every 2.4 s at the fastest pace): the latest value then counts.
+``joint_residual=False`` leaves only the gait entries. ``g = 0`` is the expert, bit for bit.
+
 The terrain per episode comes from :class:`bert_gym.wrappers.SuiteTerrainWrapper`.
 """
 
@@ -30,11 +38,13 @@ from gymnasium import spaces
 
 from bert_gym.env import BertCrawlEnv
 from bert_gym.wrappers import make_suite_env
-from policies.crawl.gait import Phase
+from policies.crawl.gait import CrawlController, Phase
 from policies.crawl.policy import CrawlPolicy
 from terrains.params import check_number
 
 DEFAULT_RESIDUAL_SCALE = 0.05  # rad: a full residual (|r| = 1) moves a servo set-point by ~2.9°
+# The gait-level residual: log2 of each request_gait factor per unit of action (module docs).
+GAIT_RESIDUAL_EXPONENTS: dict[str, float] = {"speed": 1.0, "sm_threshold": 0.2, "step_length": 0.25}
 DEFAULT_MARGIN_THRESHOLD = 0.025  # m, true SM at a lift-off below which the margin term bites
 DEFAULT_MARGIN_WEIGHT = 2.0  # reward per cm of true SM below the threshold at a lift-off
 N_PHASES = len(Phase)  # size of the one-hot phase code in the observation
@@ -83,6 +93,8 @@ class ResidualCrawlWrapper(gym.Wrapper):
         actuation: str = "sea",
         margin_threshold: float = DEFAULT_MARGIN_THRESHOLD,
         margin_weight: float = DEFAULT_MARGIN_WEIGHT,
+        joint_residual: bool = True,
+        gait_residual: bool = False,
     ) -> None:
         super().__init__(env)
         self._margin_threshold = float(check_number("margin_threshold", margin_threshold, 0, 0.1))
@@ -100,9 +112,14 @@ class ResidualCrawlWrapper(gym.Wrapper):
         for name, flag in (
             ("include_expert_action", include_expert_action),
             ("include_phase", include_phase),
+            ("joint_residual", joint_residual),
+            ("gait_residual", gait_residual),
         ):
             if not isinstance(flag, bool):
                 raise ValueError(f"{name} must be a bool, got {flag!r}")
+        if not (joint_residual or gait_residual):
+            raise ValueError("joint_residual and gait_residual cannot both be False")
+        self._joint, self._gait = joint_residual, gait_residual
         if expert_params is not None and not isinstance(expert_params, dict):
             raise ValueError(f"expert_params must be a dict, got {expert_params!r}")
         self._scale = np.broadcast_to(scale, (n,)).copy()
@@ -114,7 +131,8 @@ class ResidualCrawlWrapper(gym.Wrapper):
         self._include_action = include_expert_action
         self._include_phase = include_phase
 
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+        size = (n if joint_residual else 0) + (len(GAIT_RESIDUAL_EXPONENTS) if gait_residual else 0)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
         structure = dict(base.observation_structure)
         size = base.observation_space.shape[0]
         lows = [base.observation_space.low]
@@ -140,6 +158,11 @@ class ResidualCrawlWrapper(gym.Wrapper):
         self._phase = int(Phase.INIT)
         self._error = 0
         self._contact = np.ones(4, dtype=bool)
+
+    @property
+    def expert_controller(self) -> CrawlController:
+        """The expert's controller inside the env (its ``params`` and ``telemetry``)."""
+        return self._state[0]
 
     @property
     def residual_scale(self) -> np.ndarray:
@@ -207,13 +230,28 @@ class ResidualCrawlWrapper(gym.Wrapper):
         if not np.all(np.isfinite(r)):
             raise ValueError(f"residual must be finite (no NaN or inf), got {r.tolist()}")
         r = np.clip(r, -1.0, 1.0)
-        return np.clip(
-            self._expert_action.astype(np.float64) + self._scale * r, self._low, self._high
-        )
+        expert = self._expert_action.astype(np.float64)
+        if not self._joint:
+            return np.clip(expert, self._low, self._high)
+        return np.clip(expert + self._scale * r[: len(self._scale)], self._low, self._high)
+
+    def gait_factors(self, residual: np.ndarray) -> dict[str, float]:
+        """The :meth:`policies.crawl.gait.CrawlController.request_gait` factors of
+        ``residual``'s gait entries (empty without ``gait_residual``)."""
+        if not self._gait:
+            return {}
+        g = np.clip(np.asarray(residual, dtype=np.float64)[-len(GAIT_RESIDUAL_EXPONENTS) :], -1, 1)
+        return {
+            name: float(2.0 ** (exponent * value))
+            for (name, exponent), value in zip(GAIT_RESIDUAL_EXPONENTS.items(), g, strict=True)
+        }
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         expert = self._expert_action.astype(np.float64)
         applied = self.applied_action(action)
+        if self._gait:
+            for controller in self._state:
+                controller.request_gait(**self.gait_factors(action))
         obs, reward, terminated, truncated, info = self.env.step(applied)
         self._consult_expert(obs)
         info = self._info(info, applied, expert)
@@ -228,13 +266,16 @@ def make_residual_env(
     expert_params: dict[str, Any] | None = None,
     margin_threshold: float = DEFAULT_MARGIN_THRESHOLD,
     margin_weight: float = DEFAULT_MARGIN_WEIGHT,
+    joint_residual: bool = True,
+    gait_residual: bool = False,
     **kwargs: Any,
 ) -> ResidualCrawlWrapper:
     """Entry point of ``BertCrawlResidual-v0``: BertCrawl-v0 built from the remaining kwargs
     (plain JSON values, see :class:`bert_gym.env.BertCrawlEnv`; plus ``terrain_suite``,
     ``resample_terrain_seed`` and ``max_difficulty`` of :func:`make_suite_env`), wrapped in a
     :class:`ResidualCrawlWrapper` with ``residual_scale`` (rad), ``include_expert_action``,
-    ``include_phase``, ``expert_params``, ``margin_threshold`` (m) and ``margin_weight``."""
+    ``include_phase``, ``expert_params``, ``margin_threshold`` (m), ``margin_weight``,
+    ``joint_residual`` and ``gait_residual``."""
     if isinstance(residual_scale, list | tuple):
         residual_scale = [float(s) for s in residual_scale]
     elif not isinstance(residual_scale, int | float) or not math.isfinite(residual_scale):
@@ -250,4 +291,6 @@ def make_residual_env(
         actuation=kwargs.get("actuation", "sea"),
         margin_threshold=margin_threshold,
         margin_weight=margin_weight,
+        joint_residual=joint_residual,
+        gait_residual=gait_residual,
     )
