@@ -1,8 +1,10 @@
-"""Bert's kinematics and statics (thesis ch. 2), pure numpy.
+"""Bert's kinematics and statics (thesis ch. 2), pure numpy and Python floats.
 
 One implementation, shared by the environment (observation, true stability margin) and by the
-thesis controller. Nothing here reads MuJoCo data; the tests check every formula
-against what MuJoCo measures (``tests/test_kinematics_sim.py``).
+thesis controller. Each formula is written once (the private ``_Num`` functions) and evaluated
+on numpy arrays (the vectorised API) or on Python floats (the ``*_value(s)`` functions the env
+and the controller call every tick, a few us for four legs). Nothing here reads MuJoCo data;
+the tests check every formula against what MuJoCo measures (``tests/test_kinematics_sim.py``).
 
 Frames and signs (thesis §2.1, fixed in ``docs/thesis-notes.md``):
 
@@ -22,6 +24,8 @@ or ``(..., 4, 2)``; foot positions are ``(..., 4, 3)`` in leg order Fr, Fl, Rl, 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
+from collections.abc import Sequence
 from typing import NamedTuple, TypeVar
 
 import numpy as np
@@ -30,10 +34,14 @@ from bert_gym import robot
 
 _L1 = robot.L_THIGH
 _L2 = robot.L_SHANK
+_L1_SQ, _L2_SQ, _2_L1_L2 = _L1**2, _L2**2, 2.0 * _L1 * _L2
 _SHOULDERS = robot.SHOULDER_POSITIONS
 _KNEE_SIGN = np.asarray(robot.KNEE_INSIDE_SIGN, dtype=float)
 _SHOULDERS_XYZ: tuple[tuple[float, float, float], ...] = tuple(map(tuple, _SHOULDERS.tolist()))
+_LEGS_Y_MOMENT = sum((robot.M_THIGH + robot.M_SHANK) * y for _, y, _ in _SHOULDERS_XYZ)  # kg m
 _Num = TypeVar("_Num", float, np.ndarray)  # a formula written once for floats and for arrays
+_Rows = tuple[tuple[float, float, float], ...]  # a rotation matrix as rows of floats
+_Jac = tuple[_Num, _Num, _Num, _Num]  # a leg's 2x2 Jacobian [[j0, j1], [j2, j3]]
 
 
 def _as_legs(q: np.ndarray) -> np.ndarray:
@@ -94,21 +102,83 @@ def roll_pitch_from_gravity(gravity_body: np.ndarray) -> tuple[float, float]:
     return roll, pitch
 
 
+# --- formulas, written once for arrays and for Python floats --------------------------------
+# the elementary functions a formula calls: numpy's for arrays, math's for Python floats
+_Ops = namedtuple("_Ops", "sin cos acos atan2 clip")
+_ARRAYS = _Ops(np.sin, np.cos, np.arccos, np.arctan2, np.clip)
+_FLOATS = _Ops(math.sin, math.cos, math.acos, math.atan2, lambda v, a, b: a if v < a else min(v, b))
+
+
+def _foot_xz(s1: _Num, c1: _Num, s2: _Num, c2: _Num) -> tuple[_Num, _Num]:
+    """Tab. 2.2 from ``sin, cos`` of ``q1``, ``q2``: foot centre ``(x, z)`` to the shoulder, m."""
+    return -_L1 * s1 - _L2 * s2, -_L1 * c1 - _L2 * c2
+
+
+def _knee_xz(s1: _Num, c1: _Num) -> tuple[_Num, _Num]:
+    """Tab. 2.2: the knee ``(x, z)`` relative to its shoulder in B, m."""
+    return -_L1 * s1, -_L1 * c1
+
+
+def _jacobian(s1: _Num, c1: _Num, s2: _Num, c2: _Num) -> _Jac:
+    """``d[x, z]/d[q1, q2]`` of :func:`_foot_xz` as ``(dx/dq1, dx/dq2, dz/dq1, dz/dq2)``."""
+    return -_L1 * c1, -_L2 * c2, _L1 * s1, _L2 * s2
+
+
+def _sole_jacobian(j: _Jac, rows: _Rows) -> _Jac:
+    """The sole's Jacobian from the foot centre's ``j`` (:func:`sole_jacobians`): ``r (d_z,
+    -d_x)`` added to the ``q2`` column, ``d = R^T (0, 0, -1)`` the downward unit vector in B."""
+    r = robot.FOOT_RADIUS
+    return j[0], j[1] - r * rows[2][2], j[2], j[3] + r * rows[2][0]
+
+
+def _joint_torques(j: _Jac, fx: _Num, fz: _Num) -> tuple[_Num, _Num]:
+    """``-J^T f``: the shaft torques that hold the force ``(fx, fz)`` at the point of ``J``."""
+    return -(j[0] * fx + j[2] * fz), -(j[1] * fx + j[3] * fz)
+
+
+def _gravity_torques(j: _Jac, rows: _Rows) -> tuple[_Num, _Num]:
+    """``dU_g/dq`` of one leg (Nm, :func:`leg_gravity_torques`) from the foot centre's Jacobian
+    ``j`` (its columns: d knee/d q1, d (foot - knee)/d q2), gravity ``R^T (0, 0, -g)`` in B."""
+    gx, gz = -robot.GRAVITY * rows[2][0], -robot.GRAVITY * rows[2][2]
+    dq1x, dq2x, dq1z, dq2z = j
+    tau1 = -(0.5 * robot.M_THIGH + robot.M_SHANK) * (dq1x * gx + dq1z * gz)
+    return tau1, -(0.5 * robot.M_SHANK) * (dq2x * gx + dq2z * gz)
+
+
+def _moments(sx: _Num, sz: _Num, s1: _Num, c1: _Num, s2: _Num, c2: _Num) -> tuple[_Num, _Num]:
+    """Thigh and shank masses times their midpoints (§1.3), x and z in B, kg m; shoulder sx, sz."""
+    kx, kz = _knee_xz(s1, c1)
+    fx, fz = _foot_xz(s1, c1, s2, c2)
+    mx = robot.M_THIGH * (sx + 0.5 * kx) + robot.M_SHANK * (sx + 0.5 * (kx + fx))
+    return mx, robot.M_THIGH * (sz + 0.5 * kz) + robot.M_SHANK * (sz + 0.5 * (kz + fz))
+
+
+def _leg_ik(x: _Num, z: _Num, knee_sign: _Num, m: _Ops) -> tuple[_Num, _Num]:
+    """Eqs. 2.8-2.15 (:func:`leg_ik`) with the functions ``m``: ``(q1, q2)``, rad."""
+    cos_knee = m.clip((x * x + z * z - _L1_SQ - _L2_SQ) / _2_L1_L2, -1.0, 1.0)  # eqs. 2.8-2.9
+    knee = knee_sign * m.acos(cos_knee)
+    psi = m.atan2(-x, -z)  # direction of the shoulder->foot vector from -z (eq. 2.12)
+    q1 = psi - m.atan2(_L2 * m.sin(knee), _L1 + _L2 * m.cos(knee))  # eq. 2.11
+    return q1, q1 + knee
+
+
+def _transposed_solve(j: _Jac, t1: _Num, t2: _Num) -> tuple[_Num, _Num]:
+    """``f`` with ``J^T f = (t1, t2)`` for ``J = [[j0, j1], [j2, j3]]`` (Cramer's rule)."""
+    det = j[0] * j[3] - j[1] * j[2]
+    if (det == 0.0) if isinstance(det, float) else not np.all(det):
+        raise np.linalg.LinAlgError("singular leg Jacobian (thigh and shank collinear)")
+    return (j[3] * t1 - j[2] * t2) / det, (j[0] * t2 - j[1] * t1) / det
+
+
 # --- forward kinematics (thesis Tab. 2.1-2.2) ---------------------------------------------
 def leg_fk(q1: np.ndarray | float, q2: np.ndarray | float) -> np.ndarray:
     """Foot centre relative to its shoulder in B, ``(..., 2)`` as ``[x, z]`` in m (Tab. 2.2)."""
     return np.stack(_foot_xz(np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2)), axis=-1)
 
 
-def _foot_xz(s1: _Num, c1: _Num, s2: _Num, c2: _Num) -> tuple[_Num, _Num]:
-    """Tab. 2.2 from the sines and cosines of ``q1`` and ``q2``: the foot centre ``(x, z)``
-    relative to its shoulder in B, m. Floats or arrays alike (the one FK formula)."""
-    return -_L1 * s1 - _L2 * s2, -_L1 * c1 - _L2 * c2
-
-
 def knee_fk(q1: np.ndarray | float) -> np.ndarray:
     """Knee relative to its shoulder in B, ``(..., 2)`` as ``[x, z]`` in m (Tab. 2.2)."""
-    return np.stack([-_L1 * np.sin(q1), -_L1 * np.cos(q1)], axis=-1)
+    return np.stack(_knee_xz(np.sin(q1), np.cos(q1)), axis=-1)
 
 
 def _planar_to_body(xz: np.ndarray) -> np.ndarray:
@@ -131,22 +201,26 @@ def knees_body(q: np.ndarray) -> np.ndarray:
     return _planar_to_body(knee_fk(ql[..., 0]))
 
 
+def _trig(q: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``sin q1, cos q1, sin q2, cos q2``, each ``(..., 4)``, of joint angles ``q``."""
+    ql = _as_legs(q)
+    return np.sin(ql[..., 0]), np.cos(ql[..., 0]), np.sin(ql[..., 1]), np.cos(ql[..., 1])
+
+
+def leg_trig_values(q: list[float]) -> list[tuple[float, float, float, float]]:
+    """``(sin q1, cos q1, sin q2, cos q2)`` per leg of eight joint angles (rad), Python floats."""
+    sin, cos = math.sin, math.cos
+    return [(sin(a), cos(a), sin(b), cos(b)) for a, b in zip(q[0::2], q[1::2], strict=True)]
+
+
 def leg_jacobian(q1: np.ndarray | float, q2: np.ndarray | float) -> np.ndarray:
     """``d[x, z]/d[q1, q2]`` of :func:`leg_fk`, shape ``(..., 2, 2)``, m/rad.
 
     In the ``(q1, q2)`` coordinates of the belt coupling the Jacobian is the one of two
     independent links; it is singular only when thigh and shank are collinear (§4.3, cond. 1).
     """
-    c1, s1, c2, s2 = np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2)
-    row_x = np.stack([-_L1 * c1, -_L2 * c2], axis=-1)
-    row_z = np.stack([_L1 * s1, _L2 * s2], axis=-1)
-    return np.stack([row_x, row_z], axis=-2)
-
-
-def legs_jacobian(q: np.ndarray) -> np.ndarray:
-    """Per-leg Jacobians :func:`leg_jacobian` for all legs, ``(..., 4, 2, 2)``."""
-    ql = _as_legs(q)
-    return leg_jacobian(ql[..., 0], ql[..., 1])
+    j = _jacobian(np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2))
+    return np.stack(j, axis=-1).reshape(np.shape(j[0]) + (2, 2))
 
 
 def sole_jacobians(q: np.ndarray, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
@@ -157,11 +231,8 @@ def sole_jacobians(q: np.ndarray, roll: float = 0.0, pitch: float = 0.0) -> np.n
     adds ``r (d_z, -d_x)`` to the ``q2`` column, ``d`` being the downward unit vector in B.
     Without it a tangential force ``f_x`` would be mistaken for ``r f_x`` of shank torque.
     """
-    jac = legs_jacobian(q).copy()
-    down = trunk_rotation(roll, pitch).T @ np.array([0.0, 0.0, -1.0])
-    jac[..., 0, 1] += robot.FOOT_RADIUS * down[2]
-    jac[..., 1, 1] -= robot.FOOT_RADIUS * down[0]
-    return jac
+    j = _sole_jacobian(_jacobian(*_trig(q)), trunk_rotation_rows(roll, pitch))
+    return np.stack(j, axis=-1).reshape(j[0].shape + (2, 2))
 
 
 def feet_heading(q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
@@ -174,13 +245,18 @@ def center_of_mass_body(q: np.ndarray) -> np.ndarray:
 
     The trunk's centre is B itself; each thigh and shank has its mass at its midpoint.
     """
-    ql = _as_legs(q)
-    knee = knee_fk(ql[..., 0])
-    foot = leg_fk(ql[..., 0], ql[..., 1])
-    thigh_mid = _planar_to_body(0.5 * knee)
-    shank_mid = _planar_to_body(0.5 * (knee + foot))
-    legs = robot.M_THIGH * thigh_mid.sum(axis=-2) + robot.M_SHANK * shank_mid.sum(axis=-2)
-    return legs / robot.M_TOTAL
+    mx, mz = _moments(_SHOULDERS[:, 0], _SHOULDERS[:, 2], *_trig(q))
+    my = np.full(mx.shape[:-1], _LEGS_Y_MOMENT)
+    return np.stack([mx.sum(axis=-1), my, mz.sum(axis=-1)], axis=-1) / robot.M_TOTAL
+
+
+def center_of_mass_values(trig: Sequence[tuple[float, ...]]) -> tuple[float, float, float]:
+    """:func:`center_of_mass_body` in Python floats (m) from :func:`leg_trig_values`."""
+    mx = mz = 0.0
+    for (sx, _, sz), (s1, c1, s2, c2) in zip(_SHOULDERS_XYZ, trig, strict=True):
+        x, z = _moments(sx, sz, s1, c1, s2, c2)
+        mx, mz = mx + x, mz + z
+    return mx / robot.M_TOTAL, _LEGS_Y_MOMENT / robot.M_TOTAL, mz / robot.M_TOTAL
 
 
 def leg_gravity_torques(q: np.ndarray, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
@@ -190,18 +266,8 @@ def leg_gravity_torques(q: np.ndarray, roll: float = 0.0, pitch: float = 0.0) ->
     Gravity is expressed in B through the trunk attitude (roll, pitch, rad): only its x and z
     components act in the leg plane.
     """
-    ql = _as_legs(q)
-    g_body = trunk_rotation(roll, pitch).T @ np.array([0.0, 0.0, -robot.GRAVITY])
-    g_xz = g_body[[0, 2]]
-    # d(segment centre)/dq for thigh (depends on q1 only) and shank (q1 and q2), in [x, z]
-    c1, s1 = np.cos(ql[..., 0]), np.sin(ql[..., 0])
-    c2, s2 = np.cos(ql[..., 1]), np.sin(ql[..., 1])
-    dq1 = np.stack([-_L1 * c1, _L1 * s1], axis=-1)  # d knee / d q1
-    dq2 = np.stack([-_L2 * c2, _L2 * s2], axis=-1)  # d (foot - knee) / d q2
-    m_t, m_s = robot.M_THIGH, robot.M_SHANK
-    tau1 = -(0.5 * m_t + m_s) * (dq1 @ g_xz)
-    tau2 = -(0.5 * m_s) * (dq2 @ g_xz)
-    return np.stack([tau1, tau2], axis=-1).reshape(ql.shape[:-2] + (robot.N_JOINTS,))
+    tau = _gravity_torques(_jacobian(*_trig(q)), trunk_rotation_rows(roll, pitch))
+    return np.stack(tau, axis=-1).reshape(tau[0].shape[:-1] + (robot.N_JOINTS,))
 
 
 # --- inverse kinematics (thesis eqs. 2.7-2.15, Tab. 2.3) -----------------------------------
@@ -224,15 +290,13 @@ def leg_ik(
     Points beyond the leg's reach ``l1 + l2`` are projected onto the reach circle (the leg
     stretches straight towards them); check :func:`leg_reach` beforehand where that matters.
     """
-    x = np.asarray(x, dtype=float)
-    z = np.asarray(z, dtype=float)
-    r2 = x * x + z * z
-    cos_knee = np.clip((r2 - _L1**2 - _L2**2) / (2.0 * _L1 * _L2), -1.0, 1.0)  # eq. 2.8-2.9
-    knee = np.asarray(knee_sign, dtype=float) * np.arccos(cos_knee)
-    psi = np.arctan2(-x, -z)  # direction of the shoulder->foot vector from -z (eq. 2.12)
-    delta = np.arctan2(_L2 * np.sin(knee), _L1 + _L2 * np.cos(knee))  # eq. 2.11
-    q1 = psi - delta
-    return np.stack([q1, q1 + knee], axis=-1)
+    x, z, sign = (np.asarray(v, dtype=float) for v in (x, z, knee_sign))
+    return np.stack(_leg_ik(x, z, sign, _ARRAYS), axis=-1)
+
+
+def leg_ik_value(x: float, z: float, knee_sign: float) -> tuple[float, float]:
+    """:func:`leg_ik` of one leg in Python floats: ``(q1, q2)``, rad."""
+    return _leg_ik(x, z, knee_sign, _FLOATS)
 
 
 def feet_ik(feet_rel_body: np.ndarray, knee_signs: np.ndarray | None = None) -> np.ndarray:
@@ -274,21 +338,27 @@ def foot_forces_from_torques(
     reaction, which is positive along z when the foot is pressed down. Subtract
     :func:`leg_gravity_torques` from ``tau`` first for the legs' own weight.
     """
-    jac = sole_jacobians(q, roll, pitch)
+    j = _sole_jacobian(_jacobian(*_trig(q)), trunk_rotation_rows(roll, pitch))
     tau_l = _as_legs(tau)
-    return -np.linalg.solve(np.swapaxes(jac, -1, -2), tau_l[..., None])[..., 0]
+    return np.stack(_transposed_solve(j, -tau_l[..., 0], -tau_l[..., 1]), axis=-1)
 
 
 def ground_forces(theta: np.ndarray, q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
     """Eq. 4.5 from Bert's encoders and IMU: ground reaction on each foot, ``(4, 3)`` N in the
     heading frame (z up; y is 0, the legs are planar). The spring torques ``K (theta - q)``
     less the legs' own weight (:func:`leg_gravity_torques`) through the contact-point Jacobians
-    (:func:`foot_forces_from_torques`); used for the contact detection of §4.4.6."""
-    tau = spring_torques(theta, q) - leg_gravity_torques(q, roll, pitch)
-    f = foot_forces_from_torques(q, tau, roll, pitch)
-    body = np.zeros((robot.N_LEGS, 3))
-    body[:, 0], body[:, 2] = f[:, 0], f[:, 1]
-    return body @ trunk_rotation(roll, pitch).T
+    (:func:`foot_forces_from_torques`); used for the contact detection of §4.4.6 (at every tick
+    of a swing: Python floats, a few us)."""
+    rows = trunk_rotation_rows(float(roll), float(pitch))
+    (r00, _, r02), (r10, _, r12), (r20, _, r22) = rows
+    k, trig = spring_torques(theta, q).tolist(), leg_trig_values(np.asarray(q).tolist())
+    out = []
+    for trig_leg, k1, k2 in zip(trig, k[0::2], k[1::2], strict=True):
+        j = _jacobian(*trig_leg)
+        g1, g2 = _gravity_torques(j, rows)
+        fx, fz = _transposed_solve(_sole_jacobian(j, rows), g1 - k1, g2 - k2)
+        out += (r00 * fx + r02 * fz, r10 * fx + r12 * fz, r20 * fx + r22 * fz)  # to heading
+    return np.array(out).reshape(robot.N_LEGS, 3)
 
 
 def torques_from_foot_forces(
@@ -296,11 +366,25 @@ def torques_from_foot_forces(
 ) -> np.ndarray:
     """Shaft torques ``(8,)`` that hold ground forces ``[f_x, f_z]`` (``(4, 2)``, B) acting at the
     soles: ``-J^T f`` with the contact-point Jacobians of :func:`sole_jacobians`."""
-    jac = sole_jacobians(q, roll, pitch)
+    j = _sole_jacobian(_jacobian(*_trig(q)), trunk_rotation_rows(roll, pitch))
     f = np.asarray(forces_body, dtype=float)
-    return -(np.swapaxes(jac, -1, -2) @ f[..., None])[..., 0].reshape(
-        f.shape[:-2] + (robot.N_JOINTS,)
-    )
+    tau = _joint_torques(j, f[..., 0], f[..., 1])
+    return np.stack(tau, axis=-1).reshape(f.shape[:-2] + (robot.N_JOINTS,))
+
+
+def equilibrium_torque_values(
+    trig: Sequence[tuple[float, ...]], forces_body: list[tuple[float, float]], rows: _Rows
+) -> list[float]:
+    """:func:`torques_from_foot_forces` plus :func:`leg_gravity_torques` (eq. 3.2's ``-J^T lambda
+    + dU_g/dq``, 8 floats, Nm) for the joint angles of ``trig`` (:func:`leg_trig_values`), forces
+    ``[f_x, f_z]`` on each sole in B (N) and the attitude ``rows`` (:func:`trunk_rotation_rows`)."""
+    tau = []
+    for trig_leg, (fx, fz) in zip(trig, forces_body, strict=True):
+        j = _jacobian(*trig_leg)
+        t1, t2 = _joint_torques(_sole_jacobian(j, rows), fx, fz)
+        g1, g2 = _gravity_torques(j, rows)
+        tau += (t1 + g1, t2 + g2)
+    return tau
 
 
 # --- support polygon (thesis eqs. 2.1-2.6) -------------------------------------------------
@@ -327,10 +411,10 @@ def diagonal_intersection(feet_xy: np.ndarray) -> np.ndarray:
     Raises ``ValueError`` when the diagonals are parallel (degenerate quadrilateral).
     """
     f = np.asarray(feet_xy, dtype=float)[:, :2].tolist()
-    return np.array(_diagonal_intersection(f))
+    return np.array(diagonal_intersection_values(f))
 
 
-def _diagonal_intersection(f: list[list[float]]) -> tuple[float, float]:
+def diagonal_intersection_values(f: list[list[float]]) -> tuple[float, float]:
     """:func:`diagonal_intersection` of four ``[x, y]`` float pairs, as ``(x, y)`` (m)."""
     (x0, y0, *_), (x1, y1, *_), (x2, y2, *_), (x3, y3, *_) = f
     ux, uy = x2 - x0, y2 - y0  # Fr -> Rl
@@ -347,10 +431,10 @@ def side_lengths(feet_xy: np.ndarray) -> np.ndarray:
     """Side lengths ``[d1, d2, d3, d4]`` (m) of the feet quadrilateral Fr-Fl-Rl-Rr (eq. 2.1)."""
     f = np.asarray(feet_xy, dtype=float)[..., :2]
     e = np.roll(f, -1, axis=-2) - f
-    return _length(e[..., 0], e[..., 1])
+    return length(e[..., 0], e[..., 1])
 
 
-def _length(dx: _Num, dy: _Num) -> _Num:
+def length(dx: _Num, dy: _Num) -> _Num:
     """Euclidean length of ``(dx, dy)``, m, floats or arrays (as ``np.linalg.norm``, bit for bit;
     ``x ** 0.5`` is not sqrt for floats)."""
     square = dx * dx + dy * dy
@@ -421,7 +505,7 @@ def task_coordinate_values(q: list[float], roll: float, pitch: float) -> list[fl
     """:func:`task_coordinates` of eight joint angles (rad, thesis order) as Python floats, in
     Python floats throughout: a few us, for the env's every step. The formulas are the
     vectorised functions' own (_foot_xz of leg_fk, trunk_rotation_rows, soles' FOOT_RADIUS,
-    _diagonal_intersection, _length of side_lengths); tests/test_env_speed_paths.py holds the
+    diagonal_intersection_values, length of side_lengths); tests/test_env_speed_paths.py holds the
     result to those functions within 1e-12."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = trunk_rotation_rows(roll, pitch)
     feet = []  # soles in the heading frame: feet_heading, then soles
@@ -431,9 +515,9 @@ def task_coordinate_values(q: list[float], roll: float, pitch: float) -> list[fl
         hx = r00 * bx + r01 * by + r02 * bz
         hy = r10 * bx + r11 * by + r12 * bz
         feet.append([hx, hy, r20 * bx + r21 * by + r22 * bz - robot.FOOT_RADIUS])
-    wx, _ = _diagonal_intersection(feet)
+    wx, _ = diagonal_intersection_values(feet)
     nxt = feet[1:] + feet[:1]
-    sides = [_length(b[0] - a[0], b[1] - a[1]) for a, b in zip(feet, nxt, strict=True)]
+    sides = [length(b[0] - a[0], b[1] - a[1]) for a, b in zip(feet, nxt, strict=True)]
     z_mean = (feet[0][2] + feet[1][2] + feet[2][2] + feet[3][2]) / 4.0
     return [-wx, -z_mean, roll, pitch, *sides]
 
@@ -441,10 +525,10 @@ def task_coordinate_values(q: list[float], roll: float, pitch: float) -> list[fl
 # --- stability margin (thesis Def. 4.3; eq. 4.4 and Alg. 2 live in the planner) -------------
 def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """z component of the cross product of planar vectors ``a``, ``b`` (..., 2)."""
-    return _cross(a[..., 0], a[..., 1], b[..., 0], b[..., 1])
+    return cross(a[..., 0], a[..., 1], b[..., 0], b[..., 1])
 
 
-def _cross(ax: _Num, ay: _Num, bx: _Num, by: _Num) -> _Num:
+def cross(ax: _Num, ay: _Num, bx: _Num, by: _Num) -> _Num:
     """:func:`cross2` of ``(ax, ay)`` and ``(bx, by)``, floats or arrays."""
     return ax * by - ay * bx
 
@@ -472,7 +556,7 @@ def _convex_hull(points: list[list[float]]) -> list[_Point]:
 
 def _turn(a: _Point, b: _Point, c: _Point) -> float:
     """:func:`cross2` of ``b - a`` and ``c - a``: > 0 for a left turn at ``b``."""
-    return _cross(b[0] - a[0], b[1] - a[1], c[0] - a[0], c[1] - a[1])
+    return cross(b[0] - a[0], b[1] - a[1], c[0] - a[0], c[1] - a[1])
 
 
 def _segment_distance(p: _Point, a: _Point, b: _Point) -> float:
@@ -480,7 +564,7 @@ def _segment_distance(p: _Point, a: _Point, b: _Point) -> float:
     ex, ey = b[0] - a[0], b[1] - a[1]
     t = ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / max(ex * ex + ey * ey, 1e-300)
     t = min(max(t, 0.0), 1.0)
-    return _length(p[0] - (a[0] + t * ex), p[1] - (a[1] + t * ey))
+    return length(p[0] - (a[0] + t * ex), p[1] - (a[1] + t * ey))
 
 
 def stability_margin(cog_xy: np.ndarray, support_xy: np.ndarray) -> float:
@@ -503,12 +587,12 @@ def support_margin(px: float, py: float, pts: list[list[float]]) -> float:
         return -math.inf
     hull = _convex_hull(pts)
     if len(hull) == 1:
-        return -_length(px - hull[0][0], py - hull[0][1])
+        return -length(px - hull[0][0], py - hull[0][1])
     if len(hull) == 2:
         return -_segment_distance((px, py), hull[0], hull[1])
     edges = list(zip(hull, hull[1:] + hull[:1], strict=True))
     signed = [  # > 0 left of the ccw edge
-        _cross(bx - ax, by - ay, px - ax, py - ay) / _length(bx - ax, by - ay)
+        cross(bx - ax, by - ay, px - ax, py - ay) / length(bx - ax, by - ay)
         for (ax, ay), (bx, by) in edges
     ]
     if all(s >= 0.0 for s in signed):

@@ -166,3 +166,50 @@ def test_roll_pitch_from_gravity_inverts_the_tab_2_1_rotation() -> None:
 def test_bad_joint_array_shape_is_rejected() -> None:
     with pytest.raises(ValueError, match="shape"):
         kin.feet_body(np.zeros(7))
+
+
+def random_stance_q(rng: np.random.Generator) -> np.ndarray:
+    """Joint angles (8,) of feet scattered around the nominal stance, knee-inside."""
+    return kin.feet_ik(robot.SHOULDER_POSITIONS + rng.uniform(-0.03, 0.03, (4, 3)) - [0, 0, 0.11])
+
+
+def test_the_float_paths_equal_the_vectorised_functions() -> None:
+    """The controller's Python-float paths evaluate the same formulas as the numpy API."""
+    rng = np.random.default_rng(RNG_SEED + 7)
+    xz = np.vstack([random_reachable_feet(rng, 200), [[0.0, -0.3], [0.2, 0.0]]])  # 2 beyond reach
+    for knee_sign in (-1.0, 1.0):
+        vec = kin.leg_ik(xz[:, 0], xz[:, 1], knee_sign)
+        flt = [kin.leg_ik_value(x, z, knee_sign) for x, z in xz.tolist()]
+        np.testing.assert_allclose(flt, vec, rtol=0, atol=1e-12)
+    assert np.isnan(kin.leg_ik_value(float("nan"), -0.1, 1.0)).all()  # as np.clip keeps nan
+    for _ in range(20):
+        q = rng.uniform(-2.0, 2.0, 8)
+        roll, pitch = rng.uniform(-0.4, 0.4, 2)
+        trig = kin.leg_trig_values(q.tolist())
+        np.testing.assert_allclose(
+            kin.center_of_mass_values(trig), kin.center_of_mass_body(q), rtol=0, atol=1e-15
+        )
+        forces = rng.uniform(-5.0, 5.0, (4, 2))
+        rows = kin.trunk_rotation_rows(roll, pitch)
+        expected = kin.torques_from_foot_forces(q, forces, roll, pitch) + kin.leg_gravity_torques(
+            q, roll, pitch
+        )
+        got = kin.equilibrium_torque_values(trig, forces.tolist(), rows)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13)
+
+
+def test_ground_forces_are_eq_4_5_in_the_heading_frame() -> None:
+    """``ground_forces`` (Python floats) equals eq. 4.5 through the vectorised functions:
+    ``-J^-T`` of the spring torques less the legs' weight, turned to the heading frame."""
+    rng = np.random.default_rng(RNG_SEED + 8)
+    for _ in range(20):
+        q = random_stance_q(rng)
+        theta = q + rng.uniform(-0.1, 0.1, 8)
+        roll, pitch = rng.uniform(-0.3, 0.3, 2)
+        tau = kin.spring_torques(theta, q) - kin.leg_gravity_torques(q, roll, pitch)
+        jac = kin.sole_jacobians(q, roll, pitch)
+        f = -np.linalg.solve(np.swapaxes(jac, -1, -2), tau.reshape(4, 2, 1))[..., 0]
+        body = np.stack([f[:, 0], np.zeros(4), f[:, 1]], axis=-1)
+        expected = body @ kin.trunk_rotation(roll, pitch).T
+        np.testing.assert_allclose(kin.ground_forces(theta, q, roll, pitch), expected, atol=1e-12)
+        np.testing.assert_allclose(kin.foot_forces_from_torques(q, tau, roll, pitch), f, atol=1e-12)

@@ -46,6 +46,27 @@ def test_fk_matches_the_simulators_foot_sites(sim) -> None:
         np.testing.assert_allclose((feet_sim - origin) @ rot, kin.feet_body(q), atol=1e-6)
 
 
+def test_ik_recovers_the_simulators_joint_angles_from_its_foot_sites(sim) -> None:
+    """Eqs. 2.7-2.15, vectorised and in floats, invert MuJoCo's kinematics (knee-inside)."""
+    m, d = sim
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        q1 = rng.uniform(-0.8, 0.8, 4)
+        knee = rng.uniform(0.2, 1.8, 4) * np.asarray(robot.KNEE_INSIDE_SIGN)
+        q = np.stack([q1, q1 + knee], axis=1).ravel()
+        set_pose(m, d, q, rng.normal(size=4))
+        rot = d.xmat[m.body("trunk").id].reshape(3, 3)
+        origin = d.xpos[m.body("trunk").id]
+        feet = (np.array([d.site(f"foot_{leg}").xpos for leg in robot.LEG_NAMES]) - origin) @ rot
+        np.testing.assert_allclose(kin.feet_ik(feet), q, atol=1e-6)
+        rel = feet - robot.SHOULDER_POSITIONS
+        flt = [
+            kin.leg_ik_value(x, z, sign)
+            for (x, _, z), sign in zip(rel.tolist(), robot.KNEE_INSIDE_SIGN, strict=True)
+        ]
+        np.testing.assert_allclose(np.ravel(flt), q, atol=1e-6)
+
+
 def test_fk_in_the_heading_frame_uses_the_tab_2_1_attitude(sim) -> None:
     m, d = sim
     rng = np.random.default_rng(2)
@@ -72,6 +93,8 @@ def test_center_of_mass_matches_the_simulator(sim) -> None:
         com = (d.subtree_com[m.body("trunk").id] - d.xpos[m.body("trunk").id]) @ rot
         # the rotors' token masses (8 x 0.1 g at the shoulders) are the only difference
         np.testing.assert_allclose(com, kin.center_of_mass_body(q), atol=2e-6)
+        trig = kin.leg_trig_values(q.tolist())  # the controller's float path
+        np.testing.assert_allclose(com, kin.center_of_mass_values(trig), atol=2e-6)
 
 
 def test_leg_gravity_torques_match_the_simulators_bias_forces() -> None:
@@ -86,6 +109,10 @@ def test_leg_gravity_torques_match_the_simulators_bias_forces() -> None:
             d.qpos[m.joint(f"knee_{leg}").qposadr[0]] = q[2 * i + 1] - q[2 * i]
         mujoco.mj_forward(m, d)
         tau = kin.leg_gravity_torques(q)  # in (q1, q2); MuJoCo's dofs are (hip, knee)
+        no_force = [(0.0, 0.0)] * 4  # the controller's float path, eq. 3.2 with lambda = 0
+        rows = kin.trunk_rotation_rows(0.0, 0.0)
+        flt = kin.equilibrium_torque_values(kin.leg_trig_values(q.tolist()), no_force, rows)
+        np.testing.assert_allclose(flt, tau, rtol=0, atol=1e-12)
         for i, leg in enumerate(robot.LEG_NAMES):
             hip, knee = m.joint(f"hip_{leg}").dofadr[0], m.joint(f"knee_{leg}").dofadr[0]
             assert d.qfrc_bias[hip] == pytest.approx(tau[2 * i] + tau[2 * i + 1], abs=1e-12)
@@ -119,6 +146,8 @@ def test_contact_forces_from_spring_torques_match_the_simulator() -> None:
     measured_body = measured @ rot
     np.testing.assert_allclose(est[:, 1], measured_body[:, 2], atol=0.02)  # N, of ~6 N
     np.testing.assert_allclose(est[:, 0], measured_body[:, 0], atol=0.02)
+    heading = kin.ground_forces(theta, q, roll, pitch)  # the controller's float path
+    np.testing.assert_allclose(heading[:, 2], measured[:, 2], atol=0.02)  # z is the world's
     assert abs(est[0, 1] - est[1, 1]) > 0.1  # the load share is uneven indeed
 
 

@@ -140,3 +140,104 @@ def test_plan_move_reaches_the_margin_inside_the_band() -> None:
         planner.plan_move(feet, np.zeros(4), planner.RR, 0.0, 0.13, 0.09, (0.0, 0.0), landing)
         is None
     )
+
+
+def reference_contact_forces(soles: np.ndarray, cog: np.ndarray, sel, a: float) -> np.ndarray:
+    """The minimum of ``f^T W f`` subject to ``A f = b`` (force and moment balance, eq. 3.15's
+    load row) by a generic dense solve of the KKT system."""
+    n = len(soles)
+    arm = soles - cog
+    rows = [np.kron(np.ones(n), e) for e in np.eye(3)]  # force sums
+    for axis in np.eye(3):  # moments about the CoG: axis . (arm x f)
+        rows.append(np.cross(axis, arm).ravel() * -1.0)
+    b = [0.0, 0.0, robot.M_TOTAL * robot.GRAVITY, 0.0, 0.0, 0.0]
+    if sel is not None:
+        c = np.full(n, a + 1.0)
+        c[sel] = a - 3.0
+        rows.append(np.kron(c, [0.0, 0.0, 1.0]))
+        b.append(0.0)
+    A = np.array(rows)
+    w_inv = np.tile([1.0, 1.0, 1e6], n)
+    mu = np.linalg.solve((A * w_inv) @ A.T, np.array(b))
+    return (w_inv * (A.T @ mu)).reshape(n, 3)
+
+
+def test_contact_forces_are_the_minimum_tangential_force_solution() -> None:
+    """The closed-form Schur complement of ``equilibrium.contact_forces`` equals a generic KKT
+    solve, with three contacts and with four (eq. 3.15); collinear feet are singular."""
+    rng = np.random.default_rng(7)
+    for trial in range(60):
+        soles = rectangle_feet() + rng.uniform(-0.03, 0.03, (4, 3)) * [1.0, 1.0, 0.3]
+        cog = np.array([*rng.uniform(-0.04, 0.04, 2), 0.13])
+        if trial % 2:
+            legs, sel, a = [0, 1, 2, 3], int(rng.integers(4)), float(rng.uniform(-1.0, 1.0))
+        else:
+            legs, sel, a = sorted(rng.choice(4, 3, replace=False)), None, 0.0
+        forces, regular = ve.contact_forces(soles[legs], cog, sel, a)
+        assert regular
+        expected = reference_contact_forces(soles[legs], cog, sel, a)
+        np.testing.assert_allclose(forces, expected, rtol=0, atol=1e-9)
+        assert forces[:, 2].sum() == pytest.approx(robot.M_TOTAL * robot.GRAVITY, abs=1e-9)
+    line = np.array([[0.1, -0.05, 0.0], [0.0, 0.0, 0.0], [-0.1, 0.05, 0.0]])
+    _, regular = ve.contact_forces(line + [0.0, 0.0, 0.01], [0.0, 0.01, 0.13])
+    assert not regular
+
+
+def reference_place_legs(pose: ve.Pose, feet: np.ndarray, psi: np.ndarray, iterations=3):
+    """``place_legs`` step by step with the vectorised kinematics: each iteration rolls the feet
+    with the last shank angles, fits B's y by least squares, solves the legs (eqs. 2.7-2.15)."""
+    rot = kin.trunk_rotation(pose.roll, pose.pitch)
+    body, target, q = np.array([pose.x, 0.0, pose.z]), feet.copy(), np.zeros(8)
+    for it in range(iterations):
+        if it > 0:
+            target = ve.rolled_feet(feet, psi, q, pose.pitch)
+        rel = (target - body) @ rot
+        rel[:, 1] = robot.SHOULDER_POSITIONS[:, 1]
+        body[1] = np.mean(target[:, 1] - (rel @ rot.T)[:, 1])
+        q = kin.feet_ik((target - body) @ rot)
+    return q, body, target
+
+
+def test_place_legs_is_the_rolling_fixed_point_of_the_least_squares_legs() -> None:
+    rng = np.random.default_rng(8)
+    for _ in range(30):
+        feet = rectangle_feet() + rng.uniform(-0.02, 0.02, (4, 3))
+        pose = ve.Pose(*rng.uniform(-0.02, 0.02, 1), 0.13, *rng.uniform(-0.1, 0.1, 2))
+        psi = rng.uniform(-0.5, 0.5, 4)
+        q, body, centres, reachable = ve.place_legs(pose, feet, psi, np.ones(4, bool))
+        q_ref, body_ref, centres_ref = reference_place_legs(pose, feet, psi)
+        assert reachable
+        np.testing.assert_allclose(q, q_ref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(body, body_ref, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(centres, centres_ref, rtol=0, atol=1e-15)
+        cog, _ = planner.cog_of(pose, feet, psi)
+        expected = body_ref + kin.trunk_rotation(pose.roll, pose.pitch) @ kin.center_of_mass_body(
+            q_ref
+        )
+        np.testing.assert_allclose(cog, expected, rtol=0, atol=1e-15)
+    assert not ve.place_legs(ve.Pose(0.0, 0.4), rectangle_feet())[3]  # legs far too short
+
+
+def test_body_height_limits_search_the_whole_depth() -> None:
+    """Alg. 3's z_min is the first height of the 0.5 mm grid with a joint limit hit, however deep
+    (the search looks at the first few centimetres first)."""
+    feet = rectangle_feet()
+    for x, depth in ((0.0, 0.12), (0.03, 0.12), (-0.05, 0.2), (0.0, 0.01)):
+        limits = planner.body_height_limits(feet, x, depth=depth)
+        zs = limits.z_max - 0.0005 * np.arange(int(depth / 0.0005) + 1)
+        hit = [
+            planner.joint_limits_hit(kin.feet_ik(feet - [x, 0.0, z])[None], JOINT_MARGIN)[0]
+            for z in zs
+        ]
+        first = int(np.argmax(hit)) if any(hit) else len(zs) - 1
+        assert limits.z_min == pytest.approx(zs[first], abs=1e-12)
+
+
+def test_feasible_landing_offsets_are_cached_and_immutable() -> None:
+    args = (0.05, 0.03, 0.02, REACH_FRACTION, JOINT_MARGIN)
+    first = planner.feasible_landing_offsets(*args)
+    hits = planner.feasible_landing_offsets.cache_info().hits
+    assert planner.feasible_landing_offsets(*args) is first  # no second gait simulation
+    assert planner.feasible_landing_offsets.cache_info().hits == hits + 1
+    offsets, margin = first
+    assert isinstance(offsets, tuple) and len(offsets) == 4 and margin == pytest.approx(0.03)

@@ -24,12 +24,18 @@ the shank turns, so the foot centre moves by ``r`` times the change of the shank
 the servo holds its motor angle only up to its own compliance, so it is commanded
 ``theta + tau / kp``.
 
-Everything is pure numpy on :mod:`bert_gym.kinematics`; nothing here reads MuJoCo.
+Everything is computed in Python floats on the float paths of :mod:`bert_gym.kinematics` (a
+tick's equilibrium costs a few tens of us; numpy only at the interface); nothing here reads
+MuJoCo.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
+from itertools import chain
+from typing import NamedTuple
 
 import numpy as np
 
@@ -41,7 +47,13 @@ _R = robot.FOOT_RADIUS
 _TANGENTIAL_WEIGHT = 1.0  # cost of tangential force components (x, y)
 _NORMAL_WEIGHT = 1e-6  # tiny cost on normal components: keeps the KKT system regular
 
-_W_INV = 1.0 / np.tile([_TANGENTIAL_WEIGHT, _TANGENTIAL_WEIGHT, _NORMAL_WEIGHT], robot.N_LEGS)
+_Floats = tuple[float, ...]
+_Feet = tuple[tuple[float, ...], ...] | list[tuple[float, ...]]
+_SHOULDER_Y_MEAN = float(np.mean(robot.SHOULDER_POSITIONS[:, 1]))
+_LEGS = [
+    (*xyz, float(sign))
+    for xyz, sign in zip(robot.SHOULDER_POSITIONS.tolist(), robot.KNEE_INSIDE_SIGN, strict=True)
+]  # shoulder x, y, z (m in B) and knee sign per leg
 
 # Status codes of a solution
 OK = 0
@@ -103,10 +115,32 @@ def rolled_feet(
     """Foot centres after rolling: a sphere rolling without slip moves its centre by ``r`` times
     the change of its absolute angle about y, ``psi = q2 + pitch`` (``anchors`` are the centres
     at shank angles ``anchor_psi``)."""
-    psi = np.asarray(q, dtype=float)[1::2] + pitch
     out = np.array(anchors, dtype=float)
-    out[:, 0] += _R * (psi - anchor_psi)
+    psi0, q2 = np.asarray(anchor_psi).tolist(), np.asarray(q, dtype=float)[1::2].tolist()
+    out[:, 0] = [
+        _rolled_x(f[0], a, b, pitch) for f, a, b in zip(out.tolist(), psi0, q2, strict=True)
+    ]
     return out
+
+
+def _rolled_x(x: float, anchor_psi: float, q2: float, pitch: float) -> float:
+    """:func:`rolled_feet` of one foot: the x of its centre (m) at shank angle ``q2`` (rad)."""
+    return x + _R * (q2 + pitch - anchor_psi)
+
+
+class Placement(NamedTuple):
+    """Where the legs are for a trunk pose and foot centres (:func:`placement`): joint angles
+    ``q`` (8, rad), B's position ``body`` (3, m in F), the foot centres used ``feet`` (4 x 3,
+    after rolling), whether every foot is within reach, the centre of gravity ``cog`` (3, m in
+    F) and the sines and cosines of ``q`` (:func:`bert_gym.kinematics.leg_trig_values`).
+    Python floats."""
+
+    q: tuple[float, ...]
+    body: tuple[float, float, float]
+    feet: tuple[tuple[float, ...], ...]
+    reachable: bool
+    cog: tuple[float, float, float]
+    trig: tuple[tuple[float, ...], ...]
 
 
 def place_legs(
@@ -122,28 +156,84 @@ def place_legs(
     ``rolling``) and whether every foot was within reach. B's y is the least-squares fit of
     the planar legs to the feet's y (the legs have no lateral joint, §2.1). Each leg is solved
     in closed form (eqs. 2.7-2.15); the rolling correction is a fixed point of a few
-    iterations (its gain, r / leg length, is below 0.1).
+    iterations (its gain, r / leg length, is below 0.1). Computed by :func:`placement`.
     """
-    rot = kin.trunk_rotation(pose.roll, pose.pitch)
-    feet = np.asarray(feet, dtype=float)
-    target = feet.copy()
-    body = np.array([pose.x, 0.0, pose.z])
-    rel_y = robot.SHOULDER_POSITIONS[:, 1]
-    q = np.zeros(robot.N_JOINTS)
-    roll_mask = np.zeros(robot.N_LEGS, dtype=bool) if rolling is None else np.asarray(rolling)
-    for it in range(iterations if roll_mask.any() else 1):
+    p = placement(pose, feet, anchor_psi, rolling, iterations)
+    return np.array(p.q), np.array(p.body), np.array(p.feet), p.reachable
+
+
+def placement(
+    pose: Pose,
+    feet: np.ndarray,
+    anchor_psi: np.ndarray | None = None,
+    rolling: np.ndarray | None = None,
+    iterations: int = 3,
+) -> Placement:
+    """:func:`place_legs` and the centre of gravity there, in Python floats. The last few
+    results are kept (they are pure functions of the arguments): in Stance and Unload the pose
+    and the map stay as they are from tick to tick."""
+    return _placement(
+        (pose.x, pose.z, pose.roll, pose.pitch),
+        tuple(map(tuple, np.asarray(feet, dtype=float).tolist())),
+        (0.0,) * robot.N_LEGS if anchor_psi is None else tuple(np.asarray(anchor_psi).tolist()),
+        (False,) * robot.N_LEGS if rolling is None else _bools(rolling),
+        iterations,
+    )
+
+
+def _bools(flags: np.ndarray | tuple[bool, ...]) -> tuple[bool, ...]:
+    """Leg flags as a tuple of bools (the cache key of :func:`_placement`)."""
+    return flags if isinstance(flags, tuple) else tuple(np.asarray(flags, dtype=bool).tolist())
+
+
+@lru_cache(maxsize=16)
+def _placement(
+    pose: tuple[float, float, float, float],
+    feet: _Feet,
+    anchor_psi: _Floats,
+    rolling: tuple[bool, ...],
+    iterations: int,
+) -> Placement:
+    """:func:`placement` of hashable arguments: pose ``(x, z, roll, pitch)``, the feet as
+    tuples, the anchors' shank angles, the rolling legs' flags."""
+    x_b, z_b, roll, pitch = pose
+    rows = kin.trunk_rotation_rows(roll, pitch)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
+    n = robot.N_LEGS
+    # B's y, the least-squares fit of the planar legs (feet in B with the shoulders' y) to the
+    # feet's y, is linear in the feet: the fit at their centroid. Rolling moves feet along x.
+    y_mean, dz_mean = sum(f[1] for f in feet) / n, sum(f[2] for f in feet) / n - z_b
+    xs = [f[0] for f in feet]
+    by = 0.0
+    q: list[float] = []
+    rel: list[tuple[float, float]] = []
+    ik = kin.leg_ik_value
+    for it in range(iterations if any(rolling) else 1):
         if it > 0:  # roll the stance feet with the shank angles of the last solution
-            rolled = rolled_feet(feet, anchor_psi, q, pose.pitch)
-            target = np.where(roll_mask[:, None], rolled, feet)
-        # B's y: least-squares fit of the planar legs to the feet's y
-        rel = (target - body) @ rot  # feet in B
-        rel[:, 1] = rel_y
-        body[1] = float(np.mean(target[:, 1] - (rel @ rot.T)[:, 1]))
-        rel = (target - body) @ rot
-        q = kin.feet_ik(rel)
-    rel = (target - body) @ rot - robot.SHOULDER_POSITIONS
-    reach = kin.leg_reach(rel[:, 0], rel[:, 2])
-    return q, body, target, bool(np.all(reach < robot.L_THIGH + robot.L_SHANK))
+            xs = [
+                _rolled_x(f[0], a, q2, pitch) if r else f[0]
+                for f, a, q2, r in zip(feet, anchor_psi, q[1::2], rolling, strict=True)
+            ]
+        dx, dy = sum(xs) / n - x_b, y_mean - by
+        rx, rz = dx * r00 + dy * r10 + dz_mean * r20, dx * r02 + dy * r12 + dz_mean * r22
+        by = y_mean - (r10 * rx + r11 * _SHOULDER_Y_MEAN + r12 * rz)
+        rel, q = [], []  # each foot relative to its shoulder in B, then eqs. 2.7-2.15
+        for x, (_, y, z), (sx, _, sz, sign) in zip(xs, feet, _LEGS, strict=True):
+            dx, dy, dz = x - x_b, y - by, z - z_b
+            rx, rz = dx * r00 + dy * r10 + dz * r20 - sx, dx * r02 + dy * r12 + dz * r22 - sz
+            rel.append((rx, rz))
+            q += ik(rx, rz, sign)
+    trig = tuple(kin.leg_trig_values(q))
+    mx, my, mz = kin.center_of_mass_values(trig)  # in B, to F
+    cog = (
+        x_b + r00 * mx + r01 * my + r02 * mz,
+        by + r10 * mx + r11 * my + r12 * mz,
+        z_b + r20 * mx + r21 * my + r22 * mz,
+    )
+    reach = robot.L_THIGH + robot.L_SHANK
+    reachable = all(math.hypot(x, z) < reach for x, z in rel)
+    target = tuple((x, f[1], f[2]) for x, f in zip(xs, feet, strict=True))
+    return Placement(tuple(q), (x_b, by, z_b), target, reachable, cog, trig)
 
 
 def contact_forces(
@@ -156,35 +246,115 @@ def contact_forces(
     ``a sum(lambda) - (3 lambda_i - sum_{j != i} lambda_j) = 0``; among the solutions, the
     smallest tangential forces (no internal tension, §3.1): minimise ``f^T W f`` subject to
     ``A f = b``, i.e. ``f = W^-1 A^T (A W^-1 A^T)^-1 b``. Returns the forces and whether the
-    system was regular (``A`` of full row rank).
+    system was regular (``A`` of full row rank). Computed in Python floats
+    (:func:`contact_force_values`).
     """
-    soles = np.asarray(soles, dtype=float)
+    soles_l = np.asarray(soles, dtype=float).reshape(-1, 3).tolist()
+    cog_l = np.asarray(cog, dtype=float).tolist()
+    forces, regular = contact_force_values(soles_l, cog_l, selected, a)
+    return np.array(forces).reshape(len(soles_l), 3), regular
+
+
+def contact_force_values(
+    soles: list[list[float]], cog: list[float], selected: int | None = None, a: float = 0.0
+) -> tuple[list[list[float]], bool]:
+    """:func:`contact_forces` of Python floats, through the KKT system ``G mu = b`` with the Gram
+    matrix ``G = A W^-1 A^T`` in closed form. The rows of ``A``: the force sums (x, y, z), the
+    moments about the CoG (arm x f, arms ``soles - cog``) and the load row ``c``. The force
+    sums fix their multipliers given the others, which leaves the Schur complement ``S``: the
+    moment and load rows with the arms and ``c`` taken about their means over the feet (4x4;
+    3x3 without the load row). ``G``'s Cholesky factor is ``S``'s below the force sums'
+    ``sqrt(w n)``, so the regularity test is the one of the full ``G``."""
+    cx, cy, cz = cog
     n = len(soles)
-    ax, ay, az = (soles - cog).T
-    m = 7 if selected is not None else 6
-    A = np.zeros((m, 3 * n))
-    A[0, 0::3] = 1.0  # sum f_x = 0
-    A[1, 1::3] = 1.0  # sum f_y = 0
-    A[2, 2::3] = 1.0  # sum f_z = M g
-    A[3, 1::3], A[3, 2::3] = -az, ay  # moments about the CoG: (arm x f)_x = 0
-    A[4, 0::3], A[4, 2::3] = az, -ax  # (arm x f)_y = 0
-    A[5, 0::3], A[5, 1::3] = -ay, ax  # (arm x f)_z = 0
-    rhs = np.zeros(m)
-    rhs[2] = _WEIGHT
+    c = [0.0] * n if selected is None else [a + 1.0] * n
     if selected is not None:  # eq. 3.15's load row
-        A[6, 2::3] = a + 1.0
-        A[6, 3 * selected + 2] = a - 3.0
-    w_inv = _W_INV[: 3 * n]
-    gram = (A * w_inv) @ A.T
-    try:
-        chol = np.linalg.cholesky(gram)
-    except np.linalg.LinAlgError:
-        return np.zeros((n, 3)), False
-    diag = np.abs(np.diag(chol))
-    if diag.min() < 1e-7 * diag.max():  # (nearly) rank deficient: e.g. collinear feet
-        return np.zeros((n, 3)), False
-    mu = np.linalg.solve(gram, rhs)
-    return (w_inv * (A.T @ mu)).reshape(n, 3), True
+        c[selected] = a - 3.0
+    arms = [(x - cx, y - cy, z - cz) for x, y, z in soles]
+    sx = sy = sz = 0.0
+    for x, y, z in arms:
+        sx, sy, sz = sx + x, sy + y, sz + z
+    sc = sum(c)
+    mx, my, mz, mc = sx / n, sy / n, sz / n, sc / n  # means over the feet
+    cxx = cyy = czz = cxy = cxz = cyz = ccx = ccy = ccc = 0.0  # centred moments
+    for (x, y, z), k in zip(arms, c, strict=True):
+        x, y, z, k = x - mx, y - my, z - mz, k - mc
+        cxx, cyy, czz = cxx + x * x, cyy + y * y, czz + z * z
+        cxy, cxz, cyz = cxy + x * y, cxz + x * z, cyz + y * z
+        ccx, ccy, ccc = ccx + k * x, ccy + k * y, ccc + k * k
+    wt, wn = 1.0 / _TANGENTIAL_WEIGHT, 1.0 / _NORMAL_WEIGHT
+    mu = _spd4_solve(  # without the load row S is padded with an identity row: m6 = 0
+        (wt * czz + wn * cyy, -wn * cxy, -wt * cxz, wn * ccy),
+        (wt * czz + wn * cxx, -wt * cyz, -wn * ccx),
+        (wt * (cxx + cyy), 0.0),
+        wn * ccc if selected is not None else 1.0,
+        (-_WEIGHT * my, _WEIGHT * mx, 0.0, -_WEIGHT * mc),
+        (math.sqrt(wt * n), math.sqrt(wn * n)),  # G's factor on the force sums
+        4 if selected is not None else 3,
+    )
+    if mu is None:
+        return [[0.0, 0.0, 0.0] for _ in range(n)], False
+    m3, m4, m5, m6 = mu
+    m0, m1 = (sy * m5 - sz * m4) / n, (sz * m3 - sx * m5) / n
+    m2 = (_WEIGHT / wn - sy * m3 + sx * m4 - sc * m6) / n
+    forces = [  # W^-1 A^T mu
+        [
+            wt * (m0 + z * m4 - y * m5),
+            wt * (m1 - z * m3 + x * m5),
+            wn * (m2 + y * m3 - x * m4 + k * m6),
+        ]
+        for (x, y, z), k in zip(arms, c, strict=True)
+    ]
+    return forces, True
+
+
+def _spd4_solve(
+    row0: tuple[float, float, float, float],
+    row1: tuple[float, float, float],
+    row2: tuple[float, float],
+    s33: float,
+    rhs: tuple[float, float, float, float],
+    leading: tuple[float, ...],
+    rank: int,
+) -> tuple[float, float, float, float] | None:
+    """``S^-1 b`` for a symmetric positive definite 4x4 ``S`` (its upper triangle by rows) by
+    Cholesky's ``S = L L^T``; None when ``S`` is not positive definite or (nearly) rank
+    deficient: a diagonal of ``L`` among the first ``rank`` (or of the ``leading`` part of a
+    larger factor) below 1e-7 of the largest, e.g. collinear feet."""
+    s00, s01, s02, s03 = row0
+    s11, s12, s13 = row1
+    s22, s23 = row2
+    p0 = s00
+    if not p0 > 0.0:
+        return None
+    l00 = math.sqrt(p0)
+    l10, l20, l30 = s01 / l00, s02 / l00, s03 / l00
+    p1 = s11 - l10 * l10
+    if not p1 > 0.0:
+        return None
+    l11 = math.sqrt(p1)
+    l21, l31 = (s12 - l20 * l10) / l11, (s13 - l30 * l10) / l11
+    p2 = s22 - l20 * l20 - l21 * l21
+    if not p2 > 0.0:
+        return None
+    l22 = math.sqrt(p2)
+    l32 = (s23 - l30 * l20 - l31 * l21) / l22
+    p3 = s33 - l30 * l30 - l31 * l31 - l32 * l32
+    if not p3 > 0.0:
+        return None
+    l33 = math.sqrt(p3)
+    diag = (l00, l11, l22, l33)[:rank]
+    if min(diag) < 1e-7 * max(*diag, *leading):
+        return None
+    b0, b1, b2, b3 = rhs
+    y0 = b0 / l00  # L y = b
+    y1 = (b1 - l10 * y0) / l11
+    y2 = (b2 - l20 * y0 - l21 * y1) / l22
+    y3 = (b3 - l30 * y0 - l31 * y1 - l32 * y2) / l33
+    x3 = y3 / l33  # L^T x = y
+    x2 = (y2 - l32 * x3) / l22
+    x1 = (y1 - l21 * x2 - l31 * x3) / l11
+    return (y0 - l10 * x1 - l20 * x2 - l30 * x3) / l00, x1, x2, x3
 
 
 def solve(
@@ -204,30 +374,33 @@ def solve(
     framework (eq. 3.9), four the Four-Contact-Points framework with ``a`` on leg ``selected``
     (eq. 3.15). ``servo_kp`` adds the servo-compliance correction (None: ideal motors).
     Lifted legs get ``theta = q + K^-1 dU_g/dq`` (Remark 2 plus the legs' own weight).
+    Python floats throughout (a few tens of us).
     """
-    stance = np.asarray(stance, dtype=bool)
-    if anchor_psi is None:
-        anchor_psi = np.zeros(robot.N_LEGS)
-    q, body, centres, reachable = place_legs(pose, feet, anchor_psi, rolling=stance)
-    rot = kin.trunk_rotation(pose.roll, pose.pitch)
-    cog = body + rot @ kin.center_of_mass_body(q)
-    soles = centres[stance] - np.array([0.0, 0.0, _R])
-    idx = np.flatnonzero(stance)
-    sel = None
-    if selected is not None and stance.sum() == robot.N_LEGS:
-        sel = int(np.flatnonzero(idx == selected)[0])
-    f_stance, regular = contact_forces(soles, cog, sel, a)
-    forces = np.zeros((robot.N_LEGS, 3))
-    forces[idx] = f_stance
-    f_body = forces @ rot  # in B
-    tau = kin.torques_from_foot_forces(q, f_body[:, [0, 2]], pose.roll, pose.pitch)
-    tau = tau + kin.leg_gravity_torques(q, pose.roll, pose.pitch)
-    theta, command = kin.motor_angles(q, tau, servo_kp)
+    stance_t = tuple(np.asarray(stance, dtype=bool).tolist())
+    q, body, centres, reachable, cog, trig = placement(pose, feet, anchor_psi, stance_t)
+    idx = [i for i, on in enumerate(stance_t) if on]
+    soles = [(x, y, z - _R) for x, y, z in (centres[i] for i in idx)]
+    sel = idx.index(selected) if selected is not None and len(idx) == robot.N_LEGS else None
+    f_stance, regular = contact_force_values(soles, cog, sel, a)
+    forces: list[list[float]] = [[0.0, 0.0, 0.0]] * robot.N_LEGS
+    for i, f in zip(idx, f_stance, strict=True):
+        forces[i] = f
+    rows = kin.trunk_rotation_rows(pose.roll, pose.pitch)
+    (r00, _, r02), (r10, _, r12), (r20, _, r22) = rows
+    f_body = [  # in B
+        (fx * r00 + fy * r10 + fz * r20, fx * r02 + fy * r12 + fz * r22) for fx, fy, fz in forces
+    ]
+    tau = kin.equilibrium_torque_values(trig, f_body, rows)
+    # one array holds the solution's vectors (views into it)
+    flat = np.fromiter(chain(q, tau, *forces, *centres, cog, body), float, 46)
+    q_arr, tau_arr = flat[:8], flat[8:16]
+    theta, command = kin.motor_angles(q_arr, tau_arr, servo_kp)
     status = OK
     if not reachable:
         status = UNREACHABLE
     elif not regular:
         status = SINGULAR
-    elif np.any(f_stance[:, 2] < -1e-9):
+    elif any(f[2] < -1e-9 for f in f_stance):
         status = NEGATIVE_LOAD
-    return Solution(q, theta, command, tau, forces, centres, cog, body, status)
+    f_arr, c_arr = flat[16:28].reshape(robot.N_LEGS, 3), flat[28:40].reshape(robot.N_LEGS, 3)
+    return Solution(q_arr, theta, command, tau_arr, f_arr, c_arr, flat[40:43], flat[43:46], status)

@@ -11,20 +11,33 @@ def quintic(
     t1: float,
     z0: float | np.ndarray,
     z1: float | np.ndarray,
-) -> np.ndarray:
+) -> float | np.ndarray:
     """Value at time ``t`` of the quintic from ``z0`` at ``t0`` to ``z1`` at ``t1``.
 
     The unique degree-5 polynomial with zero velocity and acceleration at both ends (eqs.
     3.16-3.19, ``n = 2`` points, ``m = 2`` derivatives, ``d = 5``); in normalised time
     ``s = (t - t0) / (t1 - t0)`` it is ``z0 + (z1 - z0) (10 s^3 - 15 s^4 + 6 s^5)``. Before
-    ``t0`` it holds ``z0``, after ``t1`` it holds ``z1``. ``z0`` and ``z1`` may be arrays.
+    ``t0`` it holds ``z0``, after ``t1`` it holds ``z1``. ``z0`` and ``z1`` may be arrays; with
+    floats throughout the result is a float (a few hundred ns, the controller's every tick).
     """
-    if not t1 > t0:
-        raise ValueError(f"quintic: t1 must be greater than t0, got t0={t0}, t1={t1}")
-    s = np.clip((np.asarray(t, dtype=float) - t0) / (t1 - t0), 0.0, 1.0)
-    blend = s**3 * (10.0 + s * (-15.0 + 6.0 * s))
+    blend = quintic_blend(t, t0, t1)
+    if isinstance(z0, float | int) and isinstance(z1, float | int):
+        return z0 + (z1 - z0) * blend
     z0 = np.asarray(z0, dtype=float)
     return z0 + (np.asarray(z1, dtype=float) - z0) * blend
+
+
+def quintic_blend(t: float | np.ndarray, t0: float, t1: float) -> float | np.ndarray:
+    """The weight of ``z1`` in :func:`quintic` at ``t``: ``10 s^3 - 15 s^4 + 6 s^5`` of the
+    normalised time ``s`` clipped to [0, 1] (eq. 3.16's polynomial from 0 to 1)."""
+    if not t1 > t0:
+        raise ValueError(f"quintic: t1 must be greater than t0, got t0={t0}, t1={t1}")
+    if isinstance(t, float | int):
+        s = (t - t0) / (t1 - t0)
+        s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s  # np.clip's, nan stays nan
+    else:
+        s = np.clip((np.asarray(t, dtype=float) - t0) / (t1 - t0), 0.0, 1.0)
+    return s**3 * (10.0 + s * (-15.0 + 6.0 * s))
 
 
 def quintic_derivatives(

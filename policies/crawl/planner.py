@@ -24,6 +24,7 @@ GAIT_SEQUENCE: tuple[int, ...] = (RR, FR, RL, FL)  # §4.2: Rr - Fr - Rl - Fl
 # Tab. 4.3: the support-triangle edge that decides the margin when a leg is lifted
 CRITICAL_EDGE: dict[int, tuple[int, int]] = {RR: (RL, FR), FR: (RR, FL), RL: (RR, FL), FL: (RL, FR)}
 _Z_STEP = 0.0005  # m, Alg. 3's search step for z_b,min
+_Z_FIRST = 64  # heights searched first (3.2 cm), before the rest of the depth
 
 
 def next_leg(current: int) -> int:
@@ -31,19 +32,36 @@ def next_leg(current: int) -> int:
     return GAIT_SEQUENCE[(GAIT_SEQUENCE.index(current) + 1) % len(GAIT_SEQUENCE)]
 
 
+_Point = tuple[float, float]
+
+
+def _xy(point: np.ndarray) -> _Point:
+    """The x and y (m) of a point as Python floats."""
+    x, y = np.asarray(point, dtype=float)[:2].tolist()
+    return x, y
+
+
 def line_distance(point: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> float:
     """Distance from ``point`` to the line through ``q1`` and ``q2`` (eq. 4.4 without sign)."""
-    e = np.asarray(q2, float)[:2] - np.asarray(q1, float)[:2]
-    cross = kin.cross2(e, np.asarray(point, float)[:2] - np.asarray(q1, float)[:2])
-    return float(abs(cross) / np.linalg.norm(e))
+    return _line_distance(_xy(point), _xy(q1), _xy(q2))
+
+
+def _line_distance(p: _Point, a: _Point, b: _Point) -> float:
+    """:func:`line_distance` of float pairs."""
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    return abs(kin.cross(ex, ey, p[0] - a[0], p[1] - a[1])) / kin.length(ex, ey)
 
 
 def same_side(c1: np.ndarray, c2: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
     """Alg. 2 ``SameSide``: true if ``c1`` and ``c2`` lie on the same side of line ``ab``."""
-    e = np.asarray(b, float)[:2] - np.asarray(a, float)[:2]
-    cp1 = kin.cross2(e, np.asarray(c1, float)[:2] - np.asarray(a, float)[:2])
-    cp2 = kin.cross2(e, np.asarray(c2, float)[:2] - np.asarray(a, float)[:2])
-    return bool(cp1 * cp2 >= 0.0)
+    return _same_side(_xy(c1), _xy(c2), _xy(a), _xy(b))
+
+
+def _same_side(c1: _Point, c2: _Point, a: _Point, b: _Point) -> bool:
+    """:func:`same_side` of float pairs."""
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    cp1 = kin.cross(ex, ey, c1[0] - a[0], c1[1] - a[1])
+    return cp1 * kin.cross(ex, ey, c2[0] - a[0], c2[1] - a[1]) >= 0.0
 
 
 def triangle_margin(
@@ -54,21 +72,31 @@ def triangle_margin(
     ``edge`` is the pair of feet of Tab. 4.3 for the leg about to be lifted, ``third`` the
     remaining stance foot. The sign is +1 inside the triangle, -1 outside (Alg. 2).
     """
-    q1, q2 = edge
+    return _triangle_margin(_xy(point), _xy(edge[0]), _xy(edge[1]), _xy(third))
+
+
+def _triangle_margin(p: _Point, q1: _Point, q2: _Point, third: _Point) -> float:
+    """:func:`triangle_margin` of float pairs, the edge ``q1 q2``."""
     inside = (
-        same_side(point, q1, q2, third)
-        and same_side(point, q2, q1, third)
-        and same_side(point, third, q1, q2)
+        _same_side(p, q1, q2, third)
+        and _same_side(p, q2, q1, third)
+        and _same_side(p, third, q1, q2)
     )
-    return (1.0 if inside else -1.0) * line_distance(point, q1, q2)
+    return (1.0 if inside else -1.0) * _line_distance(p, q1, q2)
 
 
 def support_margin(cog_xy: np.ndarray, soles_xy: np.ndarray, lifted: int) -> float:
     """Eq. 4.4 with Alg. 2: margin of ``cog_xy`` in the triangle left when ``lifted`` is up,
     measured to the edge of Tab. 4.3; soles in leg order (4, 2), m."""
+    soles = [(f[0], f[1]) for f in np.asarray(soles_xy, dtype=float).tolist()]
+    return _support_margin(_xy(cog_xy), soles, lifted)
+
+
+def _support_margin(cog: _Point, soles: list[_Point], lifted: int) -> float:
+    """:func:`support_margin` of float pairs (Move CoG's secant evaluates it)."""
     a, b = CRITICAL_EDGE[lifted]
     third = next(i for i in range(robot.N_LEGS) if i not in (lifted, a, b))
-    return triangle_margin(cog_xy, (soles_xy[a], soles_xy[b]), soles_xy[third])
+    return _triangle_margin(cog, soles[a], soles[b], soles[third])
 
 
 def cog_of(
@@ -77,10 +105,15 @@ def cog_of(
     """Centre of gravity (3, m in F) and foot centres (4, 3) with the trunk at ``pose`` and the
     feet anchored at ``feet``; with ``anchor_psi`` the feet roll as the legs move (§ rolling in
     :mod:`policies.crawl.equilibrium`)."""
+    legs = _legs_at(pose, feet, anchor_psi)
+    return np.array(legs.cog), np.array(legs.feet)
+
+
+def _legs_at(pose: ve.Pose, feet: np.ndarray, anchor_psi: np.ndarray | None) -> ve.Placement:
+    """The legs at ``pose`` on ``feet`` (:func:`policies.crawl.equilibrium.placement`), every
+    foot rolling when ``anchor_psi`` is given."""
     rolling = None if anchor_psi is None else np.ones(robot.N_LEGS, dtype=bool)
-    q, body, centres, _ = ve.place_legs(pose, feet, anchor_psi, rolling)
-    cog = body + kin.trunk_rotation(pose.roll, pose.pitch) @ kin.center_of_mass_body(q)
-    return cog, centres
+    return ve.placement(pose, feet, anchor_psi, rolling)
 
 
 def shift_for_margin(
@@ -101,8 +134,8 @@ def shift_for_margin(
     the attitude ``roll``, ``pitch`` (rad)."""
 
     def margin(x: float) -> float:
-        cog, centres = cog_of(ve.Pose(x, z, roll, pitch), feet, anchor_psi)
-        return support_margin(cog[:2], centres[:, :2], lifted)
+        legs = _legs_at(ve.Pose(x, z, roll, pitch), feet, anchor_psi)
+        return _support_margin(legs.cog[:2], [f[:2] for f in legs.feet], lifted)
 
     xa, ma = x0, margin(x0)
     xb = x0 + 0.01
@@ -207,17 +240,20 @@ def body_height_limits(
         z = float(np.max(points[:, 2]))
         return HeightLimits(z, z)
     z_max = float(np.min((qb + np.sqrt(disc)) / qa))
-    zs = z_max - _Z_STEP * np.arange(int(depth / _Z_STEP) + 1)
-    bx = ax[None, :] - zs[:, None] * u[0]
-    bz = az[None, :] - zs[:, None] * u[1]
-    q = kin.leg_ik(bx, bz, _KNEE_SIGNS[ids][None, :])
-    q1, knee = q[..., 0], q[..., 1] - q[..., 0]
+    steps = np.arange(int(depth / _Z_STEP) + 1)
     m = joint_margin
-    hit = (q1 < _HIP_LO[ids] + m) | (q1 > _HIP_HI[ids] - m)
-    hit |= (knee < robot.KNEE_RANGE[0] + m) | (knee > robot.KNEE_RANGE[1] - m)
-    hit = hit.any(axis=1)
-    first = int(np.argmax(hit)) if hit.any() else len(zs) - 1
-    return HeightLimits(z_max, float(zs[first]))
+    for chunk in (steps[:_Z_FIRST], steps[_Z_FIRST:]):  # most bands close within a few cm
+        zs = z_max - _Z_STEP * chunk
+        bx = ax[None, :] - zs[:, None] * u[0]
+        bz = az[None, :] - zs[:, None] * u[1]
+        q = kin.leg_ik(bx, bz, _KNEE_SIGNS[ids][None, :])
+        q1, knee = q[..., 0], q[..., 1] - q[..., 0]
+        hit = (q1 < _HIP_LO[ids] + m) | (q1 > _HIP_HI[ids] - m)
+        hit |= (knee < robot.KNEE_RANGE[0] + m) | (knee > robot.KNEE_RANGE[1] - m)
+        hit = hit.any(axis=1)
+        if hit.any():
+            return HeightLimits(z_max, float(zs[int(np.argmax(hit))]))
+    return HeightLimits(z_max, float(z_max - _Z_STEP * steps[-1]))
 
 
 @dataclass(frozen=True)
@@ -332,7 +368,7 @@ def simulate_gait(
     return steps
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=256)
 def landing_offsets(
     step_length: float, sm_threshold: float, reach_fraction: float, joint_margin: float
 ) -> tuple[float, ...]:
@@ -359,6 +395,7 @@ def landing_offsets(
     return tuple(last[i] for i in range(robot.N_LEGS))
 
 
+@lru_cache(maxsize=256)
 def feasible_landing_offsets(
     step_length: float,
     sm_threshold: float,
@@ -368,7 +405,9 @@ def feasible_landing_offsets(
 ) -> tuple[tuple[float, ...], float]:
     """:func:`landing_offsets` for the largest margin from ``sm_threshold`` down to ``sm_min``
     (steps of ``MARGIN_STEP``) whose periodic gait exists; returns the offsets and that margin
-    (m). Raises ``ValueError`` when even ``sm_min`` has none."""
+    (m). Raises ``ValueError`` when even ``sm_min`` has none. Cached (the answer is immutable):
+    a controller asks at construction and whenever its stride changes, and each miss simulates
+    the gait for every margin it tries (~0.1 s)."""
     levels = np.arange(sm_threshold, sm_min - 1e-9, -MARGIN_STEP)
     for level in [*levels, sm_min]:
         try:
