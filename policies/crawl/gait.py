@@ -73,13 +73,13 @@ class _Sensors:
     @classmethod
     def read(cls, obs: np.ndarray) -> _Sensors:
         o = np.asarray(obs, dtype=np.float64)
-        imu = o[_STRUCT["imu"]]
+        imu, command = _STRUCT["imu"].start, _STRUCT["command"].start
         return cls(
             o[_STRUCT["motor_angles"]],
             o[_STRUCT["joint_angles"]],
-            float(imu[0]),
-            float(imu[1]),
-            float(o[_STRUCT["command"]][0]),
+            o.item(imu),
+            o.item(imu + 1),
+            o.item(command),
         )
 
 
@@ -250,7 +250,7 @@ class CrawlController:
         t = self.telemetry
         t.phase = int(self._phase)
         t.selected_leg = int(self._selected)
-        t.a_des = float(self._a) if self._stance.all() else -1.0
+        t.a_des = float(self._a) if all(self._stance.tolist()) else -1.0
         t.error = int(self._error)
         t.pose_des = self._pose.as_array()
         t.task_des = self._task_coordinates_des()
@@ -397,39 +397,42 @@ class CrawlController:
     def _blend_map(self, feet: np.ndarray, psi: np.ndarray, duration: float) -> None:
         """Move the feet map from what it is to ``feet``/``psi`` over ``duration`` s (quintic),
         so that a re-estimation does not step theta (Figs. 4.16, 4.20)."""
-        self._map_blend = (
-            self._feet.copy(),
-            self._psi.copy(),
-            feet.copy(),
-            psi.copy(),
-            self._t,
-            duration,
-        )
+        feet0, psi0 = self._feet.copy(), self._psi.copy()
+        self._map_blend = (feet0, psi0, feet - feet0, psi - psi0, self._t, duration)
 
     def _apply_map_blend(self) -> None:
+        """The map blend of :meth:`_blend_map` at this tick: ``quintic`` of the map, its
+        weight computed once for the feet and the shank angles."""
         if self._map_blend is None:
             return
-        feet0, psi0, feet1, psi1, t0, duration = self._map_blend
-        self._feet = quintic(self._t, t0, t0 + duration, feet0, feet1)
-        self._psi = quintic(self._t, t0, t0 + duration, psi0, psi1)
+        feet0, psi0, dfeet, dpsi, t0, duration = self._map_blend
+        blend = quintic(self._t, t0, t0 + duration, 0.0, 1.0)  # a float
+        self._feet = feet0 + dfeet * blend
+        self._psi = psi0 + dpsi * blend
         if self._t >= t0 + duration:
             self._map_blend = None
 
     def _task_coordinates_des(self) -> np.ndarray:
         """Desired ``[x_b, z_b, roll, pitch]`` as the observation defines them (§3.1): x_b from
         the diagonal intersection W of the mapped feet, z_b above their mean sole height."""
-        feet = self._feet if self._last is None else self._last.feet  # rolled centres
-        w = kin.diagonal_intersection(feet[:, :2])
-        ground = float(np.mean(feet[:, 2])) - robot.FOOT_RADIUS
+        feet = (self._feet if self._last is None else self._last.feet).tolist()  # rolled
+        w_x, _ = kin.diagonal_intersection_values(feet)
+        ground = sum([f[2] for f in feet]) / robot.N_LEGS - robot.FOOT_RADIUS  # np.mean's sum
         pose = self._pose
-        return np.array([pose.x - w[0], pose.z - ground, pose.roll, pose.pitch])
+        return np.array([pose.x - w_x, pose.z - ground, pose.roll, pose.pitch])
 
     def _solve(self) -> ve.Solution:
         if self._phase == Phase.STOP and self._last is not None:
             return self._last
-        selected = self._selected if self._stance.all() else None
+        # the selected leg counts only with four feet down (ve.solve's Four-Contact-Points)
         return ve.solve(
-            self._pose, self._feet, self._stance, self._psi, selected, self._a, self.params.servo_kp
+            self._pose,
+            self._feet,
+            self._stance,
+            self._psi,
+            self._selected,
+            self._a,
+            self.params.servo_kp,
         )
 
     def _interp_pose(self, elapsed: float, duration: float) -> ve.Pose:

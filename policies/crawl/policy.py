@@ -95,7 +95,10 @@ class CrawlPolicy:
             for i, start in enumerate(np.asarray(episode_start, dtype=bool).reshape(-1)):
                 if start:
                     state[i].reset()
+        if n == 1:  # the common case: one env, no stacking
+            action = state[0].act(batch[0]).astype(np.float32)
+            self.telemetry = [state[0].telemetry]
+            return (action if single else action[None]), state
         actions = np.stack([ctl.act(o) for ctl, o in zip(state, batch, strict=True)])
         self.telemetry = [ctl.telemetry for ctl in state]
-        actions = actions.astype(np.float32)
-        return (actions[0] if single else actions), state
+        return actions.astype(np.float32), state
