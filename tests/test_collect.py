@@ -128,9 +128,9 @@ def test_interrupted_collection_leaves_no_dataset(tmp_path: Path, sig, monkeypat
                 "--suite",
                 "smoke",
                 "--episodes",
-                "40",
+                "400",  # minutes of walking: still running when the signal comes
                 "--time-limit",
-                "5",
+                "10",
                 "--dataset-id",
                 "bert/crawl-smoke/cut-v0",
             ],
