@@ -164,3 +164,71 @@ def test_final_evaluation_scales_with_the_run() -> None:
     assert train.eval_entries(3, 16, 2048, 30.0) == 3
     assert train.eval_entries(0, 16, 10**6, 30.0) == 0
     assert train.eval_entries(99, 16, 2048, 30.0) == 16
+
+
+def test_gait_only_residual_trains_per_gait_step_and_saves_the_tick_env(tmp_path: Path) -> None:
+    """``--gait only``: PPO gets one decision per gait step (GaitStepWrapper) and the sidecar
+    names the tick-rate env with the gait-level residual alone, whose action has 3 entries."""
+    out = tmp_path / "gait"
+    code = cli.main(
+        [
+            "train",
+            "--gait",
+            "only",
+            "--suite",
+            "smoke",
+            "--timesteps",
+            "16",
+            "--time-limit",
+            "20",
+            "--eval-entries",
+            "0",
+            "--hp",
+            json.dumps({"n_steps": 8, "batch_size": 8, "n_epochs": 1, "net_arch": [16]}),
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    sidecar = json.loads((out / "model.json").read_text())
+    assert sidecar["env_kwargs"] == train.env_kwargs_for(True, 20.0, gait="only")
+    assert sidecar["env_kwargs"]["gait_residual"] and not sidecar["env_kwargs"]["joint_residual"]
+    monitor = (out / "monitor.csv").read_text().splitlines()
+    model, meta = saved.load_model(out / "model.zip")
+    env = gym.make(meta["env_id"], terrain="flat", **meta["env_kwargs"])
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (3,) and env.action_space.contains(action)
+    env.close()
+    assert len(monitor) >= 2  # the header (and episodes, when one ended)
+
+
+def test_gait_needs_the_residual(tmp_path: Path, capsys) -> None:
+    code = cli.main(["train", "--gait", "only", "--no-residual", "--out", str(tmp_path / "x")])
+    assert code == 2
+    assert "--gait needs the residual" in capsys.readouterr().err
+
+
+def test_gait_step_wrapper_spans_one_gait_step_and_sums_the_rewards() -> None:
+    """One action of the per-gait-step env runs the tick env until the expert has finished a
+    step: the step count grows by one per action, the ticks are those of a step (1-4 s at
+    50 Hz) and the reward is the sum of the tick rewards of the same walk."""
+    from policies.learning.residual import make_residual_env
+
+    kwargs = {"terrain": "flat", "time_limit": 30.0, "gait_residual": True}
+    stepper = make_residual_env(joint_residual=False, per_gait_step=True, **kwargs)
+    ticker = make_residual_env(joint_residual=False, **kwargs)
+    action = np.array([0.3, 0.0, 0.0], dtype=np.float32)
+    stepper.reset(seed=2)
+    ticker.reset(seed=2)
+    for k in range(1, 4):
+        _, reward, terminated, truncated, info = stepper.step(action)
+        assert not (terminated or truncated)
+        assert stepper.env.expert_controller.telemetry.step_count == k
+        ticks = info["ticks"]
+        assert (50 if k > 1 else 20) <= ticks <= 200
+        tick_rewards = [ticker.step(action)[1] for _ in range(ticks)]
+        assert reward == pytest.approx(sum(tick_rewards), rel=1e-12)
+    stepper.close()
+    ticker.close()

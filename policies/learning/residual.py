@@ -259,6 +259,43 @@ class ResidualCrawlWrapper(gym.Wrapper):
         return self._observation(obs), float(reward) + margin, terminated, truncated, info
 
 
+class GaitStepWrapper(gym.Wrapper):
+    """One action per gait step: the gait-only residual env, stepped until the expert has
+    finished a step (``telemetry.step_count`` grew), fell, stopped with an error (which ends
+    the episode: ``terminated``) or the episode ended; at most ``max_ticks`` control steps (a
+    standing robot takes no steps).
+
+    For training a gait-level residual (a semi-MDP: the controller reads the gait action only
+    in Stance, once per step, so per-tick decisions would leave PPO to find which one counted).
+    The reward is the sum over the ticks, the observation and info those of the last tick (with
+    ``ticks``, how many ran). Evaluate the trained policy in the tick-rate env it wraps
+    (``BertCrawlResidual-v0`` with ``gait_residual=True, joint_residual=False``): there the
+    policy is asked every tick, and the controller takes the action of the last Stance tick.
+    """
+
+    def __init__(self, env: ResidualCrawlWrapper, max_ticks: int = 500) -> None:
+        super().__init__(env)
+        if not (env._gait and not env._joint):
+            raise ValueError("GaitStepWrapper needs gait_residual=True and joint_residual=False")
+        self._max_ticks = int(check_number("max_ticks", max_ticks, 1))
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        inner: ResidualCrawlWrapper = self.env  # type: ignore[assignment]
+        start = inner.expert_controller.telemetry.step_count
+        total, ticks = 0.0, 0
+        while True:
+            obs, reward, terminated, truncated, info = inner.step(action)
+            total += reward
+            ticks += 1
+            stopped = info["expert_error"] != 0
+            terminated = terminated or stopped  # a controller stop ends the walk (a failure)
+            stepped = inner.expert_controller.telemetry.step_count > start
+            if terminated or truncated or stepped or ticks >= self._max_ticks:
+                break
+        info["ticks"] = ticks
+        return obs, total, terminated, truncated, info
+
+
 def make_residual_env(
     residual_scale: float | Sequence[float] = DEFAULT_RESIDUAL_SCALE,
     include_expert_action: bool = True,
@@ -268,21 +305,23 @@ def make_residual_env(
     margin_weight: float = DEFAULT_MARGIN_WEIGHT,
     joint_residual: bool = True,
     gait_residual: bool = False,
+    per_gait_step: bool = False,
     **kwargs: Any,
-) -> ResidualCrawlWrapper:
+) -> gym.Env:
     """Entry point of ``BertCrawlResidual-v0``: BertCrawl-v0 built from the remaining kwargs
     (plain JSON values, see :class:`bert_gym.env.BertCrawlEnv`; plus ``terrain_suite``,
     ``resample_terrain_seed`` and ``max_difficulty`` of :func:`make_suite_env`), wrapped in a
     :class:`ResidualCrawlWrapper` with ``residual_scale`` (rad), ``include_expert_action``,
     ``include_phase``, ``expert_params``, ``margin_threshold`` (m), ``margin_weight``,
-    ``joint_residual`` and ``gait_residual``."""
+    ``joint_residual`` and ``gait_residual``; with ``per_gait_step`` (gait-only) in a
+    :class:`GaitStepWrapper`, one action per gait step."""
     if isinstance(residual_scale, list | tuple):
         residual_scale = [float(s) for s in residual_scale]
     elif not isinstance(residual_scale, int | float) or not math.isfinite(residual_scale):
         raise ValueError(
             f"residual_scale must be a number or a list of 8 numbers, got {residual_scale!r}"
         )
-    return ResidualCrawlWrapper(
+    env = ResidualCrawlWrapper(
         make_suite_env(**kwargs),
         residual_scale=residual_scale,
         include_expert_action=include_expert_action,
@@ -294,3 +333,4 @@ def make_residual_env(
         joint_residual=joint_residual,
         gait_residual=gait_residual,
     )
+    return GaitStepWrapper(env) if per_gait_step else env

@@ -92,15 +92,21 @@ DEFAULTS: dict[str, dict[str, Any]] = {
 
 # --- environments ---------------------------------------------------------------------------
 def env_kwargs_for(
-    residual: bool, time_limit: float, residual_scale: float = DEFAULT_RESIDUAL_SCALE
+    residual: bool,
+    time_limit: float,
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+    gait: str = "off",
 ) -> dict[str, Any]:
     """The env kwargs stored in the sidecar: what a saved model needs, without the terrain
-    (evaluation chooses that)."""
+    (evaluation chooses that). ``gait``: ``"off"`` (joint residual), ``"with"`` (joint and
+    gait-level residual) or ``"only"`` (the gait-level residual alone)."""
     kwargs: dict[str, Any] = {"time_limit": float(time_limit)}
     if residual:
         kwargs.update(
             residual_scale=float(residual_scale), include_expert_action=True, include_phase=True
         )
+        if gait != "off":
+            kwargs.update(gait_residual=True, joint_residual=gait == "with")
     return kwargs
 
 
@@ -371,6 +377,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--max-minutes", type=float, default=None, help="wall-clock cap on training, min"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--gait",
+        choices=("off", "with", "only"),
+        default="off",
+        help="gait-level residual (pace, margin target, stride): off, with the joint residual, "
+        "or only (one action per gait step while training)",
+    )
 
 
 def _fail(message: str) -> int:
@@ -419,7 +432,12 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)  # small networks: threads only fight the simulators for cores
 
     env_id = RESIDUAL_ENV if args.residual else PLAIN_ENV
-    env_kwargs = env_kwargs_for(args.residual, args.time_limit, args.residual_scale)
+    if args.gait != "off" and not args.residual:
+        return _fail("--gait needs the residual (drop --no-residual)")
+    env_kwargs = env_kwargs_for(args.residual, args.time_limit, args.residual_scale, args.gait)
+    # the gait-only residual trains one decision per gait step (GaitStepWrapper) and is
+    # evaluated, like every model, in the tick-rate env its sidecar names
+    train_kwargs = env_kwargs | ({"per_gait_step": True} if args.gait == "only" else {})
     config = {
         "algo": args.algo,
         "env_id": env_id,
@@ -433,9 +451,8 @@ def run(args: argparse.Namespace) -> int:
     }
     (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
     start_level = CURRICULUM_START if args.curriculum else 1.0
-    vec = make_vec_env(
-        env_id, env_kwargs, args.suite, args.envs, args.seed, str(out / "monitor.csv"), start_level
-    )
+    monitor = str(out / "monitor.csv")
+    vec = make_vec_env(env_id, train_kwargs, args.suite, args.envs, args.seed, monitor, start_level)
     try:
         model = build_model(args.algo, vec, args.residual, args.seed, overrides)
         model.set_logger(configure(str(out), ["csv", "stdout"]))
