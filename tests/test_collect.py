@@ -1,8 +1,10 @@
-"""``bert-crawl collect`` and behavioural cloning: a small Minari dataset loads, replays
-exactly, names its env kwargs; bad arguments fail; interruptions leave no dataset."""
+"""``bert-crawl collect`` and behavioural cloning: a small Minari dataset of full crossings
+loads, replays exactly, names its env kwargs and tier; the medium tier's noise is what it says;
+bad arguments fail; interruptions leave no dataset."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -14,37 +16,31 @@ import minari
 import numpy as np
 import pytest
 
+import terrains
 from policies import cli, saved
+from policies.crawl.policy import CrawlPolicy
+from policies.evaluation.courses import crossing_goal
 from policies.learning import bc, collect
+from policies.learning.collect_env import NOISE_STREAM, EpisodeJob
 
-DATASET = "bert/crawl-smoke/expert-v0"
-EPISODES = 3
-TIME_LIMIT = 2.0  # s per episode: 100 control steps at 50 Hz
+DATASET = "bert/crawl-smoke/expert-v0"  # the default id of the expert tier on the smoke suite
+MEDIUM = "bert/crawl-smoke/medium-v0"
+EPISODES = 2  # full crossings of the smoke courses: about 3 s of wall each
+TIME_LIMIT = 420.0  # s, the default
+MEDIUM_TIME_LIMIT = 4.0  # s: 200 steps of noisy actions, 1600 noise samples
+NOISE = 0.03  # rad, the medium tier's default
 
 
 @pytest.fixture(scope="module")
 def root(tmp_path_factory) -> Path:
-    """A Minari root of its own with one collected dataset (2 workers)."""
+    """A Minari root of its own with the expert tier (2 crossings) and a short medium one."""
     path = tmp_path_factory.mktemp("minari")
     old = os.environ.get("MINARI_DATASETS_PATH")
     os.environ["MINARI_DATASETS_PATH"] = str(path)
-    code = cli.main(
-        [
-            "collect",
-            "--suite",
-            "smoke",
-            "--episodes",
-            str(EPISODES),
-            "--dataset-id",
-            DATASET,
-            "--workers",
-            "2",
-            "--time-limit",
-            str(TIME_LIMIT),
-            "--no-progress",
-        ]
-    )
-    assert code == 0
+    common = ["collect", "--suite", "smoke", "--no-progress"]
+    assert cli.main([*common, "--episodes", str(EPISODES), "--workers", "2"]) == 0
+    medium = ["--tier", "medium", "--episodes", "1", "--time-limit", str(MEDIUM_TIME_LIMIT)]
+    assert cli.main([*common, *medium]) == 0
     yield path
     if old is None:
         del os.environ["MINARI_DATASETS_PATH"]
@@ -56,24 +52,87 @@ def test_dataset_loads_with_declared_size(root: Path) -> None:
     dataset = minari.load_dataset(DATASET)
     assert dataset.total_episodes == EPISODES
     episodes = list(dataset.iterate_episodes())
-    assert dataset.total_steps == sum(len(ep) for ep in episodes) == EPISODES * 100
+    assert dataset.total_steps == sum(len(ep) for ep in episodes) > EPISODES * 1000
     for ep in episodes:
         assert ep.observations.shape == (len(ep) + 1, 38)
         assert ep.actions.shape == (len(ep), 8)
-        assert ep.infos["stability_margin"].shape == (len(ep) + 1,)
+        for key in ("stability_margin", "expert_phase", "planned_speed", "planned_margin"):
+            assert ep.infos[key].shape == (len(ep) + 1,), key
+        assert ep.infos["expert_phase"].dtype.kind == "i"
         assert set(np.unique(ep.infos["support_feet"])) <= {0, 1, 2, 3, 4}
         for key, values in ep.infos.items():  # a dataset never holds an infinity or a NaN
             if np.asarray(values).dtype.kind == "f":
                 assert np.all(np.isfinite(values)), key
-        assert ep.truncations[-1] and not ep.terminations.any()
+        assert ep.truncations[-1] and not ep.truncations[:-1].any()  # cut at the crossing
+        assert not ep.terminations.any()
     assert sorted(p.name for p in root.iterdir()) == ["bert"]  # no temporary leftovers
+
+
+def _episode_meta(dataset) -> list[dict]:
+    return list(dataset.storage.get_episode_metadata(dataset.episode_indices))
+
+
+def test_every_expert_episode_is_a_full_crossing(root: Path) -> None:
+    dataset = minari.load_dataset(DATASET)
+    entries = terrains.suite("smoke")
+    meta = dataset.storage.metadata["bert_gym"]
+    assert meta["tier"] == "expert" and meta["action_noise"] == 0.0 and meta["only_crossed"]
+    assert meta["crossed"] == [True] * EPISODES and meta["crossed_runs"] == meta["runs"]
+    for ep, m in zip(dataset.iterate_episodes(), _episode_meta(dataset), strict=True):
+        goal = crossing_goal(entries[int(m["options"]["terrain_index"])])
+        assert m["crossed"] and m["status"] == "success" and m["goal"] == goal
+        assert ep.infos["distance"][-1] >= goal > ep.infos["distance"][-2]  # ends there
+        assert m["distance"] == ep.infos["distance"][-1]
+        assert json.loads(m["terrain"]) == meta["terrains"][ep.id]
+
+
+def test_infos_hold_the_phase_of_each_action(root: Path) -> None:
+    """``expert_phase[t + 1]`` is the expert's phase for ``actions[t]`` (-1 at the reset); the
+    expert replayed on the stored observations gives the stored actions and those phases."""
+    ep = minari.load_dataset(DATASET)[0]
+    phases, speeds = ep.infos["expert_phase"], ep.infos["planned_speed"]
+    assert phases[0] == -1 and speeds[0] == 0.0
+    assert set(np.unique(phases[1:])) <= set(range(9)) and len(np.unique(phases[1:])) >= 5
+    assert np.all(np.isfinite(ep.infos["planned_margin"])) and speeds.max() > 0
+    policy, state = CrawlPolicy(), None
+    for t, obs in enumerate(ep.observations[:-1]):
+        action, state = policy.predict(obs, state=state, deterministic=True)
+        np.testing.assert_array_equal(action, ep.actions[t])
+        assert policy.telemetry[0].phase == phases[t + 1]
+
+
+def test_medium_tier_stores_the_noisy_actions(root: Path) -> None:
+    """The stored actions are the expert's plus N(0, 0.03^2) rad drawn from the episode's seed;
+    the recovered env replays them."""
+    dataset = minari.load_dataset(MEDIUM)
+    meta = dataset.storage.metadata["bert_gym"]
+    assert meta["tier"] == "medium" and meta["action_noise"] == NOISE
+    assert not meta["only_crossed"]
+    (m,) = _episode_meta(dataset)
+    ep = dataset[0]
+    assert len(ep) == round(MEDIUM_TIME_LIMIT / 0.02) and m["action_noise"] == NOISE
+    assert ep.infos["expert_phase"].shape == ep.infos["stability_margin"].shape == (len(ep) + 1,)
+    policy, state, expert = CrawlPolicy(), None, []
+    for obs in ep.observations[:-1]:
+        action, state = policy.predict(obs, state=state, deterministic=True)
+        expert.append(action)
+    noise = ep.actions - np.array(expert)
+    assert abs(noise.std() / NOISE - 1) < 0.1 and abs(noise.mean()) < 0.1 * NOISE
+    env = dataset.recover_environment()
+    drawn = np.random.default_rng([int(m["seed"]), NOISE_STREAM]).normal(0, NOISE, noise.shape)
+    low, high = env.action_space.low, env.action_space.high  # the expert may command a limit
+    expected = np.clip(np.array(expert) + drawn, low, high).astype(np.float32)
+    np.testing.assert_allclose(ep.actions, expected, atol=1e-6)  # seeded per episode
+    obs, _ = env.reset(seed=int(m["seed"]), options=m["options"])
+    for action in ep.actions:
+        obs, *_ = env.step(action)
+    np.testing.assert_array_equal(obs, ep.observations[-1])
 
 
 def test_replay_in_recovered_env_reproduces_observations(root: Path) -> None:
     dataset = minari.load_dataset(DATASET)
     env = dataset.recover_environment()
-    meta = list(dataset.storage.get_episode_metadata(dataset.episode_indices))
-    for ep, m in zip(dataset.iterate_episodes(), meta, strict=True):
+    for ep, m in zip(dataset.iterate_episodes(), _episode_meta(dataset), strict=True):
         obs, _ = env.reset(seed=int(m["seed"]), options=m["options"])
         np.testing.assert_array_equal(obs, ep.observations[0])
         for t, action in enumerate(ep.actions):
@@ -89,11 +148,7 @@ def test_metadata_names_env_kwargs_and_seeds(root: Path) -> None:
     assert meta["bert_gym"]["env_kwargs"] == kwargs
     assert meta["bert_gym"]["seeds"] == list(range(EPISODES))
     assert dataset.env_spec.kwargs == kwargs
-    assert [t["name"] for t in meta["bert_gym"]["terrains"]] == [
-        "smoke_flat",
-        "smoke_tiles",
-        "smoke_flat",
-    ]
+    assert [t["name"] for t in meta["bert_gym"]["terrains"]] == ["smoke_flat", "smoke_tiles"]
 
 
 @pytest.mark.parametrize(
@@ -107,7 +162,7 @@ def test_metadata_names_env_kwargs_and_seeds(root: Path) -> None:
     ],
 )
 def test_bad_arguments_fail_with_one_line(root, argv, message, capsys) -> None:
-    code = cli.main(["collect", "--time-limit", "1", "--no-progress", *argv])
+    code = cli.main(["collect", "--time-limit", "1", "--no-progress", "--no-only-crossed", *argv])
     err = capsys.readouterr().err
     assert code == cli.EXIT_USAGE
     assert message in err and len(err.strip().splitlines()) == 1
@@ -157,7 +212,7 @@ def test_interrupted_collection_leaves_no_dataset(tmp_path: Path, sig, monkeypat
 def test_failure_while_writing_leaves_no_dataset(tmp_path, monkeypatch) -> None:
     """Interrupted after the data were written but before the rename: nothing appears."""
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "root"))
-    episode = collect.collect_episode(({"terrain_suite": "smoke", "time_limit": 0.2}, 0, 0))
+    episode = collect.collect_episode(EpisodeJob("smoke", 0.2, 0, 0))
     real = minari.create_dataset_from_buffers
 
     def interrupted(*args, **kwargs):
@@ -187,9 +242,10 @@ def test_behavioural_cloning_fits_saves_and_loads(root: Path, tmp_path: Path) ->
 
 
 def _collect_cli(*extra: str) -> int:
+    """One 10-step episode (no crossing), kept."""
     return cli.main(
         ["collect", "--suite", "smoke", "--episodes", "1", "--time-limit", "0.2", "--no-progress"]
-        + list(extra)
+        + ["--no-only-crossed", *extra]
     )
 
 
@@ -214,7 +270,7 @@ def test_relative_minari_datasets_path_writes_a_loadable_dataset(tmp_path, monke
 _KILLED_WRITE = """
 import os, sys
 from policies.learning import collect
-episode = collect.collect_episode(({"terrain_suite": "smoke", "time_limit": 0.2}, 0, 0))
+episode = collect.collect_episode(collect.EpisodeJob("smoke", 0.2, 0, 0))
 os.rename = lambda *a: os._exit(9)  # SIGKILL-like death between the write and the rename
 collect.write_dataset("bert/killed-v0", [episode], "smoke", 0.2)
 """
@@ -245,6 +301,11 @@ def test_leftover_of_a_killed_write_is_removed_by_the_next_collect(tmp_path, mon
         (["--episodes", "-3"], "--episodes"),
         (["--time-limit", "nan"], "--time-limit"),
         (["--time-limit", "inf"], "--time-limit"),
+        (["--tier", "hard"], "--tier must be one of expert, medium"),
+        (["--tier", "medium", "--action-noise", "-0.1"], "--action-noise"),
+        (["--tier", "medium", "--action-noise", "nan"], "--action-noise"),
+        (["--tier", "medium", "--action-noise", "0"], "--action-noise"),
+        (["--action-noise", "0.05"], "--action-noise is for --tier medium"),
     ],
 )
 def test_bad_numbers_name_the_option(tmp_path, argv, option, capsys) -> None:
@@ -253,3 +314,61 @@ def test_bad_numbers_name_the_option(tmp_path, argv, option, capsys) -> None:
     assert code == cli.EXIT_USAGE
     assert option in err and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def test_no_crossing_within_the_tries_writes_nothing(tmp_path, capsys) -> None:
+    """--only-crossed (the expert tier's default) on 10-step episodes: 3 tries, no crossing,
+    one clear line, exit 1, no dataset."""
+    code = cli.main(
+        ["collect", "--suite", "smoke", "--episodes", "1", "--time-limit", "0.2"]
+        + ["--no-progress", "--out", str(tmp_path)]
+    )
+    out, err = capsys.readouterr()
+    assert code == 1 and "crossed 0 of 3 episodes run" in out
+    assert err.strip() == (
+        "bert-crawl collect: only 0 of 1 episodes crossed within 3 tries each "
+        "(none on: smoke_flat); no dataset written"
+    )
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_suite_file_gives_its_name_and_replays(tmp_path, monkeypatch) -> None:
+    """A JSON suite file, as evaluate takes: id from its stem, specs in the env kwargs."""
+    suite = tmp_path / "my courses.json"
+    suite.write_text(json.dumps([{"kind": "flat", "length": 0.1, "name": "short"}]))
+    assert _collect_cli("--suite", str(suite), "--out", str(tmp_path / "root")) == 0
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "root"))
+    dataset = minari.load_dataset("bert/crawl-my_courses/expert-v0")
+    assert dataset.env_spec.kwargs["terrain_specs"][0]["name"] == "short"
+    assert dataset.storage.metadata["bert_gym"]["suite"] == str(suite)
+    (m,) = _episode_meta(dataset)
+    env = dataset.recover_environment()
+    obs, info = env.reset(seed=int(m["seed"]), options=m["options"])
+    assert info["terrain"] == json.loads(m["terrain"])
+    for action in dataset[0].actions:
+        obs, *_ = env.step(action)
+    np.testing.assert_array_equal(obs, dataset[0].observations[-1])
+
+
+def test_only_crossed_retries_a_slot_on_further_seeds(tmp_path, monkeypatch, capsys) -> None:
+    """Slot 0 crosses at its second try (seed 0 + 0 + 1 x 2), slot 1 never: the dataset holds
+    the one crossing, the message names the course left out, exit status 1."""
+    real = collect.collect_episode
+
+    def fake(job):  # 10-step episodes, "crossed" as scripted
+        return {**real(job), "crossed": job.slot == 0 and job.attempt == 1}
+
+    monkeypatch.setattr(collect, "collect_episode", fake)
+    code = cli.main(
+        ["collect", "--suite", "smoke", "--episodes", "2", "--time-limit", "0.2"]
+        + ["--no-progress", "--out", str(tmp_path)]
+    )
+    out, err = capsys.readouterr()
+    assert code == 1 and "crossed 1 of 5 episodes run; kept 1" in out
+    assert "only 1 of 2 episodes crossed" in err and "(none on: smoke_tiles); wrote the 1" in err
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    dataset = minari.load_dataset(DATASET)
+    (m,) = _episode_meta(dataset)
+    assert m["seed"] == 2 and m["attempt"] == 1 and m["options"]["terrain_index"] == 0
+    meta = dataset.storage.metadata["bert_gym"]
+    assert meta["seeds"] == [2] and meta["runs"] == 5 and meta["crossed_runs"] == 1

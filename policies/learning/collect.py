@@ -1,29 +1,69 @@
-"""``bert-crawl collect``: a Minari dataset of expert (thesis controller) episodes.
+"""``bert-crawl collect``: a Minari dataset of the thesis controller crossing the courses of a
+terrain suite, in D4RL-style tiers.
 
-    bert-crawl collect --suite rough --episodes 32 --dataset-id bert/crawl-rough/expert-v0
+    bert-crawl collect --suite crossing --episodes 7                 # bert/crawl-crossing/expert-v0
+    bert-crawl collect --suite crossing --episodes 7 --tier medium   # .../medium-v0
+    bert-crawl collect --suite my_courses.json --dataset-id me/crawl-mine/expert-v0
 
     import minari
-    dataset = minari.load_dataset("bert/crawl-rough/expert-v0")
+    dataset = minari.load_dataset("bert/crawl-crossing/expert-v0")
     env = dataset.recover_environment()          # BertCrawl-v0 with the suite's terrains
 
-**Environment.** The dataset's env spec is ``BertCrawlSuite-v0`` with entry point
-:func:`policies.learning.residual.make_suite_env` and kwargs ``{"terrain_suite": SUITE,
-"resample_terrain_seed": True, "time_limit": S}``: plain BertCrawl-v0 (actions = desired motor
-angles, rad) whose terrain is one suite entry per episode. Episode ``i`` is reset with seed
-``seed + i`` and ``options={"terrain_index": i % len(suite)}`` (both stored in the episode
-metadata): the suite is covered evenly, each episode on a fresh terrain seed of that entry's
-kind and difficulty (drawn from the episode's seed), so the suite's own seeded entries stay
-held out for evaluating what is learnt from the data. ``env.reset(seed=..., options=...)``
-with the stored values and the stored actions reproduce the observations.
+**Tiers** (``--tier``; the dataset id is ``bert/crawl-<suite>/<tier>-v0`` unless
+``--dataset-id`` is given, ``<suite>`` a suite name or a suite file's stem):
+
+- ``expert`` (default): the expert (:class:`policies.crawl.policy.CrawlPolicy`) as it is, and
+  only episodes that cross (``--only-crossed``, on by default for this tier).
+- ``medium``: the expert under Gaussian action noise: N(0, s^2) rad, s = ``--action-noise``
+  (default 0.03 rad), added to each of the 8 motor angles at every step, drawn from
+  ``np.random.default_rng([seed, 1])`` of the episode's seed and clipped to the action space.
+  The noisy action is what is applied and what is stored; the expert sees the observations the
+  noise led to and corrects for them. Every episode is kept (``--only-crossed`` keeps crossings
+  only).
+
+The dataset metadata's ``bert_gym`` says which: ``tier``, ``action_noise`` (rad, 0 for
+``expert``), ``only_crossed``.
+
+**Episodes: full crossings.** Episode ``i`` (of ``N = --episodes``) is reset with seed
+``seed + i`` and ``options={"terrain_index": i % len(suite)}``, so the suite is covered evenly,
+each episode on a fresh terrain seed of its entry's kind and parameters (drawn from the
+episode's seed), and the suite's own seeded entries stay held out for evaluating what is learnt
+from the data. It runs until the trunk has travelled the course's crossing goal
+(``info["distance"] >= crossing_goal(spec)``), a fall, a controller stop or the time limit
+(default 420 s, as ``bert-crawl evaluate``), ended and classified by the evaluation's own
+functions (:mod:`policies.evaluation.episodes`, :func:`policies.evaluation.records.classify`).
+The env does not end an episode at the goal, so the collector marks its last step truncated (a
+fall is ``terminations[-1]``). With ``--only-crossed`` an episode that did not cross is run
+again on seed ``seed + i + k N`` (k = 1, 2: three tries at most, so at most 3N episodes run) on
+the same course; an episode without a crossing after that is left out, with a message naming
+its course, and the exit status is 1 (the dataset holds the crossings; none: no dataset).
+
+**Environment.** The dataset's env spec is ``BertCrawlSuite-v0``: for a suite name,
+:func:`bert_gym.wrappers.make_suite_env` with kwargs ``{"terrain_suite": SUITE,
+"resample_terrain_seed": True, "time_limit": S}``; for a suite file,
+:func:`policies.learning.collect_env.make_specs_env` with ``{"terrain_specs": [...], ...}``.
+``env.reset(seed=..., options=...)`` with an episode's stored seed and options and its stored
+actions reproduce its observations (for either tier).
 
 **Data** per episode (Minari's layout: T actions, T+1 observations and infos): observations
 (38 floats, see ``BertCrawl-v0``), actions (rad), rewards, terminations, truncations and the
-numeric infos (``stability_margin`` m, ``support_feet``, ``contact``, ``contact_forces`` N,
-``trunk_position`` m, ``trunk_rpy`` rad, ``distance`` m, ``reward_<term>``, ...), every value
-finite (with no foot down ``stability_margin`` is minus the distance from the CoG to the nearest
-foot: filter on ``support_feet`` rather than on infinities). The dataset metadata holds
-``bert_gym``: the env id, entry point and kwargs, the suite, the seeds and each episode's
-terrain spec.
+numeric infos, each an array of T+1 (index 0 from the reset): the base env's
+(``stability_margin``, the true SM, m; ``support_feet``, ``contact``, ``contact_forces`` N,
+``trunk_position`` m, ``trunk_rpy`` rad, ``distance`` m, ``reward_<term>``, ...) and the
+expert's telemetry for the action of each step: ``expert_phase`` (int,
+:class:`policies.crawl.fsm.Phase`), ``planned_speed`` (m/s) and ``planned_margin`` (the planned
+SM, m), NaN stored as 0. Entry ``t + 1`` belongs to ``actions[t]`` (``infos["expert_phase"][1:]``
+lines up with the actions; entry 0, before any action, is -1, 0, 0). Every value is finite
+(with no foot down ``stability_margin`` is minus the distance from the CoG to the nearest foot:
+filter on ``support_feet`` rather than on infinities).
+
+**Metadata.** Each episode's (``dataset.storage.get_episode_metadata``): ``seed``, ``options``,
+``crossed`` (bool), ``status`` (``success``, ``fall``, ``stop``, ``timeout``, ``diverged``, as
+``bert-crawl evaluate``), ``distance`` and ``goal`` (m), ``sim_time`` (s), ``attempt`` (0-2),
+``action_noise`` (rad) and ``terrain``, the episode's actual terrain spec (with its drawn seed)
+as a JSON string. The dataset's ``bert_gym``: the env id, entry point and kwargs, the suite,
+the tier, and per episode the seeds, terrain specs, goals and ``crossed``; ``runs`` (episodes
+run) and ``crossed_runs`` (of which crossed).
 
 **Safety.** Episodes are collected in worker processes and kept in memory; the dataset is
 written under a temporary Minari root *inside* the real one (a hidden folder
@@ -40,80 +80,46 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import multiprocessing as mp
 import os
+import queue
+import re
 import shutil
 import signal
 import sys
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 import terrains
+from policies.evaluation.courses import crossing_goal, load_suite
+from policies.learning.collect_env import (
+    SUITE_ENV_ID,
+    EpisodeJob,
+    collect_episode,
+    env_spec_for,
+)
 from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
 
-SUITE_ENV_ID = "BertCrawlSuite-v0"  # id of the dataset's env spec (not in gym's registry)
-SUITE_ENTRY_POINT = "bert_gym.wrappers:make_suite_env"
+__all__ = ["EpisodeJob", "collect", "collect_episode", "env_spec_for", "write_dataset"]
+
 ALGORITHM_NAME = "CrawlPolicy (thesis controller, Federigi 2017)"
+TIERS = ("expert", "medium")  # D4RL-style: the expert as it is; under Gaussian action noise
+DEFAULT_NOISE = {"expert": 0.0, "medium": 0.03}  # rad, std of the medium tier's action noise
+DEFAULT_SUITE = "rough"
+DEFAULT_TIME_LIMIT = 420.0  # s, as bert-crawl evaluate: room for the slowest crossing
+MAX_TRIES = 3  # runs of an episode slot with --only-crossed: at most 3x --episodes episodes
 
 
-def env_spec_for(suite: str, time_limit: float):
-    """The :class:`gymnasium.envs.registration.EnvSpec` stored with the dataset."""
-    from gymnasium.envs.registration import EnvSpec
-
-    kwargs = {"terrain_suite": suite, "resample_terrain_seed": True, "time_limit": time_limit}
-    return EnvSpec(id=SUITE_ENV_ID, entry_point=SUITE_ENTRY_POINT, kwargs=kwargs)
-
-
-def _stack_infos(infos: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """List of step infos -> dict of arrays (numeric keys only; the terrain spec goes to the
-    episode metadata)."""
-    keys = [k for k, v in infos[0].items() if not isinstance(v, dict | str)]
-    return {k: np.stack([np.asarray(info[k]) for info in infos]) for k in keys}
-
-
-def collect_episode(job: tuple[dict[str, Any], int, int]) -> dict[str, Any]:
-    """Run the expert for one episode. ``job`` = (env kwargs, seed, terrain index). Returns the
-    arrays of a :class:`minari.data_collector.EpisodeBuffer` plus the terrain spec."""
-    import gymnasium as gym
-
-    from policies.crawl.policy import CrawlPolicy
-
-    env_kwargs, seed, index = job
-    spec = env_spec_for(env_kwargs["terrain_suite"], env_kwargs["time_limit"])
-    env = gym.make(spec)
-    policy = CrawlPolicy()
-    options = {"terrain_index": index}
-    obs, info = env.reset(seed=seed, options=options)
-    observations, actions, rewards, terms, truncs, infos = [obs], [], [], [], [], [info]
-    state = None
-    done = False
-    while not done:
-        action, state = policy.predict(obs, state=state, deterministic=True)
-        obs, reward, terminated, truncated, info = env.step(action)
-        done = terminated or truncated
-        observations.append(obs)
-        actions.append(action)
-        rewards.append(reward)
-        terms.append(terminated)
-        truncs.append(truncated)
-        infos.append(info)
-    env.close()
-    return {
-        "seed": seed,
-        "options": options,
-        "terrain": infos[0]["terrain"],
-        "observations": np.stack(observations),
-        "actions": np.stack(actions),
-        "rewards": np.asarray(rewards, dtype=np.float64),
-        "terminations": np.asarray(terms, dtype=bool),
-        "truncations": np.asarray(truncs, dtype=bool),
-        "infos": _stack_infos(infos),
-    }
+def default_dataset_id(suite_label: str, tier: str) -> str:
+    """``bert/crawl-<suite>/<tier>-v0``; a suite file is named by its stem (characters other
+    than letters, digits, ``_`` and ``-`` become ``_``)."""
+    name = suite_label if suite_label in terrains.SUITES else Path(suite_label).stem
+    return f"bert/crawl-{re.sub(r'[^A-Za-z0-9_-]', '_', name)}/{tier}-v0"
 
 
 def _ignore_sigint() -> None:
@@ -172,11 +178,35 @@ def remove_stale_temporaries(root: Path) -> list[Path]:
     return removed
 
 
+def _episode_metadata(ep: dict[str, Any]) -> dict[str, Any]:
+    """What an episode's HDF5 attributes hold beyond Minari's seed and options (scalars and
+    strings only: the terrain spec as JSON)."""
+    return {
+        "crossed": bool(ep["crossed"]),
+        "status": ep["status"],
+        "distance": float(ep["distance"]),
+        "goal": float(ep["goal"]),
+        "sim_time": float(ep["sim_time"]),
+        "attempt": int(ep["attempt"]),
+        "action_noise": float(ep["action_noise"]),
+        "terrain": json.dumps(ep["terrain"]),
+    }
+
+
 def write_dataset(
-    dataset_id: str, episodes: list[dict[str, Any]], suite: str, time_limit: float
+    dataset_id: str,
+    episodes: list[dict[str, Any]],
+    suite: str | list[dict[str, Any]],
+    time_limit: float,
+    tier: str = "expert",
+    only_crossed: bool = False,
+    runs: list[dict[str, Any]] | None = None,
+    label: str | None = None,
 ) -> Path:
     """Write ``episodes`` as Minari dataset ``dataset_id`` in the current root, atomically:
-    built under a temporary root beside it, then moved into place by one rename."""
+    built under a temporary root beside it, then moved into place by one rename. ``suite`` is
+    a suite name or a suite file's specs (``label`` its name); ``runs`` the outcomes
+    (``crossed``) of every episode run (default ``episodes``), retries included."""
     from minari import create_dataset_from_buffers
     from minari.data_collector import EpisodeBuffer
     from minari.dataset.minari_dataset import parse_dataset_id
@@ -186,6 +216,9 @@ def write_dataset(
     final = root / dataset_id
     if final.exists():
         raise FileExistsError(f"dataset {dataset_id!r} already exists in {root}")
+    runs = episodes if runs is None else runs
+    label = suite if isinstance(suite, str) else (label or "custom")
+    noise = float(episodes[0]["action_noise"])
     spec = env_spec_for(suite, time_limit)
     buffers = [
         EpisodeBuffer(
@@ -201,6 +234,7 @@ def write_dataset(
         )
         for i, ep in enumerate(episodes)
     ]
+    what = "the expert" if tier == "expert" else f"the expert under {noise:g} rad action noise"
     tmp_root = root / f"{TMP_PREFIX}{os.getpid()}-{uuid.uuid4().hex}"
     try:
         with _minari_root(tmp_root):
@@ -214,18 +248,31 @@ def write_dataset(
                 author="bert-gym",
                 author_email="bert-gym@users.noreply.github.com",
                 code_permalink="https://github.com/bert-gym/bert-gym/blob/main/policies/learning/collect.py",
-                description=f"Expert episodes of the thesis controller on the {suite!r} suite.",
+                description=(
+                    f"{tier} tier: {what} crossing the courses of the {label!r} suite"
+                    + (" (crossings only)." if only_crossed else ".")
+                ),
+            )
+            dataset.storage.update_episode_metadata(
+                [_episode_metadata(ep) for ep in episodes], range(len(episodes))
             )
             dataset.storage.update_metadata(
                 {
                     "bert_gym": {
                         "env_id": SUITE_ENV_ID,
-                        "entry_point": SUITE_ENTRY_POINT,
+                        "entry_point": spec.entry_point,
                         "env_kwargs": dict(spec.kwargs),
                         "base_env_id": "BertCrawl-v0",
-                        "suite": suite,
+                        "suite": label,
+                        "tier": tier,
+                        "action_noise": noise,
+                        "only_crossed": bool(only_crossed),
                         "seeds": [ep["seed"] for ep in episodes],
                         "terrains": [ep["terrain"] for ep in episodes],
+                        "goals": [ep["goal"] for ep in episodes],
+                        "crossed": [bool(ep["crossed"]) for ep in episodes],
+                        "runs": len(runs),
+                        "crossed_runs": sum(bool(ep["crossed"]) for ep in runs),
                     }
                 }
             )
@@ -239,27 +286,98 @@ def write_dataset(
     return final
 
 
+def run_jobs(
+    jobs: list[EpisodeJob],
+    workers: int,
+    follow_up: Callable[[dict[str, Any]], EpisodeJob | None],
+) -> None:
+    """Run ``jobs`` (in this process for ``workers`` 1, else a pool), hand each episode to
+    ``follow_up`` as it arrives and run the job it returns, if any."""
+    if workers == 1:
+        todo = list(jobs)
+        while todo:
+            if (job := follow_up(collect_episode(todo.pop(0)))) is not None:
+                todo.append(job)
+        return
+    results: queue.SimpleQueue = queue.SimpleQueue()
+    pool = mp.get_context("spawn").Pool(min(workers, len(jobs)), initializer=_ignore_sigint)
+    try:
+        running = 0
+        for job in jobs:
+            pool.apply_async(
+                collect_episode, (job,), callback=results.put, error_callback=results.put
+            )
+            running += 1
+        while running:
+            try:
+                item = results.get(timeout=0.2)  # a short wait: Ctrl-C gets through at once
+            except queue.Empty:
+                continue
+            running -= 1
+            if isinstance(item, BaseException):
+                raise item
+            if (job := follow_up(item)) is not None:
+                pool.apply_async(
+                    collect_episode, (job,), callback=results.put, error_callback=results.put
+                )
+                running += 1
+        pool.close()
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+@dataclass(frozen=True)
+class Collection:
+    """What :func:`collect` wrote: the dataset's folder and counts."""
+
+    dataset_id: str
+    path: Path | None  # None: nothing crossed, no dataset
+    requested: int  # episodes asked for
+    kept: list[dict[str, Any]]  # the episodes written, in slot order (arrays included)
+    runs: int  # episodes run (retries included)
+    crossed_runs: int  # of which crossed
+    missing: list[str]  # the courses of slots left without a crossing (--only-crossed)
+
+    @property
+    def steps(self) -> int:
+        return sum(len(ep["actions"]) for ep in self.kept)
+
+    @property
+    def crossed(self) -> int:
+        return sum(bool(ep["crossed"]) for ep in self.kept)
+
+
 def collect(
-    dataset_id: str,
-    suite: str = "rough",
+    dataset_id: str | None = None,
+    suite: str = DEFAULT_SUITE,
     episodes: int = 16,
     workers: int = 1,
-    time_limit: float = 120.0,
+    time_limit: float = DEFAULT_TIME_LIMIT,
     seed: int = 0,
     progress: bool = True,
-) -> Path:
-    """Collect ``episodes`` expert episodes (``workers`` processes) and write the dataset into
-    the current Minari root; returns its folder. Raises ``ValueError``/``FileExistsError`` on
-    bad input before any work."""
+    tier: str = "expert",
+    action_noise: float | None = None,
+    only_crossed: bool | None = None,
+) -> Collection:
+    """Collect ``episodes`` episodes of ``tier`` (``workers`` processes) over ``suite`` (a suite
+    name or a JSON suite file) and write the dataset into the current Minari root.
+    ``action_noise`` (rad) and ``only_crossed`` default to the tier's. Raises
+    ``ValueError``/``FileExistsError`` on bad input before any work."""
     from minari.dataset.minari_dataset import parse_dataset_id
     from minari.storage.datasets_root_dir import get_dataset_path
     from tqdm import tqdm
 
-    entries = terrains.suite(suite)
+    if tier not in TIERS:
+        raise UsageError(f"tier must be one of {', '.join(TIERS)}, got {tier!r}")
+    label, entries = load_suite(suite)
+    noise = check_noise("action_noise", tier, action_noise)
+    only_crossed = tier == "expert" if only_crossed is None else bool(only_crossed)
     episodes = check_int("episodes", episodes, 1)
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
     time_limit = check_positive("time_limit", time_limit)
+    dataset_id = default_dataset_id(label, tier) if dataset_id is None else dataset_id
     try:
         parse_dataset_id(dataset_id)
     except Exception as err:  # minari raises assorted errors on malformed ids
@@ -267,39 +385,115 @@ def collect(
     if Path(get_dataset_path(dataset_id)).exists():
         raise FileExistsError(f"dataset {dataset_id!r} already exists in {minari_root()}")
     remove_stale_temporaries(minari_root())
-    env_kwargs = {"terrain_suite": suite, "time_limit": float(time_limit)}
-    jobs = [(env_kwargs, seed + i, i % len(entries)) for i in range(episodes)]
+    env_suite: str | list[dict[str, Any]] = label if label in terrains.SUITES else entries
+    jobs = [
+        EpisodeJob(
+            env_suite,
+            time_limit,
+            seed + i,
+            i % len(entries),
+            crossing_goal(entries[i % len(entries)]),
+            noise,
+            slot=i,
+        )
+        for i in range(episodes)
+    ]
     bar = tqdm(total=episodes, unit="ep", desc="collect", disable=not progress)
-    if workers == 1:
-        results = []
-        for job in jobs:
-            results.append(collect_episode(job))
-            bar.update()
-    else:
-        pool = mp.get_context("spawn").Pool(workers, initializer=_ignore_sigint)
-        try:
-            results = []
-            for ep in pool.imap(collect_episode, jobs):
-                results.append(ep)
-                bar.update()
-            pool.close()
-        finally:
-            pool.terminate()
-            pool.join()
-    bar.close()
-    return write_dataset(dataset_id, results, suite, float(time_limit))
+    kept: dict[int, dict[str, Any]] = {}
+    runs: list[dict[str, Any]] = []  # every episode run, its outcome only (no arrays)
+    missing: list[str] = []
+
+    def follow_up(ep: dict[str, Any]) -> EpisodeJob | None:
+        """Keep the episode, or try its slot again on the next seed (--only-crossed)."""
+        slot, tries = ep["slot"], ep["attempt"] + 1
+        runs.append({k: ep[k] for k in ("slot", "attempt", "seed", "crossed", "status")})
+        if ep["crossed"] or not only_crossed:
+            kept[slot] = ep
+        elif tries < MAX_TRIES:
+            return replace(jobs[slot], seed=seed + slot + tries * episodes, attempt=tries)
+        else:
+            missing.append(entries[jobs[slot].terrain_index]["name"])
+        bar.update()
+        bar.set_postfix(crossed=sum(e["crossed"] for e in kept.values()))
+        return None
+
+    try:
+        run_jobs(jobs, workers, follow_up)
+    finally:
+        bar.close()
+    episodes_kept = [kept[slot] for slot in sorted(kept)]
+    path = None
+    if episodes_kept:
+        path = write_dataset(
+            dataset_id,
+            episodes_kept,
+            env_suite,
+            time_limit,
+            tier=tier,
+            only_crossed=only_crossed,
+            runs=runs,
+            label=label,
+        )
+    crossed_runs = sum(bool(ep["crossed"]) for ep in runs)
+    return Collection(
+        dataset_id, path, episodes, episodes_kept, len(runs), crossed_runs, sorted(missing)
+    )
+
+
+def check_noise(name: str, tier: str, value: float | None) -> float:
+    """The action noise (rad) of ``tier``: its default for None; > 0 for ``medium``, 0 for
+    ``expert``; else UsageError naming ``name``."""
+    if value is None:
+        return DEFAULT_NOISE[tier]
+    if tier == "expert":
+        if value != 0:
+            raise UsageError(
+                f"{name} is for --tier medium; the expert tier has none, got {value!r}"
+            )
+        return 0.0
+    return check_positive(name, value)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``bert-crawl collect``."""
-    parser.add_argument("--suite", default="rough", help="terrain suite (default rough)")
+    parser.add_argument(
+        "--suite",
+        default=DEFAULT_SUITE,
+        help=f"terrain suite: a name ({', '.join(terrains.SUITES)}) or a JSON file of specs "
+        f"(default {DEFAULT_SUITE})",
+    )
     parser.add_argument("--episodes", type=int, default=16, help="number of episodes")
     parser.add_argument(
-        "--dataset-id", default="bert/crawl-rough/expert-v0", help="Minari dataset id"
+        "--tier",
+        default="expert",
+        metavar="{" + ",".join(TIERS) + "}",
+        help="expert (default): the expert as it is; medium: under Gaussian action noise",
+    )
+    parser.add_argument(
+        "--action-noise",
+        type=float,
+        default=None,
+        help=f"rad, std of the medium tier's noise on every action (default "
+        f"{DEFAULT_NOISE['medium']:g})",
+    )
+    parser.add_argument(
+        "--only-crossed",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help=f"keep only episodes that cross, each tried up to {MAX_TRIES} times on further "
+        "seeds (default: on for expert, off for medium)",
+    )
+    parser.add_argument(
+        "--dataset-id",
+        default=None,
+        help="Minari dataset id (default bert/crawl-<suite>/<tier>-v0)",
     )
     parser.add_argument("--workers", type=int, default=1, help="worker processes")
     parser.add_argument(
-        "--time-limit", type=float, default=120.0, help="episode length, s (default 120)"
+        "--time-limit",
+        type=float,
+        default=DEFAULT_TIME_LIMIT,
+        help=f"s of simulated time per episode at most (default {DEFAULT_TIME_LIMIT:g})",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
     parser.add_argument("--out", default=None, help="Minari root (default MINARI_DATASETS_PATH)")
@@ -307,8 +501,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Collect and write the dataset; returns the exit status."""
+    """Collect and write the dataset; returns the exit status (1: fewer crossings than asked)."""
     try:  # the options by their command-line names, before any work
+        if args.tier not in TIERS:
+            raise UsageError(f"--tier must be one of {', '.join(TIERS)}, got {args.tier!r}")
+        check_noise("--action-noise", args.tier, args.action_noise)
         check_int("--episodes", args.episodes, 1)
         check_int("--workers", args.workers, 1)
         check_int("--seed", args.seed, 0)
@@ -321,7 +518,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         with root:
-            path = collect(
+            result = collect(
                 args.dataset_id,
                 suite=args.suite,
                 episodes=args.episodes,
@@ -329,6 +526,9 @@ def run(args: argparse.Namespace) -> int:
                 time_limit=args.time_limit,
                 seed=args.seed,
                 progress=not args.no_progress,
+                tier=args.tier,
+                action_noise=args.action_noise,
+                only_crossed=args.only_crossed,
             )
     except (ValueError, FileExistsError) as err:
         sys.stderr.write(f"bert-crawl collect: error: {err}\n")
@@ -337,5 +537,22 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.write("bert-crawl collect: interrupted; no dataset written\n")
         return 130
     wall = time.perf_counter() - t0
-    print(f"wrote {args.dataset_id} ({args.episodes} episodes) to {path} in {wall:.1f} s")
-    return 0
+    n = len(result.kept)
+    print(
+        f"crossed {result.crossed_runs} of {result.runs} episodes run; kept {n} "
+        f"({result.crossed} crossed), {result.steps} steps"
+    )
+    if result.missing:
+        courses = ", ".join(result.missing)
+        sys.stderr.write(
+            f"bert-crawl collect: only {n} of {result.requested} episodes crossed within "
+            f"{MAX_TRIES} tries each (none on: {courses})"
+            + ("; no dataset written\n" if result.path is None else f"; wrote the {n}\n")
+        )
+    if result.path is not None:
+        size = sum(f.stat().st_size for f in result.path.rglob("*") if f.is_file())
+        print(
+            f"wrote {result.dataset_id} ({n} episodes, {size / 1e6:.1f} MB) to {result.path} "
+            f"in {wall:.1f} s"
+        )
+    return 1 if result.missing else 0
