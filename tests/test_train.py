@@ -213,8 +213,9 @@ def test_gait_needs_the_residual(tmp_path: Path, capsys) -> None:
 def test_gait_step_wrapper_spans_one_gait_step_and_sums_the_rewards() -> None:
     """One action of the per-gait-step env runs the tick env until the expert has finished a
     step: the step count grows by one per action, the ticks are those of a step (1-4 s at
-    50 Hz) and the reward is the sum of the tick rewards of the same walk."""
-    from policies.learning.residual import make_residual_env
+    50 Hz) and the reward is the rate of the tick rewards of the same walk (per RATE_TICKS
+    ticks) plus their margin terms."""
+    from policies.learning.residual import RATE_TICKS, make_residual_env
 
     kwargs = {"terrain": "flat", "time_limit": 30.0, "gait_residual": True}
     stepper = make_residual_env(joint_residual=False, per_gait_step=True, **kwargs)
@@ -228,7 +229,10 @@ def test_gait_step_wrapper_spans_one_gait_step_and_sums_the_rewards() -> None:
         assert stepper.env.expert_controller.telemetry.step_count == k
         ticks = info["ticks"]
         assert (50 if k > 1 else 20) <= ticks <= 200
-        tick_rewards = [ticker.step(action)[1] for _ in range(ticks)]
-        assert reward == pytest.approx(sum(tick_rewards), rel=1e-12)
+        steps = [ticker.step(action) for _ in range(ticks)]
+        total = sum(r for _, r, *_ in steps)
+        margin = sum(i["reward_margin"] for *_, i in steps)
+        assert info["reward_sum"] == pytest.approx(total, rel=1e-12)
+        assert reward == pytest.approx(RATE_TICKS * (total - margin) / ticks + margin, rel=1e-12)
     stepper.close()
     ticker.close()

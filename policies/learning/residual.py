@@ -259,6 +259,9 @@ class ResidualCrawlWrapper(gym.Wrapper):
         return self._observation(obs), float(reward) + margin, terminated, truncated, info
 
 
+RATE_TICKS = 100  # GaitStepWrapper's reward: base reward per this many ticks (2 s at 50 Hz)
+
+
 class GaitStepWrapper(gym.Wrapper):
     """One action per gait step: the gait-only residual env, stepped until the expert has
     finished a step (``telemetry.step_count`` grew), fell, stopped with an error (which ends
@@ -267,10 +270,14 @@ class GaitStepWrapper(gym.Wrapper):
 
     For training a gait-level residual (a semi-MDP: the controller reads the gait action only
     in Stance, once per step, so per-tick decisions would leave PPO to find which one counted).
-    The reward is the sum over the ticks, the observation and info those of the last tick (with
-    ``ticks``, how many ran). Evaluate the trained policy in the tick-rate env it wraps
-    (``BertCrawlResidual-v0`` with ``gait_residual=True, joint_residual=False``): there the
-    policy is asked every tick, and the controller takes the action of the last Stance tick.
+    The reward is a rate: ``RATE_TICKS`` times the mean over the ticks of the base env's
+    reward terms, plus the sum of the margin terms (``info["reward_margin"]``). A sum would pay
+    a step by its stride whatever its duration, so a faster pace would earn nothing per
+    decision; the rate pays speed. The observation and info are those of the last tick (with
+    ``ticks``, how many ran, and ``reward_sum``, the plain sum). Evaluate the trained policy in
+    the tick-rate env it wraps (``BertCrawlResidual-v0`` with ``gait_residual=True,
+    joint_residual=False``): there the policy is asked every tick, and the controller takes the
+    action of the last Stance tick.
     """
 
     def __init__(self, env: ResidualCrawlWrapper, max_ticks: int = 500) -> None:
@@ -282,18 +289,20 @@ class GaitStepWrapper(gym.Wrapper):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         inner: ResidualCrawlWrapper = self.env  # type: ignore[assignment]
         start = inner.expert_controller.telemetry.step_count
-        total, ticks = 0.0, 0
+        total, margin, ticks = 0.0, 0.0, 0
         while True:
             obs, reward, terminated, truncated, info = inner.step(action)
             total += reward
+            margin += info["reward_margin"]
             ticks += 1
             stopped = info["expert_error"] != 0
             terminated = terminated or stopped  # a controller stop ends the walk (a failure)
             stepped = inner.expert_controller.telemetry.step_count > start
             if terminated or truncated or stepped or ticks >= self._max_ticks:
                 break
-        info["ticks"] = ticks
-        return obs, total, terminated, truncated, info
+        info["ticks"], info["reward_sum"] = ticks, total
+        rate = RATE_TICKS * (total - margin) / ticks + margin
+        return obs, rate, terminated, truncated, info
 
 
 def make_residual_env(
