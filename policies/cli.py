@@ -2,7 +2,7 @@
 
     bert-crawl evaluate [--suite thesis] ...   the expert (or a saved policy) over a suite
     bert-crawl bench                           env, expert and terrain speed, side by side
-    bert-crawl collect ...                     Minari dataset of expert episodes
+    bert-crawl collect ...                     Minari dataset of expert crossings
     bert-crawl train ...                       residual (or plain) RL with stable-baselines3
     bert-crawl imitate ...                     DAgger / BC of the expert
     bert-crawl terrain KIND|ENTRY --out f.png  render a terrain or a suite
@@ -28,7 +28,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "run a policy over a terrain suite: table, JSON, plots",
     ),
     "bench": ("policies.evaluation.bench", "benchmark env, expert and terrain regeneration speed"),
-    "collect": ("policies.learning.collect", "write a Minari dataset of expert episodes"),
+    "collect": ("policies.learning.collect", "Minari dataset of expert crossings, in tiers"),
     "train": ("policies.learning.train", "train a residual or plain policy with stable-baselines3"),
     "imitate": ("policies.learning.dagger", "DAgger (BC first) with the expert as the labeller"),
     "terrain": ("policies.terrain_cli", "render a terrain kind, suite entry or suite to PNG"),
