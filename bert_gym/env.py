@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import operator
 from typing import Any, ClassVar
 
 import mujoco
@@ -14,7 +15,7 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 import terrains
 from bert_gym import model, observation, robot, terrain_boxes
 from bert_gym.arguments import check_constructor, check_options, check_seed
-from bert_gym.readings import Contacts, Readings
+from bert_gym.readings import Readings, squared_change
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
 DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
@@ -26,8 +27,15 @@ DEFAULT_REWARD_WEIGHTS: dict[str, float] = {
     "action_rate": 1.0,  # per rad^2 of |a_t - a_{t-1}|^2
 }
 _MIN_TRUNK_CLEARANCE = 0.005  # m, trunk bottom this close to the terrain under it terminates
+_TRUNK_HALF_HEIGHT = 0.5 * robot.TRUNK_SIZE[2]  # m
+_REWARD_KEYS = tuple(f"reward_{name}" for name in DEFAULT_REWARD_WEIGHTS)  # info, in that order
+_ACTION_SHAPE = (robot.N_JOINTS,)
 _W = mujoco.mjtWarning
 _DIVERGENCE_WARNINGS = (_W.mjWARN_BADQACC, _W.mjWARN_BADQVEL, _W.mjWARN_BADQPOS)  # end episode
+_NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_NOT_FORWARDED = (b"", b"")  # BertCrawlEnv._forwarded when no qpos, qvel bytes can match
+_CALLBACK_NAMES = ("control", "passive", "contactfilter", "sensor")  # global MuJoCo callbacks
+_CALLBACKS = tuple(getattr(mujoco, f"get_mjcb_{name}") for name in _CALLBACK_NAMES)  # _simulate
 
 
 class BertCrawlEnv(MujocoEnv):
@@ -214,10 +222,11 @@ class BertCrawlEnv(MujocoEnv):
         self._terrain_used: dict[str, Any] = {}
         self._prev_action = np.zeros(robot.N_JOINTS)
         self._last_obs = np.zeros(observation.SIZE, dtype=np.float32)
-        self._warning_counts: np.ndarray | None = None  # None until the first reset
+        self._warning_counts: list[int] | None = None  # None until the first reset
         self._last_info: dict[str, Any] = {}  # the last valid step's readings
         self._x0 = 0.0
         self._x_prev = 0.0
+        self._forwarded = _NOT_FORWARDED  # bytes of qpos, qvel last forwarded (_simulate)
 
     # --- construction helpers -------------------------------------------------------------
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -238,6 +247,7 @@ class BertCrawlEnv(MujocoEnv):
         )
         self._action_low = self.action_space.low.astype(np.float64)
         self._action_high = self.action_space.high.astype(np.float64)
+        self._action_bounds = self._action_low.tolist(), self._action_high.tolist()
         return self.action_space
 
     def _lookup_ids(self) -> None:
@@ -251,10 +261,14 @@ class BertCrawlEnv(MujocoEnv):
             m, self._actuation, self.observation_space.low, self.observation_space.high
         )
         self._opt = m.opt  # live views: fetched once, a few us a step saved
-        self._warning_number = self.data.warning.number
+        d = self.data
+        self._warning_number = d.warning.number
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
         self._actuator_ids = np.array(
             [m.actuator(f"servo{s}_{leg}").id for leg in legs for s in (1, 2)]
         )
+        ordered = self._actuator_ids.tolist() == list(range(m.nu))  # a slice writes faster
+        self._ctrl_index = slice(None) if ordered else self._actuator_ids
         root = m.joint("root")
         self._root_qpos = int(root.qposadr[0])
         self._root_qvel = int(root.dofadr[0])
@@ -305,6 +319,7 @@ class BertCrawlEnv(MujocoEnv):
             flat = kind in terrain_boxes.PIECEWISE_FLAT_KINDS
             self._boxes.place(h if flat else None, g.x_min, g.y_min, g.resolution)
         mujoco.mj_kinematics(self.model, self.data)  # geom_xpos of the moved hfield
+        self._forwarded = _NOT_FORWARDED  # the state's collision no longer holds (_simulate)
         self._heightmap = heightmap
         self._terrain_used = dict(spec) if spec is not None else {"kind": "custom"}
         renderer = getattr(self, "mujoco_renderer", None)
@@ -334,16 +349,21 @@ class BertCrawlEnv(MujocoEnv):
             if self._actuation == "sea":
                 qpos[self._motor_qpos] += noise
         self.data.ctrl[self._actuator_ids] = ctrl
-        self.set_state(qpos, np.zeros(self.model.nv))
-        self._warning_counts = self._read_warnings()
+        self.set_state(qpos, np.zeros(self.model.nv))  # with mj_forward
+        self._forwarded = self._qpos.tobytes(), self._qvel.tobytes()
+        self._warning_counts = self._warning_number.tolist()  # MuJoCo's, by mjtWarning
         self._prev_action = ctrl
         self._x0 = self._x_prev = float(self.data.qpos[self._root_qpos])
         self._last_obs = self._get_obs()
         return self._last_obs.copy()
 
     def _get_reset_info(self) -> dict[str, Any]:
-        zero = dict.fromkeys(self._weights, 0.0)
-        return self._get_info(zero, physics_warning=False)
+        position = self.data.qpos[self._root_qpos : self._root_qpos + 3].tolist()
+        _, rpy, in_contact, forces, _, n_support, margin = self._readings.read(
+            self.model, self.data, self._command
+        )
+        ground = self._terrain_under_trunk()
+        return self._info(position, rpy, in_contact, forces, n_support, margin, ground, False)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._warning_counts is None:
@@ -352,71 +372,111 @@ class BertCrawlEnv(MujocoEnv):
         if a.dtype.kind not in "fiu":  # complex, bool, str, object: never cast silently
             raise ValueError(f"action must be real numbers (rad), got dtype {a.dtype}")
         a = a.astype(np.float64, copy=False)
-        if a.shape != (robot.N_JOINTS,):
+        if a.shape != _ACTION_SHAPE:
             raise ValueError(f"action must have shape (8,) (desired motor angles), got {a.shape}")
-        if not math.isfinite(a.sum()) and not np.isfinite(a).all():  # (a sum may overflow)
-            raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
-        a = np.minimum(np.maximum(a, self._action_low), self._action_high)  # np.clip, cheaper
-        d = self.data
-        d.ctrl[self._actuator_ids] = a
-        mujoco.mj_step(self.model, d, nstep=self.frame_skip)
-        mujoco.mj_forward(self.model, d)  # as _step_mujoco_simulation: readings of this state
+        values = a.tolist()
+        if not math.isfinite(sum(values)) and not np.isfinite(a).all():  # (a sum may overflow)
+            raise ValueError(f"action must be finite (no NaN or inf), got {values}")
+        box = zip(values, *self._action_bounds, strict=True)
+        values = [lo if v < lo else hi if v > hi else v for v, lo, hi in box]
+        a = np.array(values)  # np.clip(a, low, high) in floats, cheaper
+        self._simulate(a)
 
-        physics_warning = self._warning_number.tolist() != self._warning_counts.tolist()
+        counts = self._warning_number.tolist()
+        physics_warning = counts != self._warning_counts
         diverged = False
         if physics_warning:  # a new warning (or a reset elsewhere): which kind
-            new = self._warning_number - self._warning_counts
-            self._warning_counts = self._read_warnings()
+            new = [n - old for n, old in zip(counts, self._warning_counts, strict=True)]
+            self._warning_counts = counts
             diverged = any(new[w] > 0 for w in _DIVERGENCE_WARNINGS)
-        qpos = d.qpos.tolist()
-        if not (diverged or math.isfinite(sum(qpos) + sum(d.qvel.tolist()))):  # rare: each
-            diverged = not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-        physics_warning = physics_warning or diverged
-        if diverged:
-            obs = self._last_obs.copy()
-            terms = dict.fromkeys(self._weights, 0.0)
-            info = self._get_info(terms, physics_warning=True, diverged=True)
-            return obs, 0.0, True, False, info
+        qpos = self._qpos.tolist()
+        if not (diverged or math.isfinite(sum(qpos) + sum(self._qvel.tolist()))):  # rare: each
+            diverged = not (np.isfinite(self._qpos).all() and np.isfinite(self._qvel).all())
+        if diverged:  # the state is garbage: the last valid step's readings, as for the obs
+            self._forwarded = _NOT_FORWARDED
+            info = {k: copy.copy(v) for k, v in self._last_info.items()}
+            info["physics_warning"] = True
+            info.update(dict.fromkeys(_REWARD_KEYS, 0.0))
+            return self._last_obs.copy(), 0.0, True, False, info
+        self._forwarded = self._qpos.tobytes(), self._qvel.tobytes()
 
-        obs = self._get_obs()
-        x, y, z = qpos[self._root_qpos : self._root_qpos + 3]
-        roll, pitch, yaw = self._readings.trunk_rpy(d)
-        ground = self._heightmap.height_at(x, y)  # finite: the state is
-        clearance = z - ground - 0.5 * robot.TRUNK_SIZE[2]
-        contacts = self._readings.contacts(self.model, d)
-        terminated = (
-            contacts.trunk
-            or max(abs(roll), abs(pitch)) > self._max_tilt
-            or clearance < _MIN_TRUNK_CLEARANCE
+        obs, rpy, in_contact, forces, trunk, n_support, margin = self._readings.read(
+            self.model, self.data, self._command
         )
-        rpy = np.array([roll, pitch, yaw])
-        terms = self._reward_terms(x, rpy, a, terminated)
+        position = x, y, z = qpos[self._root_qpos : self._root_qpos + 3]
+        roll, pitch, _ = rpy
+        ground = self._heightmap.height_at(x, y)  # finite: the state is
+        terminated = (
+            trunk
+            or max(abs(roll), abs(pitch)) > self._max_tilt
+            or z - ground - _TRUNK_HALF_HEIGHT < _MIN_TRUNK_CLEARANCE
+        )
+        w = self._weights
+        terms = (
+            w["forward"] * (x - self._x_prev) / (self._opt.timestep * self.frame_skip),
+            0.0 if terminated else w["healthy"],
+            -w["orientation"] * (roll**2 + pitch**2),
+            -w["action_rate"] * squared_change(values, self._prev_action.tolist()),
+        )
         self._x_prev = x
         self._prev_action = a
         self._last_obs = obs
-        truncated = (not terminated) and d.time >= self._time_limit - 1e-9
-        info = self._get_info(
-            terms, physics_warning, rpy=rpy, ground=ground, contacts=contacts, position=(x, y, z)
+        truncated = (not terminated) and self.data.time >= self._time_limit - 1e-9
+        info = self._info(
+            position, rpy, in_contact, forces, n_support, margin, ground, physics_warning, terms
         )
         if self.render_mode == "human":
             self.render()
-        return obs.copy(), float(sum(terms.values())), bool(terminated), bool(truncated), info
+        return obs.copy(), float(sum(terms)), bool(terminated), bool(truncated), info
+
+    def _simulate(self, action: np.ndarray) -> None:
+        """``frame_skip`` physics steps with the servo commands ``action``, then ``mj_forward``
+        (mj_step leaves sensors, contacts and constraint forces at the start of its last
+        substep; the readings describe the state reached), for less work, bit for bit
+        (tests/test_env_speed_paths.py):
+
+        * The sensors are off during the substeps (``mjDSBL_SENSOR``): they feed nothing in the
+          dynamics, and the final ``mj_forward`` computes them all for the state reached.
+        * That ``mj_forward`` has also done the next step's first substep up to its velocity
+          stage (kinematics, collision, inertia, passive and bias forces: nothing there depends
+          on the controls; the solver's warm start is left by the integrator), so that substep
+          is ``mj_step2`` alone, after the checks of ``mj_step1``. This holds while ``qpos``
+          and ``qvel`` keep the bytes forwarded (any write between steps changes them) and the
+          model is the one forwarded: ``set_heightfield`` says when it changes; after editing
+          the model by hand between steps, call ``mujoco.mj_forward``.
+
+        With a global MuJoCo callback set (control, passive, contact filter, sensor): plain
+        ``mj_step``, which calls those in every substep.
+        """
+        m, d, opt = self.model, self.data, self._opt
+        self._ctrl[self._ctrl_index] = action
+        n = self.frame_skip
+        if any(map(operator.call, _CALLBACKS)):
+            mujoco.mj_step(m, d, nstep=n)
+            mujoco.mj_forward(m, d)
+            return
+        flags = opt.disableflags
+        opt.disableflags = flags | _NO_SENSORS
+        try:
+            qpos, qvel = self._forwarded
+            if qpos == self._qpos.tobytes() and qvel == self._qvel.tobytes():
+                mujoco.mj_checkPos(m, d)
+                mujoco.mj_checkVel(m, d)
+                if self._warning_number.tolist() == self._warning_counts:  # else: a reset
+                    mujoco.mj_step2(m, d)
+                    n -= 1
+            if n:
+                mujoco.mj_step(m, d, nstep=n)
+        finally:
+            opt.disableflags = flags
+        mujoco.mj_forward(m, d)
 
     def _step_mujoco_simulation(self, ctrl: np.ndarray, n_frames: int) -> None:
         self.data.ctrl[:] = ctrl
         mujoco.mj_step(self.model, self.data, nstep=n_frames)
-        # mj_step leaves sensors and contacts at the start of its last substep: recompute them
-        # for the state the observation describes.
-        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)  # the readings of the state reached (_simulate)
 
     # --- readings ---------------------------------------------------------------------------
-    def _read_warnings(self) -> np.ndarray:
-        return np.array(self._warning_number, dtype=np.int64)  # vectorised view, ~1 us
-
-    def _trunk_rpy(self) -> np.ndarray:
-        """Roll, pitch (Tab. 2.1: R = R_z(yaw) R_x(roll) R_y(pitch)) and yaw of the trunk, rad."""
-        return np.array(self._readings.trunk_rpy(self.data))
-
     def _get_obs(self) -> np.ndarray:
         return self._readings.observation(self.data, self._command)  # bert_gym.readings
 
@@ -429,7 +489,8 @@ class BertCrawlEnv(MujocoEnv):
 
     def foot_contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per foot: in contact (bool), total normal force (N), mean contact point (m, world)."""
-        return self._readings.contacts(self.model, self.data)[:3]
+        in_contact, forces, points, *_ = self._readings.contacts(self.model, self.data)
+        return in_contact, forces, np.array(points)
 
     def true_stability_margin(self, in_contact: np.ndarray, points: np.ndarray) -> float:
         """Thesis Def. 4.3 with the true CoG and the feet actually in contact, m. With no foot in
@@ -437,54 +498,41 @@ class BertCrawlEnv(MujocoEnv):
         and continuous with the one-foot case (minus the distance to that foot's contact)."""
         return self._readings.stability_margin(self.data, points[in_contact, :2].tolist())
 
-    def _get_info(
+    def _info(
         self,
-        terms: dict[str, float],
+        position: list[float],
+        rpy: tuple[float, float, float],
+        in_contact: np.ndarray,
+        forces: np.ndarray,
+        n_support: int,
+        margin: float,
+        ground: float,
         physics_warning: bool,
-        diverged: bool = False,
-        rpy: np.ndarray | None = None,
-        ground: float | None = None,
-        contacts: Contacts | None = None,
-        position: tuple[float, float, float] | None = None,
+        terms: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0),
     ) -> dict[str, Any]:
-        if diverged:  # the state is garbage: the last valid step's readings, as for the obs
-            info = {k: copy.copy(v) for k, v in self._last_info.items()}
-            info["physics_warning"] = True
-        else:
-            if position is None:
-                position = self.data.qpos[self._root_qpos : self._root_qpos + 3].tolist()
-            if contacts is None:
-                contacts = self._readings.contacts(self.model, self.data)
-            ground = self._terrain_under_trunk() if ground is None else ground
-            info = {
-                "trunk_position": np.array(position),
-                "trunk_rpy": self._trunk_rpy() if rpy is None else rpy,
-                "contact": contacts.in_contact,
-                "contact_forces": contacts.forces,
-                "stability_margin": self._readings.stability_margin(self.data, contacts.support),
-                "support_feet": len(contacts.support),
-                "terrain_height": ground,
-                "height_above_terrain": float(position[2] - ground),
-                "distance": float(position[0] - self._x0),
-                "physics_warning": bool(physics_warning),
-                "terrain": dict(self._terrain_used),
-            }
-            self._last_info = info
-        for name, value in terms.items():
-            info[f"reward_{name}"] = float(value)
-        return info
-
-    def _reward_terms(
-        self, x: float, rpy: np.ndarray, action: np.ndarray, terminated: bool
-    ) -> dict[str, float]:
-        w = self._weights
-        return {
-            "forward": w["forward"] * (x - self._x_prev) / (self._opt.timestep * self.frame_skip),
-            "healthy": 0.0 if terminated else w["healthy"],
-            "orientation": -w["orientation"] * float(rpy[0] ** 2 + rpy[1] ** 2),
-            "action_rate": -w["action_rate"]
-            * float(np.add.reduce((action - self._prev_action) ** 2)),
+        """The info of a valid state (Info in the class docstring); ``terms`` the reward terms
+        in the order of :data:`DEFAULT_REWARD_WEIGHTS` (zeros at reset). Kept as the last valid
+        readings (``_last_info``), which a divergence reports again."""
+        x, _, z = position
+        forward, healthy, orientation, action_rate = terms
+        self._last_info = info = {
+            "trunk_position": np.array(position),
+            "trunk_rpy": np.array(rpy),
+            "contact": in_contact,
+            "contact_forces": forces,
+            "stability_margin": margin,
+            "support_feet": n_support,
+            "terrain_height": ground,
+            "height_above_terrain": z - ground,
+            "distance": x - self._x0,
+            "physics_warning": physics_warning,
+            "terrain": dict(self._terrain_used),
+            "reward_forward": forward,  # the keys of _REWARD_KEYS
+            "reward_healthy": healthy,
+            "reward_orientation": orientation,
+            "reward_action_rate": action_rate,
         }
+        return info
 
     def render(self) -> np.ndarray | None:
         """Render in ``render_mode``; this env's GL context is made current first, so that
@@ -539,5 +587,7 @@ class BertCrawlEnv(MujocoEnv):
         self._last_obs = state["last_obs"]
         self._x0 = state["x0"]
         self._x_prev = state["x_prev"]
-        self._warning_counts = state["warnings"]
+        counts = state["warnings"]
+        self._warning_counts = None if counts is None else np.asarray(counts).tolist()
         self._last_info = state.get("last_info", {})
+        self._forwarded = self._qpos.tobytes(), self._qvel.tobytes()  # mj_forward above

@@ -28,14 +28,15 @@ _ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)  # an int: comparing with the en
 class Contacts(NamedTuple):
     """The simulator's contacts, per foot in leg order, and whether the trunk touches anything.
 
-    ``in_contact`` (4 bools), ``forces`` (4 total normal forces, N), ``points`` (``(4, 3)``
-    mean contact point, m, world; zeros for a foot without contact), ``trunk`` (bool),
+    ``in_contact`` (4 bools), ``forces`` (4 total normal forces, N), ``points`` (4 mean contact
+    points ``[x, y, z]``, m, world, Python floats; zeros for a foot without contact), ``trunk``
+    (bool),
     ``support`` (``[x, y]`` of the feet in contact, m, Python floats, leg order).
     """
 
     in_contact: np.ndarray
     forces: np.ndarray
-    points: np.ndarray
+    points: list[list[float]]
     trunk: bool
     support: list[list[float]]
 
@@ -61,9 +62,10 @@ class Readings:
         def adr(name: str) -> int:
             return int(model.sensor(name).adr[0])
 
-        # one gather, in this order: hip, knee, hip_vel, knee_vel (4 each), gyro (3), motors (8)
-        kinds = ("hip", "knee", "hip_vel", "knee_vel")
-        order = [adr(f"{kind}_{leg}") for kind in kinds for leg in legs]
+        # one gather, in this order: [hip, knee] per leg, [hip_vel, knee_vel] per leg, gyro (3),
+        # motors (8)
+        order = [adr(f"{kind}_{leg}") for leg in legs for kind in ("hip", "knee")]
+        order += [adr(f"{kind}_{leg}") for leg in legs for kind in ("hip_vel", "knee_vel")]
         order += [adr("imu_gyro") + i for i in range(3)]
         self._sea = actuation == "sea"
         if self._sea:
@@ -82,11 +84,14 @@ class Readings:
         geom_to_foot = -np.ones(model.ngeom, dtype=int)
         geom_to_foot[self._foot_geoms] = np.arange(robot.N_LEGS)
         self._geom_to_foot: list[int] = geom_to_foot.tolist()
+        self._opt = model.opt  # a live view
         self._data: mujoco.MjData | None = None  # the data the views below look into
 
     def _bind(self, data: mujoco.MjData) -> None:
         """Views into ``data``'s fixed-size arrays (MjData never reallocates them)."""
         self._data = data
+        self._sensordata = data.sensordata
+        self._ctrl = data.ctrl
         self._imu_quat = data.sensordata[self._quat]
         self._trunk_xmat = data.xmat[self._trunk_body]
         self._cog = data.subtree_com[self._trunk_body]
@@ -97,18 +102,18 @@ class Readings:
         the box; the commanded speed ``command`` in m/s."""
         if data is not self._data:
             self._bind(data)
-        s = data.sensordata[self._gather].tolist()
-        q: list[float] = []  # [q1, q2 = q1 + knee] per leg
-        dq: list[float] = []
-        for i in range(robot.N_LEGS):
-            h, hv = s[i], s[8 + i]
-            q += (h, h + s[4 + i])
-            dq += (hv, hv + s[12 + i])
-        theta = s[19:27] if self._sea else data.ctrl[self._actuators].tolist()
+        # hip and knee encoders, their speeds: [q1, q2 = q1 + knee] per leg and its derivative
+        h0, k0, h1, k1, h2, k2, h3, k3, v0, w0, v1, w1, v2, w2, v3, w3, *gyro_motors = (
+            self._sensordata[self._gather].tolist()
+        )
+        q = [h0, h0 + k0, h1, h1 + k1, h2, h2 + k2, h3, h3 + k3]
+        dq = [v0, v0 + w0, v1, v1 + w1, v2, v2 + w2, v3, v3 + w3]
+        gyro = gyro_motors[:3]
+        theta = gyro_motors[3:] if self._sea else self._ctrl[self._actuators].tolist()
         mujoco.mju_quat2Mat(self._mat, self._imu_quat)
         roll, pitch = kinematics.roll_pitch_from_gravity(self._mat.tolist()[6:9])
         task = kinematics.task_coordinate_values(q, roll, pitch)
-        obs = np.array(theta + q + dq + [roll, pitch, *s[16:19]] + task + [command], np.float32)
+        obs = np.array([*theta, *q, *dq, roll, pitch, *gyro, *task, command], np.float32)
         np.maximum(obs, self._low, out=obs)  # np.clip(obs, low, high), a few us cheaper
         np.minimum(obs, self._high, out=obs)
         return obs
@@ -127,40 +132,71 @@ class Readings:
         """Per foot: in contact, total normal force (N), mean contact point (m, world); and
         whether any contact involves the trunk. The normal force is ``mj_contactForce``'s first
         component: under the elliptic cone the contact's first ``efc_force`` row itself."""
-        in_contact = [False] * robot.N_LEGS
-        forces = [0.0] * robot.N_LEGS
-        sums = [[0.0, 0.0, 0.0] for _ in range(robot.N_LEGS)]
-        counts = [0] * robot.N_LEGS
-        trunk = False
-        n = data.ncon
-        if n:
-            con = data.contact
-            geoms, pos, efc_adr = con.geom.tolist(), con.pos.tolist(), con.efc_address.tolist()
-            elliptic = model.opt.cone == _ELLIPTIC
-            efc_force = data.efc_force.tolist() if elliptic else None
-            f6 = None if elliptic else np.zeros(6)
-            foot, trunk_geom = self._geom_to_foot, self._trunk_geom
-            for i in range(n):
-                g0, g1 = geoms[i]
-                trunk = trunk or g0 == trunk_geom or g1 == trunk_geom
-                leg = max(foot[g0], foot[g1])
-                if leg < 0:
-                    continue
-                if efc_force is not None:
-                    normal = efc_force[efc_adr[i]] if efc_adr[i] >= 0 else 0.0
-                else:  # pyramidal: MuJoCo decodes the pyramid's edges
-                    mujoco.mj_contactForce(model, data, i, f6)
-                    normal = float(f6[0])
-                in_contact[leg] = True
-                forces[leg] += normal
-                point, total = pos[i], sums[leg]
-                total[0] += point[0]
-                total[1] += point[1]
-                total[2] += point[2]
-                counts[leg] += 1
-        points = [[v / c for v in t] if c else t for t, c in zip(sums, counts, strict=True)]
+        forces, xs, ys, zs, counts, trunk = self._contact_sums(model, data)
+        points = [
+            [x / c, y / c, z / c] if c else [0.0, 0.0, 0.0]
+            for x, y, z, c in zip(xs, ys, zs, counts, strict=True)
+        ]
         support = [p[:2] for p, c in zip(points, counts, strict=True) if c]
-        return Contacts(np.array(in_contact), np.array(forces), np.array(points), trunk, support)
+        in_contact = np.array([c > 0 for c in counts])
+        return Contacts(in_contact, np.array(forces), points, trunk, support)
+
+    def _contact_sums(
+        self, model: mujoco.MjModel, data: mujoco.MjData
+    ) -> tuple[list[float], list[float], list[float], list[float], list[int], bool]:
+        """Per foot the sums of the normal forces and of the contact points' x, y, z, and the
+        number of contacts; whether the trunk touches anything. Python floats, in contact order."""
+        n = robot.N_LEGS
+        forces, xs, ys, zs, counts = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0] * n
+        trunk = False
+        if data.ncon:
+            con = data.contact
+            geoms, pos = con.geom.tolist(), con.pos.tolist()
+            if self._opt.cone == _ELLIPTIC:
+                efc_force = data.efc_force.tolist()
+                normals = [efc_force[i] if i >= 0 else 0.0 for i in con.efc_address.tolist()]
+            else:  # pyramidal: MuJoCo decodes the pyramid's edges
+                normals = self._pyramidal_normals(model, data, len(geoms))
+            foot, trunk_geom = self._geom_to_foot, self._trunk_geom
+            for (g0, g1), (px, py, pz), normal in zip(geoms, pos, normals, strict=True):
+                if g0 == trunk_geom or g1 == trunk_geom:
+                    trunk = True
+                leg0, leg1 = foot[g0], foot[g1]
+                leg = leg0 if leg0 > leg1 else leg1  # -1: no foot
+                if leg >= 0:
+                    forces[leg] += normal
+                    xs[leg] += px
+                    ys[leg] += py
+                    zs[leg] += pz
+                    counts[leg] += 1
+        return forces, xs, ys, zs, counts, trunk
+
+    # --- everything a step reports ----------------------------------------------------------
+    def read(
+        self, model: mujoco.MjModel, data: mujoco.MjData, command: float
+    ) -> tuple[np.ndarray, tuple[float, float, float], np.ndarray, np.ndarray, bool, int, float]:
+        """One step's readings in one pass: the observation (:meth:`observation`), the trunk's
+        roll, pitch and yaw (:meth:`trunk_rpy`), per foot in contact and normal force
+        (:meth:`contacts`), whether the trunk touches anything, how many feet are in contact
+        and the stability margin (:meth:`stability_margin`), the same values as those methods.
+        """
+        obs = self.observation(data, command)
+        rpy = self.trunk_rpy(data)
+        forces, xs, ys, _, counts, trunk = self._contact_sums(model, data)
+        support = [[x / c, y / c] for x, y, c in zip(xs, ys, counts, strict=True) if c]
+        margin = self.stability_margin(data, support)
+        in_contact = np.array([c > 0 for c in counts])
+        return obs, rpy, in_contact, np.array(forces), trunk, len(support), margin
+
+    @staticmethod
+    def _pyramidal_normals(model: mujoco.MjModel, data: mujoco.MjData, n: int) -> list[float]:
+        """The normal force of each of the ``n`` contacts under the pyramidal cone, N."""
+        f6 = np.zeros(6)
+        normals = []
+        for i in range(n):
+            mujoco.mj_contactForce(model, data, i, f6)
+            normals.append(float(f6[0]))
+        return normals
 
     def stability_margin(self, data: mujoco.MjData, support: list[list[float]]) -> float:
         """Thesis Def. 4.3 with the true CoG and the support points ``support`` (``[x, y]`` of
@@ -175,3 +211,21 @@ class Readings:
             return -float(np.sqrt(np.min(np.sum((feet - cog) ** 2, axis=1))))
         px, py, _ = self._cog.tolist()
         return kinematics.support_margin(px, py, support)
+
+
+def squared_change(a: list[float], b: list[float]) -> float:
+    """``float(np.add.reduce((a - b) ** 2))`` of two actions of eight floats, bit for bit: numpy
+    sums eight values pairwise, ``((0 + 1) + (2 + 3)) + ((4 + 5) + (6 + 7))``."""
+    a0, a1, a2, a3, a4, a5, a6, a7 = a
+    b0, b1, b2, b3, b4, b5, b6, b7 = b
+    d0, d1, d2, d3, d4, d5, d6, d7 = (
+        a0 - b0,
+        a1 - b1,
+        a2 - b2,
+        a3 - b3,
+        a4 - b4,
+        a5 - b5,
+        a6 - b6,
+        a7 - b7,
+    )
+    return ((d0 * d0 + d1 * d1) + (d2 * d2 + d3 * d3)) + ((d4 * d4 + d5 * d5) + (d6 * d6 + d7 * d7))

@@ -1,7 +1,8 @@
 """The env's per-step fast paths (``bert_gym.readings``, the scalar cores of
 ``bert_gym.kinematics``, ``HeightMap.height_at`` of one point) equal the general, vectorised
 computations: every observation and info value on a walk within 1e-12 (float32 observations to
-the ulp of their float64 reference), heights bit for bit."""
+the ulp of their float64 reference), heights bit for bit. And the env's way of stepping MuJoCo
+(``BertCrawlEnv._simulate``) is plain ``mj_step`` x frame skip + ``mj_forward``, bit for bit."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 import terrains
 from bert_gym import kinematics as kin
 from bert_gym import observation, robot
+from bert_gym.readings import squared_change
 
 TOL = 1e-12
 
@@ -211,3 +213,118 @@ def test_scalar_kinematics_equal_the_vectorised_functions() -> None:
     np.testing.assert_allclose(
         kin.trunk_rotation(0.3, -0.2), kin.rot_x(0.3) @ kin.rot_y(-0.2), rtol=0, atol=TOL
     )
+
+
+def _physics(m: mujoco.MjModel, d: mujoco.MjData) -> dict[str, np.ndarray]:
+    """What a step leaves in ``d``: the full physics state and every derived quantity read."""
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_WARMSTART
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    con = d.contact
+    return {
+        "state": state,
+        "sensordata": d.sensordata.copy(),
+        "efc_force": d.efc_force.copy(),
+        "contact_geom": con.geom.copy(),
+        "contact_pos": con.pos.copy(),
+        "xmat": d.xmat.copy(),
+        "subtree_com": d.subtree_com.copy(),
+        "geom_xpos": d.geom_xpos.copy(),
+        "cfrc_ext": d.cfrc_ext.copy(),
+        "qacc": d.qacc.copy(),
+    }
+
+
+@pytest.mark.parametrize(
+    ("terrain", "kwargs"),
+    [("tiles", {}), ("noise", {"actuation": "ideal"}), ("tiles", {"physics": "thesis"})],
+)
+def test_env_steps_mujoco_as_mj_step_then_mj_forward_bit_for_bit(
+    terrain: str, kwargs: dict
+) -> None:
+    """``_simulate`` reuses the final ``mj_forward`` for the next step's first substep
+    (``mj_step2``) and leaves the sensors off until that ``mj_forward``: a twin ``MjData``
+    stepped plainly holds the same bits after every step, also after a write to ``qvel`` and
+    a new heightfield between steps (both force the plain first substep)."""
+    env = gym.make("BertCrawl-v0", terrain={"kind": terrain, "difficulty": 1.0}, **kwargs)
+    env.reset(seed=2)
+    u = env.unwrapped
+    m = u.model
+    flags = m.opt.disableflags
+    twin = mujoco.MjData(m)
+    mujoco.mj_copyData(twin, m, u.data)
+    rng = np.random.default_rng(2)
+    action = u._prev_action.copy()
+    other = terrains.from_spec({"kind": "tiles", "difficulty": 0.5, "seed": 9})
+    for t in range(45):
+        if t == 15:  # a write between steps, without mj_forward
+            u.data.qvel[u._root_qvel] += 1e-3
+            twin.qvel[u._root_qvel] += 1e-3
+        if t == 30:  # the model changes between steps (the twin shares it)
+            u.set_heightfield(other, {"kind": "tiles"})
+        action = np.clip(action + rng.normal(0.0, 0.02, 8), u._action_low, u._action_high)
+        _, _, terminated, _, _ = env.step(action)
+        twin.ctrl[:] = u.data.ctrl
+        mujoco.mj_step(m, twin, nstep=u.frame_skip)
+        mujoco.mj_forward(m, twin)
+        ours, plain = _physics(m, u.data), _physics(m, twin)
+        for key, value in plain.items():
+            np.testing.assert_array_equal(ours[key], value, err_msg=f"{key} at step {t}")
+        assert m.opt.disableflags == flags  # the sensors are on again
+        assert not terminated
+    env.close()
+
+
+def test_the_fused_readings_equal_the_single_readings() -> None:
+    env = gym.make("BertCrawl-v0", terrain={"kind": "tiles", "difficulty": 1.0})
+    env.reset(seed=4)
+    u = env.unwrapped
+    r, m, d = u._readings, u.model, u.data
+    for _ in range(30):
+        env.step(u._prev_action + 0.01)
+        obs, rpy, in_contact, forces, trunk, n_support, margin = r.read(m, d, u._command)
+        contacts = r.contacts(m, d)
+        np.testing.assert_array_equal(obs, r.observation(d, u._command))
+        assert rpy == r.trunk_rpy(d)
+        np.testing.assert_array_equal(in_contact, contacts.in_contact)
+        np.testing.assert_array_equal(forces, contacts.forces)
+        assert trunk == contacts.trunk and n_support == len(contacts.support)
+        assert margin == r.stability_margin(d, contacts.support)
+    env.close()
+
+
+def test_squared_change_is_numpys_sum_of_squares_bit_for_bit() -> None:
+    rng = np.random.default_rng(8)
+    for _ in range(20_000):
+        a = rng.normal(size=8) * 10.0 ** rng.integers(-9, 2, 8)
+        b = a + rng.normal(size=8) * 10.0 ** rng.integers(-9, 2, 8)
+        assert squared_change(a.tolist(), b.tolist()) == float(np.add.reduce((a - b) ** 2))
+
+
+def test_with_a_global_mujoco_callback_set_the_env_steps_as_mj_step_does() -> None:
+    """MuJoCo's callbacks are global and called in every substep: with one set, the env steps
+    as plain ``mj_step``, and the callback sees as many calls as on a twin ``MjData``."""
+    env = gym.make("BertCrawl-v0", terrain={"kind": "tiles", "difficulty": 1.0})
+    env.reset(seed=5)
+    u = env.unwrapped
+    m = u.model
+    twin = mujoco.MjData(m)
+    mujoco.mj_copyData(twin, m, u.data)
+    calls = {"env": 0, "twin": 0}
+
+    def passive(_m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        calls["twin" if d is twin else "env"] += 1
+
+    mujoco.set_mjcb_passive(passive)
+    try:
+        for _ in range(5):
+            env.step(u._prev_action + 0.01)
+            twin.ctrl[:] = u.data.ctrl
+            mujoco.mj_step(m, twin, nstep=u.frame_skip)
+            mujoco.mj_forward(m, twin)
+    finally:
+        mujoco.set_mjcb_passive(None)
+    assert calls["env"] == calls["twin"] == 5 * (u.frame_skip + 1)
+    for key, value in _physics(m, twin).items():
+        np.testing.assert_array_equal(_physics(m, u.data)[key], value, err_msg=key)
+    env.close()
