@@ -138,7 +138,7 @@ class Readings:
             for x, y, z, c in zip(xs, ys, zs, counts, strict=True)
         ]
         support = [p[:2] for p, c in zip(points, counts, strict=True) if c]
-        in_contact = np.array([c > 0 for c in counts])
+        in_contact = np.array(counts, dtype=bool)
         return Contacts(in_contact, np.array(forces), points, trunk, support)
 
     def _contact_sums(
@@ -185,7 +185,7 @@ class Readings:
         forces, xs, ys, _, counts, trunk = self._contact_sums(model, data)
         support = [[x / c, y / c] for x, y, c in zip(xs, ys, counts, strict=True) if c]
         margin = self.stability_margin(data, support)
-        in_contact = np.array([c > 0 for c in counts])
+        in_contact = np.array(counts, dtype=bool)
         return obs, rpy, in_contact, np.array(forces), trunk, len(support), margin
 
     @staticmethod
