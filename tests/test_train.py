@@ -143,6 +143,7 @@ def test_residual_policy_starts_at_zero_and_plain_policy_at_the_standing_pose() 
         (["--hp", '{"bogus": 1}'], "unknown ppo setting"),
         (["--algo", "dqn"], "invalid choice"),
         (["--envs", "0"], "--envs"),
+        (["--margin-weight", "-1"], "--margin-weight"),
     ],
 )
 def test_bad_arguments_fail_with_one_line(argv, message, tmp_path, capsys) -> None:
@@ -184,7 +185,11 @@ def test_gait_only_residual_trains_per_gait_step_and_saves_the_tick_env(tmp_path
             "--eval-entries",
             "0",
             "--hp",
-            json.dumps({"n_steps": 8, "batch_size": 8, "n_epochs": 1, "net_arch": [16]}),
+            json.dumps(
+                {"n_steps": 8, "batch_size": 8, "n_epochs": 1, "net_arch": [16], "log_std_init": -1}
+            ),
+            "--margin-weight",
+            "20",
             "--out",
             str(out),
             "--no-progress",
@@ -192,7 +197,8 @@ def test_gait_only_residual_trains_per_gait_step_and_saves_the_tick_env(tmp_path
     )
     assert code == 0
     sidecar = json.loads((out / "model.json").read_text())
-    assert sidecar["env_kwargs"] == train.env_kwargs_for(True, 20.0, gait="only")
+    expected = train.env_kwargs_for(True, 20.0, gait="only") | {"margin_weight": 20.0}
+    assert sidecar["env_kwargs"] == expected
     assert sidecar["env_kwargs"]["gait_residual"] and not sidecar["env_kwargs"]["joint_residual"]
     monitor = (out / "monitor.csv").read_text().splitlines()
     model, meta = saved.load_model(out / "model.zip")
@@ -200,6 +206,7 @@ def test_gait_only_residual_trains_per_gait_step_and_saves_the_tick_env(tmp_path
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (3,) and env.action_space.contains(action)
+    assert model.policy.log_std.detach().numpy() == pytest.approx(-1.0, abs=0.05)
     env.close()
     assert len(monitor) >= 2  # the header (and episodes, when one ended)
 

@@ -52,7 +52,7 @@ import numpy as np
 import terrains
 from bert_gym import model as bert_model
 from bert_gym.env import DEFAULT_CONTROL_FREQUENCY
-from policies.learning.residual import DEFAULT_RESIDUAL_SCALE
+from policies.learning.residual import DEFAULT_MARGIN_WEIGHT, DEFAULT_RESIDUAL_SCALE
 from policies.saved import ALGOS, save_model
 from policies.usage import EXIT_USAGE
 
@@ -75,6 +75,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "clip_range": 0.2,
         "ent_coef": 0.0,
         "net_arch": [64, 64],
+        "log_std_init": None,  # None: PPO_LOG_STD_INIT (residual) or PLAIN_LOG_STD_INIT
     },
     "sac": {
         "learning_rate": 3e-4,
@@ -171,7 +172,9 @@ def build_model(algo: str, env, residual: bool, seed: int, overrides: dict[str, 
     hp = {**DEFAULTS[algo], **(overrides or {})}
     net_arch = hp.pop("net_arch")
     if algo == "ppo":
-        log_std = PPO_LOG_STD_INIT if residual else PLAIN_LOG_STD_INIT
+        log_std = hp.pop("log_std_init")
+        if log_std is None:
+            log_std = PPO_LOG_STD_INIT if residual else PLAIN_LOG_STD_INIT
         policy_kwargs = {"net_arch": net_arch, "log_std_init": log_std}
         m = PPO("MlpPolicy", env, seed=seed, policy_kwargs=policy_kwargs, verbose=0, **hp)
         layer = m.policy.action_net
@@ -378,6 +381,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
+        "--margin-weight",
+        type=float,
+        default=DEFAULT_MARGIN_WEIGHT,
+        help=f"reward per cm of SM short of the threshold at a lift-off (default "
+        f"{DEFAULT_MARGIN_WEIGHT})",
+    )
+    parser.add_argument(
         "--gait",
         choices=("off", "with", "only"),
         default="off",
@@ -434,7 +444,11 @@ def run(args: argparse.Namespace) -> int:
     env_id = RESIDUAL_ENV if args.residual else PLAIN_ENV
     if args.gait != "off" and not args.residual:
         return _fail("--gait needs the residual (drop --no-residual)")
+    if not (math.isfinite(args.margin_weight) and args.margin_weight >= 0):
+        return _fail(f"--margin-weight must be a number >= 0, got {args.margin_weight}")
     env_kwargs = env_kwargs_for(args.residual, args.time_limit, args.residual_scale, args.gait)
+    if args.residual and args.margin_weight != DEFAULT_MARGIN_WEIGHT:
+        env_kwargs["margin_weight"] = float(args.margin_weight)
     # the gait-only residual trains one decision per gait step (GaitStepWrapper) and is
     # evaluated, like every model, in the tick-rate env its sidecar names
     train_kwargs = env_kwargs | ({"per_gait_step": True} if args.gait == "only" else {})
