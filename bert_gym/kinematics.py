@@ -1,10 +1,11 @@
 """Bert's kinematics and statics (thesis ch. 2), pure numpy and Python floats.
 
-One implementation, shared by the environment (observation, true stability margin) and by the
-thesis controller. Each formula is written once (the private ``_Num`` functions) and evaluated
-on numpy arrays (the vectorised API) or on Python floats (the ``*_value(s)`` functions the env
-and the controller call every tick, a few us for four legs). Nothing here reads MuJoCo data;
-the tests check every formula against what MuJoCo measures (``tests/test_kinematics_sim.py``).
+One implementation, shared by the environment (observation) and by the thesis controller (the
+ground-plane geometry and the stability margin of Def. 4.3 are :mod:`bert_gym.support`'s). Each
+formula is written once (the private ``_Num`` functions) and evaluated on numpy arrays (the
+vectorised API) or on Python floats (the ``*_value(s)`` functions the env and the controller
+call every tick, a few us for four legs). Nothing here reads MuJoCo data; the tests check every
+formula against what MuJoCo measures (``tests/test_kinematics_sim.py``).
 
 Frames and signs (thesis §2.1, fixed in ``docs/thesis-notes.md``):
 
@@ -31,6 +32,9 @@ from typing import NamedTuple, TypeVar
 import numpy as np
 
 from bert_gym import robot
+from bert_gym.support import cross as cross  # re-exported (the planner's eqs. 4.4, Alg. 2)
+from bert_gym.support import length
+from bert_gym.support import stability_margin as stability_margin  # re-exported (Def. 4.3)
 
 _L1 = robot.L_THIGH
 _L2 = robot.L_SHANK
@@ -38,6 +42,7 @@ _L1_SQ, _L2_SQ, _2_L1_L2 = _L1**2, _L2**2, 2.0 * _L1 * _L2
 _SHOULDERS = robot.SHOULDER_POSITIONS
 _KNEE_SIGN = np.asarray(robot.KNEE_INSIDE_SIGN, dtype=float)
 _SHOULDERS_XYZ: tuple[tuple[float, float, float], ...] = tuple(map(tuple, _SHOULDERS.tolist()))
+_SHOULDERS_Q1 = tuple((*xyz, 2 * i) for i, xyz in enumerate(_SHOULDERS_XYZ))  # q1's index
 _LEGS_Y_MOMENT = sum((robot.M_THIGH + robot.M_SHANK) * y for _, y, _ in _SHOULDERS_XYZ)  # kg m
 _Num = TypeVar("_Num", float, np.ndarray)  # a formula written once for floats and for arrays
 _Rows = tuple[tuple[float, float, float], ...]  # a rotation matrix as rows of floats
@@ -97,7 +102,8 @@ def roll_pitch_from_gravity(gravity_body: np.ndarray) -> tuple[float, float]:
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)
     if norm == 0.0:  # no direction at all: undefined, as 0/0
         return math.nan, math.nan
-    roll = math.asin(min(max(gy / norm, -1.0), 1.0))
+    s = gy / norm
+    roll = math.asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s)  # min(max()), cheaper
     pitch = math.atan2(-gx / norm, gz / norm)
     return roll, pitch
 
@@ -415,8 +421,9 @@ def diagonal_intersection(feet_xy: np.ndarray) -> np.ndarray:
 
 
 def diagonal_intersection_values(f: list[list[float]]) -> tuple[float, float]:
-    """:func:`diagonal_intersection` of four ``[x, y]`` float pairs, as ``(x, y)`` (m)."""
-    (x0, y0, *_), (x1, y1, *_), (x2, y2, *_), (x3, y3, *_) = f
+    """:func:`diagonal_intersection` of four ``[x, y, ...]`` float sequences, as ``(x, y)`` (m)."""
+    a, b, c, d = f  # indexed: star-unpacking four points costs 0.4 us
+    x0, y0, x1, y1, x2, y2, x3, y3 = a[0], a[1], b[0], b[1], c[0], c[1], d[0], d[1]
     ux, uy = x2 - x0, y2 - y0  # Fr -> Rl
     vx, vy = x3 - x1, y3 - y1  # Fl -> Rr
     det = ux * (-vy) - uy * (-vx)
@@ -432,13 +439,6 @@ def side_lengths(feet_xy: np.ndarray) -> np.ndarray:
     f = np.asarray(feet_xy, dtype=float)[..., :2]
     e = np.roll(f, -1, axis=-2) - f
     return length(e[..., 0], e[..., 1])
-
-
-def length(dx: _Num, dy: _Num) -> _Num:
-    """Euclidean length of ``(dx, dy)``, m, floats or arrays (as ``np.linalg.norm``, bit for bit;
-    ``x ** 0.5`` is not sqrt for floats)."""
-    square = dx * dx + dy * dy
-    return math.sqrt(square) if isinstance(square, float) else np.sqrt(square)
 
 
 def _angle(u: np.ndarray, v: np.ndarray) -> float:
@@ -508,93 +508,17 @@ def task_coordinate_values(q: list[float], roll: float, pitch: float) -> list[fl
     diagonal_intersection_values, length of side_lengths); tests/test_env_speed_paths.py holds the
     result to those functions within 1e-12."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = trunk_rotation_rows(roll, pitch)
-    feet = []  # soles in the heading frame: feet_heading, then soles
-    for (sx, sy, sz), q1, q2 in zip(_SHOULDERS_XYZ, q[0::2], q[1::2], strict=True):
-        x, z = _foot_xz(math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2))
-        bx, by, bz = sx + x, sy, sz + z  # _planar_to_body
-        hx = r00 * bx + r01 * by + r02 * bz
-        hy = r10 * bx + r11 * by + r12 * bz
-        feet.append([hx, hy, r20 * bx + r21 * by + r22 * bz - robot.FOOT_RADIUS])
-    wx, _ = diagonal_intersection_values(feet)
-    nxt = feet[1:] + feet[:1]
-    sides = [length(b[0] - a[0], b[1] - a[1]) for a, b in zip(feet, nxt, strict=True)]
-    z_mean = (feet[0][2] + feet[1][2] + feet[2][2] + feet[3][2]) / 4.0
-    return [-wx, -z_mean, roll, pitch, *sides]
-
-
-# --- stability margin (thesis Def. 4.3; eq. 4.4 and Alg. 2 live in the planner) -------------
-def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """z component of the cross product of planar vectors ``a``, ``b`` (..., 2)."""
-    return cross(a[..., 0], a[..., 1], b[..., 0], b[..., 1])
-
-
-def cross(ax: _Num, ay: _Num, bx: _Num, by: _Num) -> _Num:
-    """:func:`cross2` of ``(ax, ay)`` and ``(bx, by)``, floats or arrays."""
-    return ax * by - ay * bx
-
-
-_Point = tuple[float, float]
-
-
-def _convex_hull(points: list[list[float]]) -> list[_Point]:
-    """Counter-clockwise convex hull of a few 2-D points ``[x, y]`` (monotone chain)."""
-    pts = sorted({(float(x), float(y)) for x, y in points})
-    if len(pts) <= 2:
-        return pts
-
-    def half(seq: list[_Point]) -> list[_Point]:
-        out: list[_Point] = []
-        for p in seq:
-            while len(out) >= 2 and _turn(out[-2], out[-1], p) <= 0:
-                out.pop()
-            out.append(p)
-        return out
-
-    lower, upper = half(pts), half(pts[::-1])
-    return lower[:-1] + upper[:-1]
-
-
-def _turn(a: _Point, b: _Point, c: _Point) -> float:
-    """:func:`cross2` of ``b - a`` and ``c - a``: > 0 for a left turn at ``b``."""
-    return cross(b[0] - a[0], b[1] - a[1], c[0] - a[0], c[1] - a[1])
-
-
-def _segment_distance(p: _Point, a: _Point, b: _Point) -> float:
-    """Distance (m) from ``p`` to the segment ``ab``, all float pairs."""
-    ex, ey = b[0] - a[0], b[1] - a[1]
-    t = ((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / max(ex * ex + ey * ey, 1e-300)
-    t = min(max(t, 0.0), 1.0)
-    return length(p[0] - (a[0] + t * ex), p[1] - (a[1] + t * ey))
-
-
-def stability_margin(cog_xy: np.ndarray, support_xy: np.ndarray) -> float:
-    """Stability margin, thesis Def. 4.3 (m): signed shortest distance from the CoG projection to
-    the boundary of the support polygon (the convex hull of ``support_xy``), positive inside.
-
-    With fewer than three support points the polygon has no interior and the margin is minus
-    the distance to it (``-inf`` with no support at all). Computed in Python floats
-    (:func:`support_margin`): a few points, and the env asks every step.
-    """
-    px, py = np.asarray(cog_xy, dtype=float)[:2].tolist()
-    support = np.asarray(support_xy, dtype=float)
-    return support_margin(px, py, support.reshape(-1, support.shape[-1])[:, :2].tolist())
-
-
-def support_margin(px: float, py: float, pts: list[list[float]]) -> float:
-    """:func:`stability_margin` (m) of the CoG projection ``(px, py)`` and the support points
-    ``[[x, y], ...]`` (m), all Python floats: the one implementation of Def. 4.3."""
-    if not pts:
-        return -math.inf
-    hull = _convex_hull(pts)
-    if len(hull) == 1:
-        return -length(px - hull[0][0], py - hull[0][1])
-    if len(hull) == 2:
-        return -_segment_distance((px, py), hull[0], hull[1])
-    edges = list(zip(hull, hull[1:] + hull[:1], strict=True))
-    signed = [  # > 0 left of the ccw edge
-        cross(bx - ax, by - ay, px - ax, py - ay) / length(bx - ax, by - ay)
-        for (ax, ay), (bx, by) in edges
-    ]
-    if all(s >= 0.0 for s in signed):
-        return min(signed)
-    return -min(_segment_distance((px, py), a, b) for a, b in edges)
+    sin, cos, r = math.sin, math.cos, robot.FOOT_RADIUS
+    xs, ys, zs = [], [], []  # soles in the heading frame: feet_heading, then soles
+    for sx, sy, sz, i in _SHOULDERS_Q1:
+        q1, q2 = q[i], q[i + 1]
+        x, z = _foot_xz(sin(q1), cos(q1), sin(q2), cos(q2))
+        bx, bz = sx + x, sz + z  # _planar_to_body (by = sy)
+        xs.append(r00 * bx + r01 * sy + r02 * bz)
+        ys.append(r10 * bx + r11 * sy + r12 * bz)
+        zs.append(r20 * bx + r21 * sy + r22 * bz - r)
+    (x0, x1, x2, x3), (y0, y1, y2, y3) = xs, ys
+    wx, _ = diagonal_intersection_values(((x0, y0), (x1, y1), (x2, y2), (x3, y3)))
+    d1, d2 = length(x1 - x0, y1 - y0), length(x2 - x1, y2 - y1)
+    d3, d4 = length(x3 - x2, y3 - y2), length(x0 - x3, y0 - y3)
+    return [-wx, -(zs[0] + zs[1] + zs[2] + zs[3]) / 4.0, roll, pitch, d1, d2, d3, d4]

@@ -5,7 +5,7 @@ With the physics at about 0.6 ms per control step, every numpy call of the env's
 overhead (``bert-crawl bench``). So each reading here touches MuJoCo's arrays once (one gather of
 the sensors, one ``tolist`` per contact field) and then works on Python floats, through the same
 formulas as everywhere else (:func:`bert_gym.kinematics.task_coordinate_values`,
-:func:`bert_gym.kinematics.support_margin`); ``tests/test_env_speed_paths.py`` holds every value
+:func:`bert_gym.support.support_margin`); ``tests/test_env_speed_paths.py`` holds every value
 to the general, vectorised functions within 1e-12 on a walk. Nothing here changes the simulation.
 
 All readings describe ``data`` as it is: call them after ``mj_forward`` (the env does), when
@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from bert_gym import kinematics, robot
+from bert_gym.support import support_margin
 
 _ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)  # an int: comparing with the enum costs us
 
@@ -210,7 +211,7 @@ class Readings:
             feet = data.geom_xpos[self._foot_geoms, :2]
             return -float(np.sqrt(np.min(np.sum((feet - cog) ** 2, axis=1))))
         px, py, _ = self._cog.tolist()
-        return kinematics.support_margin(px, py, support)
+        return support_margin(px, py, support)
 
 
 def squared_change(a: list[float], b: list[float]) -> float:

@@ -142,7 +142,9 @@ class HeightMap:
         on every node and on smooth terrain, and differ by at most a fraction of a cell's height
         change inside a cell.
         """
-        if isinstance(x, float | int) and isinstance(y, float | int):  # the env's per-step query
+        if type(x) is float is type(y) or (  # the env's per-step query (type: 0.1 us cheaper)
+            isinstance(x, float | int) and isinstance(y, float | int)
+        ):
             return self._height_at_point(float(x), float(y))
         xa, ya = np.broadcast_arrays(
             np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
@@ -161,18 +163,16 @@ class HeightMap:
         """:meth:`height_at` of one point (m) in Python floats: ~1 us instead of ~30."""
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError("height_at: x and y must be finite")
-        h = self.heights
+        h, resolution = self.heights, self.resolution
         ny, nx = h.shape
-        u = _snap_float(
-            min(max((x - self.x_min) / self.resolution, 0.0), nx - 1.0), self.resolution
+        u = _node_float((x - self.x_min) / resolution, nx - 1.0, resolution)
+        v = _node_float((y - self.y_min) / resolution, ny - 1.0, resolution)
+        i0, j0 = math.floor(u), math.floor(v)  # min(floor, n - 2) as comparisons, cheaper
+        i0, j0 = (nx - 2 if i0 > nx - 2 else i0), (ny - 2 if j0 > ny - 2 else j0)
+        at = h.item  # four Python floats, cheaper than a 2x2 slice and tolist
+        return _bilinear(
+            at(j0, i0), at(j0, i0 + 1), at(j0 + 1, i0), at(j0 + 1, i0 + 1), u - i0, v - j0
         )
-        v = _snap_float(
-            min(max((y - self.y_min) / self.resolution, 0.0), ny - 1.0), self.resolution
-        )
-        i0 = min(math.floor(u), nx - 2)
-        j0 = min(math.floor(v), ny - 2)
-        corners = h[j0 : j0 + 2, i0 : i0 + 2].tolist()
-        return _bilinear(*corners[0], *corners[1], u - i0, v - j0)
 
 
 def _bilinear(h00: _Num, h01: _Num, h10: _Num, h11: _Num, fu: _Num, fv: _Num) -> _Num:
@@ -189,8 +189,10 @@ def _snap(u: np.ndarray, resolution: float) -> np.ndarray:
     return np.where(np.abs(u - nearest) * resolution <= COORD_TOL, nearest, u)
 
 
-def _snap_float(u: float, resolution: float) -> float:
-    """:func:`_snap` of one float (``round`` is half-to-even, as ``np.round``)."""
+def _node_float(u: float, last: float, resolution: float) -> float:
+    """:func:`_snap` of ``np.clip(u, 0.0, last)`` for one float (``last`` >= 0): comparisons
+    instead of ``min``/``max`` calls, and ``round`` half-to-even, as ``np.round``."""
+    u = 0.0 if u < 0.0 else last if u > last else u
     nearest = float(round(u))
     return nearest if abs(u - nearest) * resolution <= COORD_TOL else u
 

@@ -1,10 +1,13 @@
 """The env's per-step fast paths (``bert_gym.readings``, the scalar cores of
-``bert_gym.kinematics``, ``HeightMap.height_at`` of one point) equal the general, vectorised
-computations: every observation and info value on a walk within 1e-12 (float32 observations to
-the ulp of their float64 reference), heights bit for bit. And the env's way of stepping MuJoCo
+``bert_gym.kinematics`` and ``bert_gym.support``, ``HeightMap.height_at`` of one point) equal the
+general, vectorised computations: every observation and info value on a walk within 1e-12
+(float32 observations to the ulp of their float64 reference), heights, the stability margin's
+shortcut past the hull and the roll's clip bit for bit. And the env's way of stepping MuJoCo
 (``BertCrawlEnv._simulate``) is plain ``mj_step`` x frame skip + ``mj_forward``, bit for bit."""
 
 from __future__ import annotations
+
+import math
 
 import gymnasium as gym
 import mujoco
@@ -15,7 +18,7 @@ from scipy.spatial import ConvexHull, QhullError
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 import terrains
 from bert_gym import kinematics as kin
-from bert_gym import observation, robot
+from bert_gym import observation, robot, support
 from bert_gym.readings import squared_change
 
 TOL = 1e-12
@@ -213,6 +216,72 @@ def test_scalar_kinematics_equal_the_vectorised_functions() -> None:
     np.testing.assert_allclose(
         kin.trunk_rotation(0.3, -0.2), kin.rot_x(0.3) @ kin.rot_y(-0.2), rtol=0, atol=TOL
     )
+
+
+def _bits(value: float) -> bytes:
+    return np.float64(value).tobytes()  # the sign of a zero too
+
+
+def _margin_cases(rng: np.random.Generator) -> list[tuple[float, float, list[list[float]]]]:
+    """CoG and support points: the feet about their stance (in leg order: convex; shuffled,
+    some lifted, shrunk to near-collinear, a foot on an edge or doubled) and CoGs inside,
+    outside, on a corner and on an edge (a zero margin of either sign)."""
+    stand = np.array([[0.15, -0.09], [0.15, 0.09], [-0.15, 0.09], [-0.15, -0.09]])
+    cases = []
+    for _ in range(6000):
+        pts = stand + rng.normal(0.0, 0.04, (4, 2)) * 10.0 ** rng.integers(-3, 1)
+        kind = rng.integers(8)
+        if kind == 1:
+            pts = pts[rng.permutation(4)]
+        if kind == 2:
+            pts[:, 1] *= 10.0 ** -rng.integers(6, 14)  # flattened: collinear within rounding
+        if kind == 3:
+            pts[2] = pts[0] + rng.uniform() * (pts[1] - pts[0]) + rng.choice([0, 1e-15, 1e-9])
+        if kind == 4:
+            pts[3] = pts[rng.integers(3)]
+        pts = pts[np.sort(rng.choice(4, rng.integers(1, 5), replace=False))]
+        if rng.random() < 0.1:
+            pts += 10.0 ** rng.integers(1, 4)  # far from the origin, as after a long walk
+        k, where = rng.integers(len(pts)), rng.integers(4)
+        if where == 0:
+            p = pts[k].copy()  # on a corner
+        elif where == 1:
+            p = 0.5 * (pts[k] + pts[(k + 1) % len(pts)])  # on an edge
+        else:
+            p = pts.mean(axis=0) + rng.normal(0.0, 0.1 if where == 2 else 0.01, 2)
+        cases.append((*p.tolist(), pts.tolist()))
+    return cases
+
+
+def test_support_margin_of_feet_convex_in_order_is_the_hull_path_bit_for_bit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Points convex in their order skip the hull (``support._convex_in_order``): the margin is
+    the hull path's, the sign of a zero included, and near-collinear or doubled feet take the
+    hull. The shortcut is taken for most stances."""
+    cases = _margin_cases(np.random.default_rng(11))
+    fast = [support.support_margin(*case) for case in cases]
+    taken = sum(3 <= len(pts) <= 4 and support._convex_in_order(pts) for *_, pts in cases)
+    assert not support._convex_in_order([[0.0, 0.0], [1.0, 0.0], [2.0, 1e-9]])  # too flat
+    assert not support._convex_in_order([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]])  # clockwise
+    assert support._convex_in_order([[0.0, 0.0], [1.0, 0.0], [2.0, 1e-3]])
+    monkeypatch.setattr(support, "_convex_in_order", lambda pts: False)
+    for case, value in zip(cases, fast, strict=True):
+        assert _bits(value) == _bits(support.support_margin(*case)), case
+    assert taken > len(cases) / 4
+    assert any(value == 0.0 and math.copysign(1.0, value) < 0 for value in fast)  # -0.0 seen
+
+
+def test_roll_pitch_clips_as_np_clip_bit_for_bit() -> None:
+    rng = np.random.default_rng(12)
+    ups = rng.normal(size=(5000, 3)).tolist() + [[0.0, 1.0, 0.0], [0.0, -1.0, 1e-300]]
+    for gx, gy, gz in ups:
+        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+        roll = math.asin(float(np.clip(gy / norm, -1.0, 1.0)))
+        assert kin.roll_pitch_from_gravity([gx, gy, gz]) == (
+            roll,
+            math.atan2(-gx / norm, gz / norm),
+        )
 
 
 def _physics(m: mujoco.MjModel, d: mujoco.MjData) -> dict[str, np.ndarray]:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bert_gym import kinematics as kin
-from bert_gym import robot
+from bert_gym import robot, support
 from policies.crawl import planner
 
 RNG_SEED = 20170101
@@ -133,6 +133,8 @@ def test_stability_margin_def_4_3() -> None:
     assert kin.stability_margin([0.05, 0.0], tri) == pytest.approx(0.05 / np.sqrt(2))
     assert kin.stability_margin([0.0, 0.0], square[[0, 2]]) == pytest.approx(0.0)
     assert kin.stability_margin([0.0, 0.0], np.zeros((0, 2))) == -np.inf
+    assert kin.stability_margin is support.stability_margin  # re-exported, as cross
+    assert kin.cross is support.cross and kin.length is support.length
 
 
 def test_triangle_margin_eq_4_4_and_alg_2_agree_with_def_4_3_on_the_critical_edge() -> None:
