@@ -300,8 +300,12 @@ def run_jobs(
                 todo.append(job)
         return
     results: queue.SimpleQueue = queue.SimpleQueue()
+    # Ctrl-C while the pool spawns its workers would leave them half started (and the run
+    # hanging at exit): SIGINT waits until the pool exists, then is delivered inside the try
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     pool = mp.get_context("spawn").Pool(min(workers, len(jobs)), initializer=_ignore_sigint)
     try:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         running = 0
         for job in jobs:
             pool.apply_async(
