@@ -196,7 +196,7 @@ def test_interrupted_collection_leaves_no_dataset(tmp_path: Path, sig, monkeypat
         deadline = time.monotonic() + 120
         while "collect:" not in log.read_text() and time.monotonic() < deadline:
             time.sleep(0.2)  # wait until the episodes are running (progress bar shown)
-        time.sleep(1.0)
+        time.sleep(5.0)  # the pool's workers are running (spawning them takes seconds under load)
         proc.send_signal(sig)
         proc.wait(timeout=60)
     err = log.read_text()
