@@ -192,11 +192,14 @@ def test_interrupted_collection_leaves_no_dataset(tmp_path: Path, sig, monkeypat
             env=env,
             stdout=subprocess.DEVNULL,
             stderr=stderr,
+            # a shell's background job (a CI run with `&`) ignores SIGINT and the child would
+            # inherit that: give it the default disposition, as a terminal's Ctrl-C finds it
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         )
         deadline = time.monotonic() + 120
         while "collect:" not in log.read_text() and time.monotonic() < deadline:
             time.sleep(0.2)  # wait until the episodes are running (progress bar shown)
-        time.sleep(5.0)  # the pool's workers are running (spawning them takes seconds under load)
+        time.sleep(1.0)
         proc.send_signal(sig)
         proc.wait(timeout=60)
     err = log.read_text()
