@@ -49,6 +49,14 @@ class Checked:
     weights: dict[str, float]  # reward weights, defaults overridden
 
 
+def check_command(command_velocity: Any) -> float:
+    """``command_velocity`` (m/s forward) as a float, or a ValueError naming its range
+    [-MAX_COMMAND, MAX_COMMAND] (``bert_gym.observation``, the observation's bound)."""
+    bound = observation.MAX_COMMAND
+    check_number("command_velocity", command_velocity, -bound, bound)
+    return float(command_velocity)
+
+
 def check_constructor(
     args: Mapping[str, Any], default_weights: Mapping[str, float], metadata: Mapping[str, Any]
 ) -> Checked:
@@ -62,8 +70,7 @@ def check_constructor(
         raise ValueError(f"terrain: {err}") from None
     if not isinstance(args["fixed_terrain"], bool):
         raise ValueError(f"fixed_terrain must be a bool, got {args['fixed_terrain']!r}")
-    command = args["command_velocity"]
-    check_number("command_velocity", command, -observation.MAX_COMMAND, observation.MAX_COMMAND)
+    check_command(args["command_velocity"])
     physics = args["physics"]
     if physics not in model.PHYSICS:
         raise ValueError(f"physics must be one of {tuple(model.PHYSICS)}, got {physics!r}")

@@ -14,7 +14,7 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 import terrains
 from bert_gym import model, observation, robot, terrain_boxes
-from bert_gym.arguments import check_constructor, check_options, check_seed
+from bert_gym.arguments import check_command, check_constructor, check_options, check_seed
 from bert_gym.readings import Readings, squared_change
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
@@ -164,29 +164,16 @@ class BertCrawlEnv(MujocoEnv):
         height: int = 480,
         camera_name: str = "track",
     ) -> None:
-        self._kwargs = dict(
-            terrain=copy.deepcopy(terrain),
-            fixed_terrain=fixed_terrain,
-            command_velocity=command_velocity,
-            control_frequency=control_frequency,
-            actuation=actuation,
-            physics=physics,
-            reward_weights=copy.deepcopy(reward_weights),
-            reset_noise_scale=reset_noise_scale,
-            time_limit=time_limit,
-            max_tilt=max_tilt,
-            render_mode=render_mode,
-            width=width,
-            height=height,
-            camera_name=camera_name,
-        )
+        # the constructor's arguments, by name and in order (spec, pickling, check_constructor)
+        args = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        self._kwargs = copy.deepcopy(args)
         # --- check every argument before building anything (bert_gym.arguments) -------------
         checked = check_constructor(self._kwargs, DEFAULT_REWARD_WEIGHTS, self.metadata)
         self._terrain_spec = checked.terrain_spec
         probe_map, frame_skip, weights = checked.probe_map, checked.frame_skip, checked.weights
 
         self._fixed_terrain = fixed_terrain
-        self._command = float(command_velocity)
+        self._command = check_command(command_velocity)
         self._actuation = actuation
         self._physics = physics
         self._weights = weights
@@ -331,6 +318,17 @@ class BertCrawlEnv(MujocoEnv):
     def heightmap(self) -> terrains.HeightMap:
         """The current episode's terrain."""
         return self._heightmap
+
+    @property
+    def command_velocity(self) -> float:
+        """The forward speed command the observation reports (m/s)."""
+        return self._command
+
+    def set_command_velocity(self, command_velocity: float) -> None:
+        """Command ``command_velocity`` (m/s, in [-0.2, 0.2]) from the next observation on, also
+        across resets; the expert's pace follows it from its next Stance (``docs/gait-speed.md``).
+        Reachable through wrappers (``env.get_wrapper_attr``) and ``VecEnv.env_method``."""
+        self._command = check_command(command_velocity)
 
     # --- gymnasium API ---------------------------------------------------------------------
     def reset(

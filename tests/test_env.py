@@ -297,6 +297,32 @@ def test_bad_constructor_arguments_name_the_argument(kwargs: dict, name: str) ->
         BertCrawlEnv(**kwargs)
 
 
+def test_the_command_can_be_set_during_an_episode_and_through_a_vector_env() -> None:
+    """``set_command_velocity`` changes the observed command from the next observation on and
+    keeps it across resets; out of range it names the argument and its range."""
+    from gymnasium.vector import SyncVectorEnv
+
+    from bert_gym import observation
+
+    index = observation.STRUCTURE["command"].start
+    env = gym.make("BertCrawl-v0", command_velocity=0.01)
+    obs, _ = env.reset(seed=0)
+    assert obs[index] == pytest.approx(0.01)
+    env.get_wrapper_attr("set_command_velocity")(0.004)
+    obs, *_ = env.step(env.unwrapped._pose.servo_command.astype(np.float32))
+    assert obs[index] == pytest.approx(0.004) and env.unwrapped.command_velocity == 0.004
+    obs, _ = env.reset(seed=1)
+    assert obs[index] == pytest.approx(0.004)
+    with pytest.raises(ValueError, match=re.escape("command_velocity must be in [-0.2, 0.2]")):
+        env.unwrapped.set_command_velocity(0.3)
+    env.close()
+    vec = SyncVectorEnv([lambda: gym.make("BertCrawl-v0") for _ in range(2)])
+    vec.call("set_command_velocity", 0.0)
+    obs, _ = vec.reset(seed=0)
+    np.testing.assert_array_equal(obs[:, index], 0.0)
+    vec.close()
+
+
 def test_forced_divergence_ends_the_episode_with_a_flag() -> None:
     env = gym.make("BertCrawl-v0")
     obs, _ = env.reset(seed=0)

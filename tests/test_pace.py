@@ -96,11 +96,11 @@ def test_surge_mode_measured_in_the_simulator() -> None:
 
 def _run(command: float, seconds: float, terrain="flat", policy=None, change=None):
     """Walk ``CrawlPolicy()`` (or ``policy``) with the env's ``command_velocity`` = ``command``
-    (m/s); ``change(t)``, if given, is the command the controller reads at time t (s) instead.
-    Returns the trajectory and the telemetry of every tick."""
+    (m/s); ``change(t)``, if given, is the command at time t (s), set through the env's
+    ``set_command_velocity`` (the observation at t reports it). Returns the trajectory and the
+    telemetry of every tick."""
     import gymnasium as gym
 
-    from bert_gym import observation
     from policies.crawl.policy import CrawlPolicy
 
     env = gym.make("BertCrawl-v0", terrain=terrain, command_velocity=command, time_limit=seconds)
@@ -109,14 +109,13 @@ def _run(command: float, seconds: float, terrain="flat", policy=None, change=Non
     ticks, infos, t = [], [], 0.0
     done = False
     while not done:
-        if change is not None:
-            obs = obs.copy()
-            obs[observation.STRUCTURE["command"]] = change(t)
         action, _ = policy.predict(obs)
         ticks.append(replace(policy.telemetry[0]))
         infos.append(info)
-        obs, _, terminated, truncated, info = env.step(action)
         t += env.unwrapped.dt
+        if change is not None:  # what the next observation reports
+            env.get_wrapper_attr("set_command_velocity")(change(t))
+        obs, _, terminated, truncated, info = env.step(action)
         done = terminated or truncated
     env.close()
     return ticks, infos, terminated
