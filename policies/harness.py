@@ -25,6 +25,9 @@ from policies.crawl.policy import CrawlPolicy
 LIFTOFF_DEBOUNCE = 0.1  # s a foot must stay off the ground for its lift-off to count
 
 
+# the expert's phases in which its selected leg leaving the ground is its step (run_episode)
+_STEPPING = (Phase.MOVE_COG, Phase.UNLOAD, Phase.STEP)
+
 @dataclass
 class Trajectory:
     """Recorded episode. Arrays have one row per control step; units m, rad, N, s."""
@@ -48,7 +51,7 @@ class Trajectory:
     wall_time: float = 0.0
     sim_time: float = 0.0
     reward: float = 0.0
-    # expert only: feet that left the ground outside their own Unload/Step (records as liftoffs)
+    # expert only: feet that left the ground outside their own Move CoG/Unload/Step (as liftoffs)
     unplanned_contact_losses: list[dict[str, Any]] = field(default_factory=list)
 
     @property
@@ -74,8 +77,10 @@ def run_episode(
     control step in which a foot that touched the ground has left it while the three others
     stay down, and which stays up for ``LIFTOFF_DEBOUNCE`` s (an unloaded foot chatters on the
     ground); it is read from ``info`` alone so that any policy is measured alike, except that
-    for the expert only the leg it is stepping with counts (other losses of contact, a foot
-    slipping off an edge, are counted in ``unplanned_contact_losses``). Its record holds the
+    for the expert only the leg it is stepping with counts, in Move CoG, Unload or Step
+    (Move CoG: the overlapped Unload of ``GaitParams.unload_overlap`` lifts the foot before
+    Move CoG ends; other losses of contact, a foot slipping off an edge, are counted in
+    ``unplanned_contact_losses``). Its record holds the
     time, the leg, the true margin then (Def. 4.3) and, for the expert, the planned one.
     """
     policy = CrawlPolicy() if policy is None else policy
@@ -116,9 +121,7 @@ def run_episode(
         contact = np.asarray(info["contact"], dtype=bool)
         left = in_contact & ~contact
         leg = int(np.flatnonzero(left)[0]) if left.sum() == 1 else -1
-        stepping = tel is None or (
-            tel.phase in (Phase.UNLOAD, Phase.STEP) and tel.selected_leg == leg
-        )
+        stepping = tel is None or (tel.phase in _STEPPING and tel.selected_leg == leg)
         if leg >= 0 and contact.sum() == 3:  # a candidate lift-off
             pending[leg] = {
                 "time": t,

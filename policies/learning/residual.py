@@ -21,7 +21,11 @@ policy modulates the gait generator rather than its joints): the expert's pace i
 (``sm_threshold``) by ``2^(0.2 g1)`` and its stride by ``2^(0.25 g2)``, through
 :meth:`policies.crawl.gait.CrawlController.request_gait`. The controller takes them in Stance,
 i.e. once per step (about every 2.4 s at the fastest pace): the latest value then counts.
-``joint_residual=False`` leaves only the gait entries. ``g = 0`` is the expert, bit for bit.
+``joint_residual=False`` leaves only the gait entries. ``gait_overlap=True`` adds a fourth,
+``g3``: its positive part is the ``overlap`` request, the fraction of the fastest pace's
+overlapped phases (Unload begun during Move CoG, Move CoG begun during Load; thesis Fig. 4.13
+reordered, :mod:`policies.crawl.overlap`) walked at any pace, e.g. on uneven ground, where the
+expert's pace has none. ``g = 0`` is the expert, bit for bit.
 
 The terrain per episode comes from :class:`bert_gym.wrappers.SuiteTerrainWrapper`.
 """
@@ -95,6 +99,7 @@ class ResidualCrawlWrapper(gym.Wrapper):
         margin_weight: float = DEFAULT_MARGIN_WEIGHT,
         joint_residual: bool = True,
         gait_residual: bool = False,
+        gait_overlap: bool = False,
     ) -> None:
         super().__init__(env)
         self._margin_threshold = float(check_number("margin_threshold", margin_threshold, 0, 0.1))
@@ -114,12 +119,16 @@ class ResidualCrawlWrapper(gym.Wrapper):
             ("include_phase", include_phase),
             ("joint_residual", joint_residual),
             ("gait_residual", gait_residual),
+            ("gait_overlap", gait_overlap),
         ):
             if not isinstance(flag, bool):
                 raise ValueError(f"{name} must be a bool, got {flag!r}")
         if not (joint_residual or gait_residual):
             raise ValueError("joint_residual and gait_residual cannot both be False")
+        if gait_overlap and not gait_residual:
+            raise ValueError("gait_overlap needs gait_residual=True")
         self._joint, self._gait = joint_residual, gait_residual
+        self._gait_names = (*GAIT_RESIDUAL_EXPONENTS, *(("overlap",) if gait_overlap else ()))
         if expert_params is not None and not isinstance(expert_params, dict):
             raise ValueError(f"expert_params must be a dict, got {expert_params!r}")
         self._scale = np.broadcast_to(scale, (n,)).copy()
@@ -131,7 +140,7 @@ class ResidualCrawlWrapper(gym.Wrapper):
         self._include_action = include_expert_action
         self._include_phase = include_phase
 
-        size = (n if joint_residual else 0) + (len(GAIT_RESIDUAL_EXPONENTS) if gait_residual else 0)
+        size = (n if joint_residual else 0) + (len(self._gait_names) if gait_residual else 0)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
         structure = dict(base.observation_structure)
         size = base.observation_space.shape[0]
@@ -240,11 +249,14 @@ class ResidualCrawlWrapper(gym.Wrapper):
         ``residual``'s gait entries (empty without ``gait_residual``)."""
         if not self._gait:
             return {}
-        g = np.clip(np.asarray(residual, dtype=np.float64)[-len(GAIT_RESIDUAL_EXPONENTS) :], -1, 1)
-        return {
-            name: float(2.0 ** (exponent * value))
-            for (name, exponent), value in zip(GAIT_RESIDUAL_EXPONENTS.items(), g, strict=True)
+        g = np.clip(np.asarray(residual, dtype=np.float64)[-len(self._gait_names) :], -1, 1)
+        factors = {
+            name: float(2.0 ** (GAIT_RESIDUAL_EXPONENTS[name] * value))
+            for name, value in zip(GAIT_RESIDUAL_EXPONENTS, g, strict=False)
         }
+        if "overlap" in self._gait_names:
+            factors["overlap"] = float(max(g[-1], 0.0))  # a fraction, 0 for g3 <= 0
+        return factors
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         expert = self._expert_action.astype(np.float64)
@@ -314,6 +326,7 @@ def make_residual_env(
     margin_weight: float = DEFAULT_MARGIN_WEIGHT,
     joint_residual: bool = True,
     gait_residual: bool = False,
+    gait_overlap: bool = False,
     per_gait_step: bool = False,
     **kwargs: Any,
 ) -> gym.Env:
@@ -322,7 +335,8 @@ def make_residual_env(
     ``resample_terrain_seed`` and ``max_difficulty`` of :func:`make_suite_env`), wrapped in a
     :class:`ResidualCrawlWrapper` with ``residual_scale`` (rad), ``include_expert_action``,
     ``include_phase``, ``expert_params``, ``margin_threshold`` (m), ``margin_weight``,
-    ``joint_residual`` and ``gait_residual``; with ``per_gait_step`` (gait-only) in a
+    ``joint_residual``, ``gait_residual`` and ``gait_overlap``; with ``per_gait_step``
+    (gait-only) in a
     :class:`GaitStepWrapper`, one action per gait step."""
     if isinstance(residual_scale, list | tuple):
         residual_scale = [float(s) for s in residual_scale]
@@ -341,5 +355,6 @@ def make_residual_env(
         margin_weight=margin_weight,
         joint_residual=joint_residual,
         gait_residual=gait_residual,
+        gait_overlap=gait_overlap,
     )
     return GaitStepWrapper(env) if per_gait_step else env

@@ -163,9 +163,17 @@ def _standing_command() -> np.ndarray:
     return np.asarray(bert_model.standing_pose().servo_command, dtype=np.float64)
 
 
-def build_model(algo: str, env, residual: bool, seed: int, overrides: dict[str, Any] | None = None):
+def build_model(
+    algo: str,
+    env,
+    residual: bool,
+    seed: int,
+    overrides: dict[str, Any] | None = None,
+    gait_init: list[float] | None = None,
+):
     """An SB3 model for ``env`` with ``DEFAULTS[algo]`` (updated by ``overrides``), its actor's
-    output initialised near a zero residual (or at the standing pose for ``residual=False``)."""
+    output initialised near a zero residual (or at the standing pose for ``residual=False``);
+    ``gait_init`` (PPO) sets the mean of the last entries, the gait-level residual's."""
     import torch
     from stable_baselines3 import PPO, SAC
 
@@ -181,6 +189,8 @@ def build_model(algo: str, env, residual: bool, seed: int, overrides: dict[str, 
         with torch.no_grad():
             layer.weight.zero_()
             bias = np.zeros(layer.bias.shape) if residual else _standing_command()
+            if gait_init is not None:
+                bias[len(bias) - len(gait_init) :] = gait_init
             layer.bias.copy_(torch.as_tensor(bias, dtype=layer.bias.dtype))
         return m
     m = SAC("MlpPolicy", env, seed=seed, policy_kwargs={"net_arch": net_arch}, verbose=0, **hp)
@@ -394,6 +404,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="gait-level residual (pace, margin target, stride): off, with the joint residual, "
         "or only (one action per gait step while training)",
     )
+    parser.add_argument(
+        "--gait-overlap",
+        action="store_true",
+        help="a fourth gait entry: the fraction of the fastest pace's overlapped phases walked "
+        "at any pace (needs --gait)",
+    )
+    parser.add_argument(
+        "--gait-init",
+        default=None,
+        help="JSON list: the gait entries' initial mean (the actor's bias; default zeros, the "
+        "expert), e.g. '[0, 0, 0, 0.5]'",
+    )
 
 
 def _fail(message: str) -> int:
@@ -447,6 +469,26 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.margin_weight) and args.margin_weight >= 0):
         return _fail(f"--margin-weight must be a number >= 0, got {args.margin_weight}")
     env_kwargs = env_kwargs_for(args.residual, args.time_limit, args.residual_scale, args.gait)
+    if args.gait_overlap:
+        if args.gait == "off":
+            return _fail("--gait-overlap needs --gait with or only")
+        env_kwargs["gait_overlap"] = True
+    gait_init = None
+    if args.gait_init is not None:
+        n_gait = 3 + int(args.gait_overlap)
+        try:
+            gait_init = [float(v) for v in json.loads(args.gait_init)]
+        except (ValueError, TypeError):
+            gait_init = None
+        if args.gait == "off" or gait_init is None or len(gait_init) != n_gait:
+            return _fail(
+                f"--gait-init must be a JSON list of {n_gait} numbers in [-1, 1] (with --gait), "
+                f"got {args.gait_init!r}"
+            )
+        if not all(-1.0 <= v <= 1.0 for v in gait_init):
+            return _fail(f"--gait-init entries must be in [-1, 1], got {gait_init}")
+        if args.algo != "ppo":
+            return _fail("--gait-init is for --algo ppo")
     if args.residual and args.margin_weight != DEFAULT_MARGIN_WEIGHT:
         env_kwargs["margin_weight"] = float(args.margin_weight)
     # the gait-only residual trains one decision per gait step (GaitStepWrapper) and is
@@ -461,6 +503,7 @@ def run(args: argparse.Namespace) -> int:
         "envs": args.envs,
         "seed": args.seed,
         "curriculum": args.curriculum,
+        "gait_init": gait_init,
         "hyperparameters": {**DEFAULTS[args.algo], **overrides},
     }
     (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
@@ -468,7 +511,7 @@ def run(args: argparse.Namespace) -> int:
     monitor = str(out / "monitor.csv")
     vec = make_vec_env(env_id, train_kwargs, args.suite, args.envs, args.seed, monitor, start_level)
     try:
-        model = build_model(args.algo, vec, args.residual, args.seed, overrides)
+        model = build_model(args.algo, vec, args.residual, args.seed, overrides, gait_init)
         model.set_logger(configure(str(out), ["csv", "stdout"]))
         callbacks = _callbacks(
             out,
