@@ -28,6 +28,7 @@ LIFTOFF_DEBOUNCE = 0.1  # s a foot must stay off the ground for its lift-off to 
 # the expert's phases in which its selected leg leaving the ground is its step (run_episode)
 _STEPPING = (Phase.MOVE_COG, Phase.UNLOAD, Phase.STEP)
 
+
 @dataclass
 class Trajectory:
     """Recorded episode. Arrays have one row per control step; units m, rad, N, s."""
