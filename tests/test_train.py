@@ -243,3 +243,33 @@ def test_gait_step_wrapper_spans_one_gait_step_and_sums_the_rewards() -> None:
         assert reward == pytest.approx(RATE_TICKS * (total - margin) / ticks + margin, rel=1e-12)
     stepper.close()
     ticker.close()
+
+
+def test_max_minutes_caps_the_training(tmp_path: Path, capsys) -> None:
+    """``--max-minutes`` stops the run at the wall-clock cap (it was parsed but never applied)."""
+    out = tmp_path / "capped"
+    argv = [
+        "train",
+        "--algo",
+        "ppo",
+        "--suite",
+        "smoke",
+        "--timesteps",
+        "4096",
+        "--time-limit",
+        "3",
+        "--eval-entries",
+        "0",
+        "--hp",
+        json.dumps(TINY["ppo"]),
+        "--max-minutes",
+        "0.0001",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
+    assert cli.main(argv) == 0
+    assert "wall-clock cap reached" in capsys.readouterr().out
+    config = json.loads((out / "config.json").read_text())
+    assert config["trained_timesteps"] < 4096
+    assert (out / "model.zip").is_file()

@@ -521,6 +521,7 @@ def run(args: argparse.Namespace) -> int:
             env_kwargs,
             args.timesteps,
             args.curriculum,
+            60.0 * args.max_minutes if args.max_minutes is not None else math.inf,
         )
         t0 = time.perf_counter()
         model.learn(args.timesteps, callback=callbacks, progress_bar=not args.no_progress)
