@@ -21,18 +21,18 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bert_gym import kinematics as kin
-from bert_gym import observation, robot
+from bert_gym import robot
 from policies.crawl import equilibrium as ve
+from policies.crawl import overlap, planner
 from policies.crawl import pace as pacing
-from policies.crawl import planner
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
 from policies.crawl.hermite import quintic
 from policies.crawl.params import GaitParams
+from policies.crawl.sensors import Sensors as _Sensors
 from policies.crawl.swing import SwingPlan, retry_plan, swing_point
 
 __all__ = ["CrawlController", "Error", "GaitParams", "Phase", "Telemetry"]
 
-_STRUCT = observation.STRUCTURE
 _ALL = np.ones(robot.N_LEGS, dtype=bool)
 
 
@@ -58,29 +58,6 @@ class Telemetry:
     rough: bool = False  # the mapped ground is uneven: the pace is at most rough_max_speed
     pose_des: np.ndarray = field(default_factory=lambda: np.zeros(4))
     task_des: np.ndarray = field(default_factory=lambda: np.zeros(4))  # [x_b, z_b, roll, pitch]
-
-
-@dataclass(frozen=True)
-class _Sensors:
-    """One observation as the controller reads it (rad, m/s)."""
-
-    theta: np.ndarray
-    q: np.ndarray
-    roll: float
-    pitch: float
-    command: float
-
-    @classmethod
-    def read(cls, obs: np.ndarray) -> _Sensors:
-        o = np.asarray(obs, dtype=np.float64)
-        imu, command = _STRUCT["imu"].start, _STRUCT["command"].start
-        return cls(
-            o[_STRUCT["motor_angles"]],
-            o[_STRUCT["joint_angles"]],
-            o.item(imu),
-            o.item(imu + 1),
-            o.item(command),
-        )
 
 
 class CrawlController:
@@ -191,6 +168,7 @@ class CrawlController:
         self._pose_from = self._pose
         self._pose_to = self._pose
         self._move_time = 1.0
+        self._unload_lead = 0.0  # s the unload ramp runs in Move CoG (overlap.py)
         self._a_from = 0.0
         self._a_to = 0.0
         self._map_blend: tuple | None = None
@@ -316,17 +294,22 @@ class CrawlController:
         return "planned"
 
     def _move_cog_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        """Move CoG (§4.4.4); with ``unload_overlap`` the unload ramp starts before its end
+        (:mod:`policies.crawl.overlap`)."""
         self._pose = self._interp_pose(elapsed, self._move_time)
-        self._a = float(quintic(elapsed, 0.0, self._move_time, self._a_from, self._a_to))
-        if elapsed >= self._move_time:
-            self._a_from = self._a
+        lead, t_move = self._unload_lead, self._move_time
+        a_move, self._a = overlap.move_cog_load(
+            elapsed, t_move, self._a_from, self._a_to, lead, self.params.unload_time
+        )
+        if elapsed >= t_move:
+            self._a_from, self._unload_lead = a_move, overlap.unload_start(elapsed, t_move, lead)
             return "reached"
         return None
 
     def _unload_tick(self, elapsed: float, s: _Sensors) -> str | None:
-        p = self.params
-        self._a = float(quintic(elapsed, 0.0, p.unload_time, self._a_from, -1.0))
-        return "unloaded" if elapsed >= p.unload_time else None
+        p, started = self.params, self._unload_lead
+        self._a = overlap.unload_load(elapsed, started, p.unload_time, self._a_from)
+        return "unloaded" if elapsed + started >= p.unload_time else None
 
     def _step_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Step (§4.4.6): the swing of Fig. 4.21; contact from eq. 4.5 ends it. A swing that
@@ -361,9 +344,11 @@ class CrawlController:
         return None
 
     def _load_tick(self, elapsed: float, s: _Sensors) -> str | None:
+        """Load (§4.4.7); with ``load_overlap`` it ends early and the next Move CoG completes
+        the landed leg's load (:mod:`policies.crawl.overlap`)."""
         p = self.params
         self._a = float(quintic(elapsed, 0.0, p.load_time, -1.0, 0.0))
-        if elapsed >= p.load_time:
+        if elapsed >= overlap.load_end(p):
             self.telemetry.step_count += 1
             return "loaded"
         return None
@@ -545,6 +530,10 @@ class CrawlController:
         self._a_from, self._a_to = self._a, ve.load_coordinate(target.forces[:, 2], leg)
         distance = math.hypot(plan.x - self._pose.x, plan.z - self._pose.z)
         self._move_time = max(p.min_move_time, distance / p.cog_speed)
+        ramp = (self._a_from, self._a_to, self._move_time)  # a's in Move CoG
+        self._unload_lead = overlap.feasible_unload_lead(
+            self._pose, self._pose_to, self._feet, self._psi, leg, *ramp, p
+        )
         return True
 
     def _enter_step(self, s: _Sensors) -> None:

@@ -67,6 +67,11 @@ class GaitParams:
     joint_margin: float = JOINT_MARGIN  # rad, kept from the Tab. 4.1 limits
     servo_kp: float | None = robot.SERVO_KP  # Nm/rad; None for actuation="ideal"
     follow_command: bool = True  # the speed command sets the pace (policies.crawl.pace)
+    # Overlapped phases (policies.crawl.overlap; 0 = the thesis' Fig. 4.13 sequence):
+    unload_overlap: float = 0.0  # of unload_time, in [0, 1]: Unload's ramp (§4.4.5) starts
+    # this early, while Move CoG (§4.4.4) finishes; lift-off still with the CoG at its target
+    load_overlap: float = 0.0  # of load_time, in [0, 1]: Load (§4.4.7) ends this early, the
+    # next Move CoG (§4.4.4) brings the landed leg to its share while the CoG moves
 
     def __post_init__(self) -> None:
         checks = {
@@ -91,6 +96,8 @@ class GaitParams:
             "rough_max_speed": (0.0, 0.2),
             "rough_height": (0.0, 0.1),
             "max_replaces": (0, 10),
+            "unload_overlap": (0.0, 1.0),
+            "load_overlap": (0.0, 1.0),
         }
         for name, (lo, hi) in checks.items():
             value = getattr(self, name)
