@@ -10,7 +10,13 @@ walk:
 * ``speed``: the steady forward speed (m/s) over whole gait cycles between ``t0`` and ``t1`` s
   of simulated time (:func:`steady_speed`; Init and the first steps lie before ``t0``);
 * ``min_sm`` / ``median_sm``: the true stability margin (thesis Def. 4.3) at every lift-off of
-  the walk (m), as :func:`policies.harness.run_episode` records it;
+  the walk (m), as :func:`policies.harness.run_episode` records it (the stepping foot leaving
+  in Move CoG, Unload or Step: with ``unload_overlap`` it may leave before Move CoG ends);
+* ``other_losses`` / ``other_min_sm``: the other contact losses with three feet down (a landed
+  foot bouncing off the ground, a foot slipping off an edge; ``unplanned_contact_losses``) and
+  the least margin at them (m);
+* ``swing_min_sm``: the least true margin over every control step of the swings (Step) with
+  exactly three feet down (m): what the CoG's ringing leaves after lift-off;
 * ``step_period``: the mean time between lift-offs after ``t0`` (s, one leg step);
 * ``error``, ``fell``: the controller's error code and whether the episode terminated.
 
@@ -33,6 +39,7 @@ import gymnasium as gym
 import numpy as np
 
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
+from policies.crawl.fsm import Phase
 from policies.crawl.policy import CrawlPolicy
 from policies.harness import run_episode
 
@@ -54,27 +61,50 @@ def measure(
     says otherwise.
     Returns the settings with ``speed`` (m/s, whole gait cycles within ``[t0, t1]``,
     :func:`steady_speed`), ``min_sm`` and ``median_sm`` (m, over every lift-off; NaN without
-    one), ``liftoffs`` (count),
-    ``step_period`` (s), ``error`` (controller code), ``fell`` (terminated) and ``wall`` (s).
+    one), ``liftoffs`` (count), ``other_losses`` and ``other_min_sm`` (m), ``swing_min_sm``
+    (m), ``step_period`` (s), ``error`` (controller code), ``fell`` (terminated) and ``wall``
+    (s).
     """
-    env = gym.make("BertCrawl-v0", time_limit=t1, command_velocity=command)
+    env = _SwingMargins(gym.make("BertCrawl-v0", time_limit=t1, command_velocity=command))
     try:
         traj = run_episode(env, CrawlPolicy(**({"follow_command": False} | overrides)), seed=seed)
     finally:
         env.close()
+    swing = np.array(env.margins)[traj.phase == Phase.STEP]
+    swing = swing[np.isfinite(swing)]
     speed, period = steady_speed(traj.time, traj.trunk_position[:, 0], traj.liftoffs, t0)
     margins = traj.margins
+    others = np.array([lo["margin"] for lo in traj.unplanned_contact_losses])
     return {
         "overrides": dict(overrides),
         "speed": speed,
         "min_sm": float(margins.min()) if margins.size else float("nan"),
         "median_sm": float(np.median(margins)) if margins.size else float("nan"),
         "liftoffs": int(margins.size),
+        "other_losses": int(others.size),
+        "other_min_sm": float(others.min()) if others.size else float("nan"),
+        "swing_min_sm": float(swing.min()) if swing.size else float("nan"),
         "step_period": period,
         "error": int(traj.error),
         "fell": bool(traj.terminated),
         "wall": float(traj.wall_time),
     }
+
+
+class _SwingMargins(gym.Wrapper):
+    """Records the true margin (``info["stability_margin"]``, m) of every step, NaN unless
+    exactly three feet are down."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.margins: list[float] = []
+
+    def step(self, action: Any) -> tuple[Any, ...]:
+        out = self.env.step(action)
+        info = out[-1]
+        three = int(np.sum(info["contact"])) == 3
+        self.margins.append(float(info["stability_margin"]) if three else float("nan"))
+        return out
 
 
 def steady_speed(
@@ -103,8 +133,23 @@ def steady_speed(
 
 
 def grid(name: str) -> list[dict[str, Any]]:
-    """The settings swept: ``"small"`` (one knob at a time) or ``"full"`` (adds combinations)."""
+    """The settings swept: ``"small"`` (one knob at a time), ``"full"`` (adds combinations) or
+    ``"overlap"`` (the overlapped phases of ``policies.crawl.overlap`` on the thesis defaults
+    and on the fastest pace anchor)."""
     base: list[dict[str, Any]] = [{}]
+    if name == "overlap":
+        from policies.crawl.pace import PACES
+
+        top = dict(PACES[-1][1])
+        on_defaults = [{"unload_overlap": u} for u in (0.5, 1.0)] + [{"load_overlap": 0.5}]
+        unload = [top | {"unload_overlap": u} for u in (0.25, 0.5, 0.65, 0.75, 0.8, 0.9, 1.0)]
+        load = [top | {"load_overlap": f} for f in (0.25, 0.5, 1.0)]
+        both = [
+            top | {"unload_overlap": u, "load_overlap": f}
+            for u, f in ((0.4, 0.25), (0.6, 0.375), (0.8, 0.5), (0.9, 0.4), (0.9, 0.5), (0.9, 0.6))
+        ]
+        both += [top | {"unload_overlap": u, "load_overlap": 0.5} for u in (0.85, 0.95, 1.0)]
+        return base + on_defaults + [top] + unload + load + both
     fast = {"unload_time": 0.3, "load_time": 0.3, "step_time": 0.5, "stance_time": 0.1}
     single: list[dict[str, Any]] = [
         {"unload_time": 0.3, "load_time": 0.3},
@@ -155,14 +200,16 @@ def label(overrides: dict[str, Any]) -> str:
 def table(rows: list[dict[str, Any]]) -> str:
     """A Markdown table of measured rows (mm/s, cm, s)."""
     lines = [
-        "| settings | speed mm/s | min SM cm | median SM cm | step period s | lift-offs | error |",
-        "|---|---|---|---|---|---|---|",
+        "| settings | speed mm/s | min SM cm | median SM cm | swing min SM cm | step period s "
+        "| lift-offs | error |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        swing = r.get("swing_min_sm", float("nan")) * 100  # rows saved before it was measured
         lines.append(
             f"| {label(r['overrides'])} | {r['speed'] * 1e3:.2f} | {r['min_sm'] * 100:.2f} | "
-            f"{r['median_sm'] * 100:.2f} | {r['step_period']:.2f} | {r['liftoffs']} | "
-            f"{r['error']}{' fell' if r['fell'] else ''} |"
+            f"{r['median_sm'] * 100:.2f} | {swing:.2f} | {r['step_period']:.2f} | "
+            f"{r['liftoffs']} | {r['error']}{' fell' if r['fell'] else ''} |"
         )
     return "\n".join(lines)
 
@@ -212,7 +259,7 @@ def plot(rows: list[dict[str, Any]], out: Path, marked: list[dict[str, Any]] | N
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--grid", choices=("small", "full"), default="small")
+    parser.add_argument("--grid", choices=("small", "full", "overlap"), default="small")
     parser.add_argument("--t0", type=float, default=T0, help="start of the steady window, s")
     parser.add_argument("--t1", type=float, default=T1, help="end of the walk, s")
     parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
