@@ -25,8 +25,9 @@ from policies.crawl.policy import CrawlPolicy
 LIFTOFF_DEBOUNCE = 0.1  # s a foot must stay off the ground for its lift-off to count
 
 
-# the expert's phases in which its selected leg leaving the ground is its step (run_episode)
-_STEPPING = (Phase.MOVE_COG, Phase.UNLOAD, Phase.STEP)
+# the expert's phases in which its selected leg leaving the ground is its step (run_episode);
+# also Move CoG once the overlapped unload ramp runs (``telemetry.unloading``)
+_STEPPING = (Phase.UNLOAD, Phase.STEP)
 
 
 @dataclass
@@ -52,7 +53,7 @@ class Trajectory:
     wall_time: float = 0.0
     sim_time: float = 0.0
     reward: float = 0.0
-    # expert only: feet that left the ground outside their own Move CoG/Unload/Step (as liftoffs)
+    # expert only: feet that left the ground outside their own step (records as liftoffs)
     unplanned_contact_losses: list[dict[str, Any]] = field(default_factory=list)
 
     @property
@@ -78,10 +79,10 @@ def run_episode(
     control step in which a foot that touched the ground has left it while the three others
     stay down, and which stays up for ``LIFTOFF_DEBOUNCE`` s (an unloaded foot chatters on the
     ground); it is read from ``info`` alone so that any policy is measured alike, except that
-    for the expert only the leg it is stepping with counts, in Move CoG, Unload or Step
-    (Move CoG: the overlapped Unload of ``GaitParams.unload_overlap`` lifts the foot before
-    Move CoG ends; other losses of contact, a foot slipping off an edge, are counted in
-    ``unplanned_contact_losses``). Its record holds the
+    for the expert only the leg it is stepping with counts, in Unload or Step, or in Move CoG
+    once its overlapped unload ramp runs (``GaitParams.unload_overlap``); other losses of
+    contact (a foot slipping off an edge, a foot that leaves before it is unloaded) are
+    counted in ``unplanned_contact_losses``. Its record holds the
     time, the leg, the true margin then (Def. 4.3) and, for the expert, the planned one.
     """
     policy = CrawlPolicy() if policy is None else policy
@@ -122,7 +123,10 @@ def run_episode(
         contact = np.asarray(info["contact"], dtype=bool)
         left = in_contact & ~contact
         leg = int(np.flatnonzero(left)[0]) if left.sum() == 1 else -1
-        stepping = tel is None or (tel.phase in _STEPPING and tel.selected_leg == leg)
+        stepping = tel is None or (
+            (tel.phase in _STEPPING or (tel.phase == Phase.MOVE_COG and tel.unloading))
+            and tel.selected_leg == leg
+        )
         if leg >= 0 and contact.sum() == 3:  # a candidate lift-off
             pending[leg] = {
                 "time": t,

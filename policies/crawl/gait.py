@@ -56,6 +56,7 @@ class Telemetry:
     planned_speed: float = 0.0  # m/s, the pace planned for it (flat ground; 0: standing)
     pace_clamped: bool = False  # the command was above the fastest pace that holds the margin
     rough: bool = False  # the mapped ground is uneven: the pace is at most rough_max_speed
+    unloading: bool = False  # in Move CoG: the overlapped unload ramp runs (unload_overlap)
     pose_des: np.ndarray = field(default_factory=lambda: np.zeros(4))
     task_des: np.ndarray = field(default_factory=lambda: np.zeros(4))  # [x_b, z_b, roll, pitch]
 
@@ -298,6 +299,7 @@ class CrawlController:
         (:mod:`policies.crawl.overlap`)."""
         self._pose = self._interp_pose(elapsed, self._move_time)
         lead, t_move = self._unload_lead, self._move_time
+        self.telemetry.unloading = lead > 0.0 and elapsed >= t_move - lead
         a_move, self._a = overlap.move_cog_load(
             elapsed, t_move, self._a_from, self._a_to, lead, self.params.unload_time
         )

@@ -280,28 +280,49 @@ def pace_values(chosen: Pace, pinned: frozenset[str] = frozenset()) -> dict[str,
 
 # What a request scales: the pace (the speed it is planned for, the command or on uneven ground
 # ``rough_max_speed``), the margin Move CoG aims for and the stride.
-GAIT_REQUEST_FIELDS: Final[tuple[str, ...]] = ("speed", "sm_threshold", "step_length")
+GAIT_REQUEST_FIELDS: Final[tuple[str, ...]] = ("speed", "sm_threshold", "step_length", "overlap")
+# ``overlap`` is not a factor but a fraction o in [0, 1]: o > 0 puts the overlaps of GaitParams
+# (policies.crawl.overlap) on the plateau measured on flat ground (docs/gait-speed.md: unload
+# 0.75-0.9 with load 0.5 hold SM >= 2.98 cm, unload 0.25-0.65 lose margin), at least what the
+# pace has; 0 leaves them as the pace has them. (low, high) of each, at o -> 0 and o = 1:
+OVERLAP_PLATEAU: Final[dict[str, tuple[float, float]]] = {
+    "unload_overlap": (0.75, 0.9),
+    "load_overlap": (0.5, 0.5),
+}
 _REQUEST_MAX: Final[dict[str, float]] = {"sm_threshold": 0.09, "step_length": 0.1}  # GaitParams
 
 
 def check_request(factors: dict[str, Any]) -> dict[str, float]:
-    """``factors`` validated (each of :data:`GAIT_REQUEST_FIELDS`, in (0, 4]); those equal to
-    1 dropped, so that a neutral request leaves the gait exactly as it is."""
+    """``factors`` validated (each of :data:`GAIT_REQUEST_FIELDS` in (0, 4], ``overlap`` in
+    [0, 1]); the neutral ones (1, ``overlap`` 0) dropped, so that a neutral request leaves the
+    gait exactly as it is."""
     unknown = set(factors) - set(GAIT_REQUEST_FIELDS)
     if unknown:
         raise ValueError(f"request_gait takes {GAIT_REQUEST_FIELDS}, got unknown {sorted(unknown)}")
+    out = {}
     for name, value in factors.items():
-        if not (isinstance(value, (int, float)) and 0.0 < value <= 4.0):
-            raise ValueError(f"request_gait factor {name} must be in (0, 4], got {value!r}")
-    return {name: float(value) for name, value in factors.items() if value != 1.0}
+        fraction = name == "overlap"
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not (number and (0.0 <= value <= 1.0 if fraction else 0.0 < value <= 4.0)):
+            bounds = "[0, 1]" if fraction else "(0, 4]"
+            raise ValueError(f"request_gait {name} must be in {bounds}, got {value!r}")
+        if value != (0.0 if fraction else 1.0):
+            out[name] = float(value)
+    return out
 
 
 def requested_values(values: dict[str, float], base: Any, request: dict[str, float]) -> dict:
     """``values`` (GaitParams overrides) with the ``sm_threshold`` and ``step_length`` factors
     of ``request`` applied to them (or to ``base``'s, a GaitParams), rounded to 1 mm so that
     the foot pattern of each is planned once (``planner.feasible_landing_offsets`` is cached)
-    and capped at GaitParams' bounds; ``sm_min`` follows a lower threshold down."""
+    and capped at GaitParams' bounds; ``sm_min`` follows a lower threshold down. An ``overlap``
+    ``o`` > 0 raises each overlap to at least ``low + o (high - low)`` of
+    :data:`OVERLAP_PLATEAU`."""
     out = dict(values)
+    if "overlap" in request:
+        o = request["overlap"]
+        for name, (low, high) in OVERLAP_PLATEAU.items():
+            out[name] = round(max(out.get(name, getattr(base, name)), low + o * (high - low)), 6)
     for name in ("sm_threshold", "step_length"):
         if name in request:
             value = out.get(name, getattr(base, name)) * request[name]

@@ -479,14 +479,10 @@ def run(args: argparse.Namespace) -> int:
         try:
             gait_init = [float(v) for v in json.loads(args.gait_init)]
         except (ValueError, TypeError):
-            gait_init = None
-        if args.gait == "off" or gait_init is None or len(gait_init) != n_gait:
-            return _fail(
-                f"--gait-init must be a JSON list of {n_gait} numbers in [-1, 1] (with --gait), "
-                f"got {args.gait_init!r}"
-            )
-        if not all(-1.0 <= v <= 1.0 for v in gait_init):
-            return _fail(f"--gait-init entries must be in [-1, 1], got {gait_init}")
+            gait_init = []
+        if args.gait == "off" or len(gait_init) != n_gait or max(map(abs, gait_init)) > 1:
+            n_numbers = f"{n_gait} numbers in [-1, 1] (with --gait)"
+            return _fail(f"--gait-init must be a JSON list of {n_numbers}, got {args.gait_init!r}")
         if args.algo != "ppo":
             return _fail("--gait-init is for --algo ppo")
     if args.residual and args.margin_weight != DEFAULT_MARGIN_WEIGHT:
