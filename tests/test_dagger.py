@@ -105,3 +105,20 @@ def test_imitate_cli_bad_option_is_one_line(tmp_path: Path) -> None:
     proc = _cli("--iterations", "0", cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "iterations" in proc.stderr
+
+
+def test_imitate_runs_torch_on_one_thread(tmp_path: Path) -> None:
+    """Like ``bert-crawl train``: with torch's default threads on a loaded two-core machine, a
+    learner's roll-out step and each refit were over ten times slower."""
+    import torch
+
+    from policies import cli
+
+    torch.set_num_threads(2)
+    try:
+        argv = ["imitate", "--suite", "smoke", "--iterations", "1", "--episodes", "1"]
+        argv += ["--time-limit", "1", "--epochs", "1", "--out", str(tmp_path / "run")]
+        assert cli.main(argv) == 0
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(1)

@@ -207,6 +207,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """``bert-crawl imitate``: DAgger; writes model.zip + model.json, dagger.json, dagger.png."""
+    import torch
+
+    # small networks, one sample per predict: threads only fight the simulator for the cores
+    # (as in ``bert-crawl train``); with two they made a roll-out step and a refit >10x slower
+    torch.set_num_threads(1)
     try:
         check_int("--epochs", args.epochs, 1)
         model, stats = train_dagger(
