@@ -262,3 +262,33 @@ def test_video_writes_a_readable_mp4(tmp_path: Path) -> None:
     frames = iio.imread(tmp_path / videos[0])
     assert frames.ndim == 4 and frames.shape[0] >= 2 and frames.shape[-1] == 3
     assert frames.std() > 5  # a picture, not a blank frame
+
+
+def test_other_losses_of_contact_are_reported_beside_the_lift_offs() -> None:
+    """The expert's losses of contact that were not its step's lift-off (here appended to a
+    real walk's trajectory) are counted per episode and per terrain, with their least true SM,
+    and shown in the table; the SM columns keep the step's lift-offs only."""
+    import gymnasium as gym
+
+    from policies.evaluation.records import EpisodeTask, episode_record
+    from policies.evaluation.report import table_rows, terrain_summary
+    from policies.harness import run_episode
+    from policies.saved import PolicySpec
+
+    traj = run_episode(gym.make("BertCrawl-v0", time_limit=12.0), None, seed=0)
+    assert len(traj.liftoffs) >= 2
+    traj.unplanned_contact_losses = [
+        {"time": 5.0, "leg": 1, "margin": 0.0123, "planned": 0.03},
+        {"time": 9.0, "leg": 2, "margin": 0.0208, "planned": 0.03},
+    ]
+    task = EpisodeTask(
+        "flat", 0, 0, 0, "BertCrawl-v0", {"terrain": "flat", "time_limit": 12.0},
+        PolicySpec("expert"), 0.5, False, False,
+    )  # fmt: skip
+    record = episode_record(task, traj)
+    assert record["other_losses"] == 2 and record["other_sm_min"] == pytest.approx(0.0123)
+    assert record["sm_min"] == pytest.approx(traj.margins.min())
+    summary = terrain_summary(0, {"name": "flat", "kind": "flat"}, [record, record], 0.5)
+    assert summary["other_losses"] == 4 and summary["other_sm_min"] == pytest.approx(0.0123)
+    row = table_rows({"terrains": [summary]})[0]
+    assert "4 (12.3)" in row

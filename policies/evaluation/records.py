@@ -86,6 +86,8 @@ def _base_record(task: EpisodeTask) -> dict[str, Any]:
         "margins": [],
         "sm_min": None,
         "sm_median": None,
+        "other_losses": 0,
+        "other_sm_min": None,
         "fall": False,
         "stop": False,
         "error_code": 0,
@@ -126,6 +128,11 @@ def episode_record(task: EpisodeTask, traj: Trajectory) -> dict[str, Any]:
     """The JSON record of one finished episode (units m, s, rad)."""
     status, reason = classify(traj, task.goal)
     margins = [float(m) for m in traj.margins if math.isfinite(m)]
+    # the expert's losses of contact that were not its step's lift-off (a foot slipping off an
+    # edge, or leaving before it was unloaded): true SM then, m
+    others = [
+        float(r["margin"]) for r in traj.unplanned_contact_losses if math.isfinite(r["margin"])
+    ]
     if traj.motor_angles.size:
         deflection = float(np.mean(np.abs(traj.motor_angles - traj.joint_angles)))
     else:
@@ -142,6 +149,8 @@ def episode_record(task: EpisodeTask, traj: Trajectory) -> dict[str, Any]:
         margins=margins,
         sm_min=min(margins) if margins else None,
         sm_median=float(np.median(margins)) if margins else None,
+        other_losses=len(others),
+        other_sm_min=min(others) if others else None,
         fall=status == "fall",
         stop=status == "stop",
         error_code=int(traj.error),

@@ -39,6 +39,7 @@ def terrain_summary(
             label = f"{e['error_code']} {e['error_name']}"
             stop_errors[label] = stop_errors.get(label, 0) + 1
     mins = [e["sm_min"] for e in ran if e["sm_min"] is not None]
+    others = [e["other_sm_min"] for e in ran if e.get("other_sm_min") is not None]
     return {
         "name": spec["name"],
         "index": index,
@@ -52,6 +53,8 @@ def terrain_summary(
         "speed_mean": _mean([e["speed"] for e in ran]),
         "sm_min": min(mins) if mins else None,
         "sm_median": float(np.median(margins)) if margins else None,
+        "other_losses": sum(e.get("other_losses", 0) for e in ran),
+        "other_sm_min": min(others) if others else None,
         "falls": sum(e["fall"] for e in episodes),
         "stops": sum(e["stop"] for e in episodes),
         "stop_errors": stop_errors,
@@ -106,6 +109,7 @@ TABLE_COLUMNS = (
     "speed [mm/s]",
     "SM min [mm]",
     "SM med [mm]",
+    "other losses (SM min [mm])",
     "falls",
     "stops (error)",
     "failed",
@@ -113,6 +117,13 @@ TABLE_COLUMNS = (
     "wall [s]",
     "RTF",
 )
+
+
+def _other_losses(terrain: dict[str, Any]) -> str:
+    """``n`` or ``n (SM min)``: the expert's losses of contact that were not its step's lift-off
+    (``Trajectory.unplanned_contact_losses``), left out of the SM columns."""
+    n = terrain.get("other_losses", 0)
+    return f"{n} ({_fmt(terrain['other_sm_min'], 1e3, 1)})" if n else "0"
 
 
 def table_rows(summary: dict[str, Any]) -> list[list[str]]:
@@ -132,6 +143,7 @@ def table_rows(summary: dict[str, Any]) -> list[list[str]]:
                 _fmt(t["speed_mean"], 1e3, 2),
                 _fmt(t["sm_min"], 1e3, 1),
                 _fmt(t["sm_median"], 1e3, 1),
+                _other_losses(t),
                 str(t["falls"]),
                 stops,
                 str(t["failures"]),
