@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
@@ -23,6 +23,14 @@ from policies.crawl.gait import Phase
 from policies.crawl.policy import CrawlPolicy
 
 LIFTOFF_DEBOUNCE = 0.1  # s a foot must stay off the ground for its lift-off to count
+
+
+def _inner_expert(env: gym.Env) -> Any:
+    """The expert controller inside ``env`` (the residual env's), or None."""
+    try:
+        return env.get_wrapper_attr("expert_controller")
+    except (AttributeError, TypeError):  # no such wrapper, or not reset yet
+        return None
 
 
 # the expert's phases in which its selected leg leaving the ground is its step (run_episode);
@@ -82,12 +90,15 @@ def run_episode(
     for the expert only the leg it is stepping with counts, in Unload or Step, or in Move CoG
     once its overlapped unload ramp runs (``GaitParams.unload_overlap``); other losses of
     contact (a foot slipping off an edge, a foot that leaves before it is unloaded) are
-    counted in ``unplanned_contact_losses``. Its record holds the
+    counted in ``unplanned_contact_losses``. A policy on an env with the expert inside
+    (``BertCrawlResidual-v0``: its ``expert_controller``) is counted by that expert's phases
+    alike, so that a residual and the expert are measured the same way. Its record holds the
     time, the leg, the true margin then (Def. 4.3) and, for the expert, the planned one.
     """
     policy = CrawlPolicy() if policy is None else policy
     expert = isinstance(policy, CrawlPolicy)
     obs, info = env.reset(seed=seed)
+    inside = not expert and _inner_expert(env) is not None  # a residual env
     rows: dict[str, list] = {
         k: [] for k in ("time", "phase", "task", "pose", "task_des", "pos", "q", "theta", "forces")
     }
@@ -108,6 +119,8 @@ def run_episode(
         action, state = policy.predict(obs, state=state, episode_start=first, deterministic=True)
         first = np.array([False])
         tel = policy.telemetry[0] if expert else None
+        # what the (inner) expert is doing while this action runs, for the lift-off count
+        gait = replace(_inner_expert(env).telemetry) if inside else tel
         obs, reward, terminated, truncated, info = env.step(action)
         total_reward += float(reward)
         t += sim.dt
@@ -123,16 +136,16 @@ def run_episode(
         contact = np.asarray(info["contact"], dtype=bool)
         left = in_contact & ~contact
         leg = int(np.flatnonzero(left)[0]) if left.sum() == 1 else -1
-        stepping = tel is None or (
-            (tel.phase in _STEPPING or (tel.phase == Phase.MOVE_COG and tel.unloading))
-            and tel.selected_leg == leg
+        stepping = gait is None or (
+            (gait.phase in _STEPPING or (gait.phase == Phase.MOVE_COG and gait.unloading))
+            and gait.selected_leg == leg
         )
         if leg >= 0 and contact.sum() == 3:  # a candidate lift-off
             pending[leg] = {
                 "time": t,
                 "leg": leg,
                 "margin": float(info["stability_margin"]),
-                "planned": float("nan") if tel is None else float(tel.planned_sm),
+                "planned": float("nan") if gait is None else float(gait.planned_sm),
                 "stepping": stepping,
             }
             off_steps[leg] = 0

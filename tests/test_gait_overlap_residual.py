@@ -104,3 +104,21 @@ def test_gait_init_sets_the_initial_mean_of_the_gait_entries() -> None:
         np.testing.assert_allclose(action[0], [0.1, 0.0, -0.2, 0.6], atol=2e-3)
     finally:
         vec.close()
+
+
+def test_a_residual_is_counted_by_the_inner_experts_phases_like_the_expert() -> None:
+    """A zero residual on 10 mm stairs: the harness sorts its lift-offs and other losses of
+    contact by the inner expert's phases, so both lists equal the expert's own."""
+
+    class Zero:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.zeros(8, dtype=np.float32), state
+
+    stairs = {"kind": "stairs", "seed": 504, "rise": 0.01, "n_steps": 2}
+    residual = run_episode(make_residual_env(terrain=stairs, time_limit=60.0), Zero(), seed=0)
+    expert = run_episode(gym.make("BertCrawl-v0", terrain=stairs, time_limit=60.0), None, seed=0)
+    assert len(expert.liftoffs) >= 15 and expert.unplanned_contact_losses
+    np.testing.assert_array_equal(residual.margins, expert.margins)
+    assert [r["margin"] for r in residual.unplanned_contact_losses] == [
+        r["margin"] for r in expert.unplanned_contact_losses
+    ]
