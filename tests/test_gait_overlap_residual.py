@@ -86,6 +86,7 @@ def test_liftoffs_in_an_overlapped_move_cog_count_as_the_steps_lift_offs() -> No
         (["--gait", "only", "--gait-init", "[0, 0]"], "--gait-init must be a JSON list of 3"),
         (["--gait", "only", "--gait-overlap", "--gait-init", "[0, 0, 0, 2]"], "in [-1, 1]"),
         (["--gait", "only", "--gait-init", "[0, 0, 0]", "--algo", "sac"], "--algo ppo"),
+        (["--gait", "only", "--stop-penalty", "-1"], "--stop-penalty must be a number >= 0"),
     ],
 )
 def test_bad_gait_options_fail_with_one_line(argv, message, tmp_path: Path, capsys) -> None:
@@ -122,3 +123,25 @@ def test_a_residual_is_counted_by_the_inner_experts_phases_like_the_expert() -> 
     assert [r["margin"] for r in residual.unplanned_contact_losses] == [
         r["margin"] for r in expert.unplanned_contact_losses
     ]
+
+
+def test_a_controller_stop_costs_the_stop_penalty() -> None:
+    """GaitStepWrapper: the decision in which the expert stops with an error is terminated and
+    its reward is lowered by ``stop_penalty``; no other decision is."""
+    rewards = {}
+    for penalty in (0.0, 500.0):
+        env = make_residual_env(
+            terrain="flat", time_limit=30.0, gait_residual=True, joint_residual=False,
+            per_gait_step=True, stop_penalty=penalty,
+        )  # fmt: skip
+        env.reset(seed=0)
+        controller = env.get_wrapper_attr("expert_controller")
+        out = [env.step(np.zeros(3, dtype=np.float32))[1:3] for _ in range(3)]
+        controller._error, controller._phase = 1, 8  # what a closed band does (error 1, Stop)
+        controller.telemetry.error = 1
+        out.append(env.step(np.zeros(3, dtype=np.float32))[1:3])
+        rewards[penalty] = out
+    assert [t for _, t in rewards[500.0]] == [False, False, False, True]
+    for (r0, _), (r1, _) in zip(rewards[0.0][:3], rewards[500.0][:3], strict=True):
+        assert r0 == r1
+    assert rewards[500.0][3][0] == pytest.approx(rewards[0.0][3][0] - 500.0)

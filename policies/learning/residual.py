@@ -277,8 +277,8 @@ RATE_TICKS = 100  # GaitStepWrapper's reward: base reward per this many ticks (2
 class GaitStepWrapper(gym.Wrapper):
     """One action per gait step: the gait-only residual env, stepped until the expert has
     finished a step (``telemetry.step_count`` grew), fell, stopped with an error (which ends
-    the episode: ``terminated``) or the episode ended; at most ``max_ticks`` control steps (a
-    standing robot takes no steps).
+    the episode: ``terminated``, and costs ``stop_penalty``) or the episode ended; at most
+    ``max_ticks`` control steps (a standing robot takes no steps).
 
     For training a gait-level residual (a semi-MDP: the controller reads the gait action only
     in Stance, once per step, so per-tick decisions would leave PPO to find which one counted).
@@ -292,11 +292,14 @@ class GaitStepWrapper(gym.Wrapper):
     action of the last Stance tick.
     """
 
-    def __init__(self, env: ResidualCrawlWrapper, max_ticks: int = 500) -> None:
+    def __init__(
+        self, env: ResidualCrawlWrapper, max_ticks: int = 500, stop_penalty: float = 0.0
+    ) -> None:
         super().__init__(env)
         if not (env._gait and not env._joint):
             raise ValueError("GaitStepWrapper needs gait_residual=True and joint_residual=False")
         self._max_ticks = int(check_number("max_ticks", max_ticks, 1))
+        self._stop_penalty = float(check_number("stop_penalty", stop_penalty, 0))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         inner: ResidualCrawlWrapper = self.env  # type: ignore[assignment]
@@ -313,7 +316,9 @@ class GaitStepWrapper(gym.Wrapper):
             if terminated or truncated or stepped or ticks >= self._max_ticks:
                 break
         info["ticks"], info["reward_sum"] = ticks, total
-        rate = RATE_TICKS * (total - margin) / ticks + margin
+        rate = (
+            RATE_TICKS * (total - margin) / ticks + margin - (self._stop_penalty if stopped else 0)
+        )
         return obs, rate, terminated, truncated, info
 
 
@@ -328,6 +333,7 @@ def make_residual_env(
     gait_residual: bool = False,
     gait_overlap: bool = False,
     per_gait_step: bool = False,
+    stop_penalty: float = 0.0,
     **kwargs: Any,
 ) -> gym.Env:
     """Entry point of ``BertCrawlResidual-v0``: BertCrawl-v0 built from the remaining kwargs
@@ -337,7 +343,8 @@ def make_residual_env(
     ``include_phase``, ``expert_params``, ``margin_threshold`` (m), ``margin_weight``,
     ``joint_residual``, ``gait_residual`` and ``gait_overlap``; with ``per_gait_step``
     (gait-only) in a
-    :class:`GaitStepWrapper`, one action per gait step."""
+    :class:`GaitStepWrapper`, one action per gait step (a controller stop costing
+    ``stop_penalty``)."""
     if isinstance(residual_scale, list | tuple):
         residual_scale = [float(s) for s in residual_scale]
     elif not isinstance(residual_scale, int | float) or not math.isfinite(residual_scale):
@@ -357,4 +364,4 @@ def make_residual_env(
         gait_residual=gait_residual,
         gait_overlap=gait_overlap,
     )
-    return GaitStepWrapper(env) if per_gait_step else env
+    return GaitStepWrapper(env, stop_penalty=stop_penalty) if per_gait_step else env

@@ -404,18 +404,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="gait-level residual (pace, margin target, stride): off, with the joint residual, "
         "or only (one action per gait step while training)",
     )
-    parser.add_argument(
-        "--gait-overlap",
-        action="store_true",
-        help="a fourth gait entry: the fraction of the fastest pace's overlapped phases walked "
-        "at any pace (needs --gait)",
-    )
-    parser.add_argument(
-        "--gait-init",
-        default=None,
-        help="JSON list: the gait entries' initial mean (the actor's bias; default zeros, the "
-        "expert), e.g. '[0, 0, 0, 0.5]'",
-    )
+    add = parser.add_argument
+    add("--gait-overlap", action="store_true", help="a 4th gait entry: overlapped phases")
+    add("--stop-penalty", type=float, default=0.0, help="--gait only: cost of a controller stop")
+    add("--gait-init", help="JSON list: the gait entries' initial mean, e.g. '[0, 0, 0, 0.5]'")
 
 
 def _fail(message: str) -> int:
@@ -466,8 +458,10 @@ def run(args: argparse.Namespace) -> int:
     env_id = RESIDUAL_ENV if args.residual else PLAIN_ENV
     if args.gait != "off" and not args.residual:
         return _fail("--gait needs the residual (drop --no-residual)")
-    if not (math.isfinite(args.margin_weight) and args.margin_weight >= 0):
-        return _fail(f"--margin-weight must be a number >= 0, got {args.margin_weight}")
+    for name in ("margin_weight", "stop_penalty"):
+        if not (math.isfinite(getattr(args, name)) and getattr(args, name) >= 0):
+            flag = "--" + name.replace("_", "-")
+            return _fail(f"{flag} must be a number >= 0, got {getattr(args, name)}")
     env_kwargs = env_kwargs_for(args.residual, args.time_limit, args.residual_scale, args.gait)
     if args.gait_overlap:
         if args.gait == "off":
@@ -489,7 +483,8 @@ def run(args: argparse.Namespace) -> int:
         env_kwargs["margin_weight"] = float(args.margin_weight)
     # the gait-only residual trains one decision per gait step (GaitStepWrapper) and is
     # evaluated, like every model, in the tick-rate env its sidecar names
-    train_kwargs = env_kwargs | ({"per_gait_step": True} if args.gait == "only" else {})
+    per_step = {"per_gait_step": True, "stop_penalty": float(args.stop_penalty)}
+    train_kwargs = env_kwargs | (per_step if args.gait == "only" else {})
     config = {
         "algo": args.algo,
         "env_id": env_id,
