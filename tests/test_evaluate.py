@@ -292,3 +292,16 @@ def test_other_losses_of_contact_are_reported_beside_the_lift_offs() -> None:
     assert summary["other_losses"] == 4 and summary["other_sm_min"] == pytest.approx(0.0123)
     row = table_rows({"terrains": [summary]})[0]
     assert "4 (12.3)" in row
+
+
+def test_an_episode_ends_when_the_expert_inside_a_residual_env_stops() -> None:
+    """A residual policy's episode ends at the inner expert's stop, as the expert's does, so
+    that its speed is its distance over the time to the stop, not over the time limit."""
+    from policies.crawl.gait import Phase
+    from policies.evaluation.episodes import stop_condition
+
+    until = stop_condition(object(), goal=0.9)  # a policy without telemetry (an SB3 model)
+    assert until({"distance": 0.2, "expert_phase": int(Phase.STOP)})
+    assert not until({"distance": 0.2, "expert_phase": int(Phase.MOVE_COG)})
+    assert not until({"distance": 0.2})  # a plain env: no expert inside
+    assert until({"distance": 0.95})

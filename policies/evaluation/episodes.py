@@ -35,11 +35,12 @@ def make_env(env_id: str, env_kwargs: dict[str, Any], **extra: Any) -> Any:
 
 
 def stop_condition(policy: Any, goal: float) -> Callable[[dict[str, Any]], bool]:
-    """``until`` for run_episode: the goal is reached, or the expert stopped for good."""
+    """``until`` for run_episode: the goal is reached, or the expert stopped for good (the
+    policy itself, or the expert inside a residual env, ``info["expert_phase"]``)."""
     expert = hasattr(policy, "telemetry")
 
     def until(info: dict[str, Any]) -> bool:
-        if info["distance"] >= goal:
+        if info["distance"] >= goal or info.get("expert_phase") == Phase.STOP:
             return True
         return bool(expert and policy.telemetry and policy.telemetry[0].phase == Phase.STOP)
 
