@@ -4,7 +4,7 @@ figure of learning curves, from the output folders of ``bert-crawl evaluate`` an
     python benchmarks/compare_learners.py \\
         --row "expert=runs/cmp/eval_expert" --row "joint residual=runs/cmp/eval_joint" ... \\
         --curve "joint residual=runs/cmp/joint" --curve "from scratch=runs/cmp/scratch" \\
-        --gait-curve "gait residual=runs/gait" --dagger runs/cmp/dagger \\
+        --gait-curve "gait residual=runs/gait" --dagger "4 x 4=runs/cmp/dagger" \\
         --figure docs/img/crossing-comparison-curves.png
 
 Each ``--row NAME=DIR`` is an evaluation folder (its ``summary.json``, as
@@ -15,27 +15,35 @@ stability margin (thesis Def. 4.3) over every lift-off of every episode (cm), ho
 lift-offs were below 2 cm, and the falls. A second table says per course how each episode
 ended (status, distance of the goal, time). ``--curve NAME=DIR`` draws a PPO run's distance per
 episode against env steps from its ``monitor.csv``; ``--gait-curve`` the same for a gait-level
-run (x axis: decisions, one per gait step); ``--dagger DIR`` the roll-out distance per DAgger
-iteration from ``dagger.json``.
+run (x axis: decisions, one per gait step); ``--dagger NAME=DIR`` the roll-out distance per
+DAgger iteration from ``dagger.json``.
 
 The rows of ``docs/residual-rl.md`` ("Results on the held-out crossing courses") were measured
-at commit 04d5930 from a worktree of it (``git worktree add /work/cmp HEAD``; every command
-run as ``PYTHONPATH=/work/cmp python -m policies.cli ...`` there), one job at a time:
+at commit 04d5930 from a worktree of it (``git worktree add /work/cmp HEAD``, then the fixes
+905f338 and adaeae1 to ``policies/learning`` cherry-picked; every command run as
+``PYTHONPATH=/work/cmp python -m policies.cli ...`` there), one job at a time:
 
     train --algo ppo --residual --suite crossing --time-limit 120 --envs 1 \\
+        --timesteps 2000000 --max-minutes 14 --eval-entries 0 --no-progress --out runs/cmp/joint005
+    train --algo ppo --residual --suite crossing --time-limit 120 --envs 1 \\
         --timesteps 2000000 --max-minutes 14 --eval-entries 0 --residual-scale 0.15 \\
-        --no-progress --out runs/cmp/joint
+        --no-progress --out runs/cmp/joint     # evaluated: checkpoints/step_300000.zip
     train --algo ppo --no-residual --suite crossing --time-limit 120 --envs 1 \\
         --timesteps 2000000 --max-minutes 14 --eval-entries 0 --no-progress --out runs/cmp/scratch
-    collect --suite crossing --episodes 7 --tier expert --workers 1 --out runs/cmp/minari
+    collect --suite crossing --episodes 7 --tier expert --workers 1 --no-progress \\
+        --out runs/cmp/minari
     python benchmarks/compare_learners.py --fit-bc bert/crawl-crossing/expert-v0 \\
         --minari runs/cmp/minari --bc-out runs/cmp/bc/model    # BC, history 3 as DAgger's
     imitate --suite crossing --iterations 4 --episodes 4 --time-limit 120 --history 3 \\
         --out runs/cmp/dagger
+    imitate --suite crossing --iterations 8 --episodes 4 --time-limit 120 --history 3 \\
+        --decay 0.8 --out runs/cmp/dagger8
     evaluate --suite benchmarks/suites/heldout_crossing.json --policy P --out runs/cmp/eval_X \\
         --workers 1
-      # P: expert, runs/cmp/joint/model.zip, policies/pretrained/gait_residual_ppo.zip,
-      #    runs/cmp/scratch/model.zip, runs/cmp/bc/model.zip, runs/cmp/dagger/model.zip
+      # P: expert, policies/pretrained/gait_residual_ppo.zip,
+      #    runs/cmp/scratch/model.zip, runs/cmp/bc/model.zip, runs/cmp/dagger/model.zip,
+      #    runs/cmp/joint005/model.zip, runs/cmp/joint/checkpoints/step_300000.zip,
+      #    runs/cmp/dagger8/model.zip
 """
 
 from __future__ import annotations
@@ -63,18 +71,21 @@ def load_summary(folder: str | Path) -> dict[str, Any]:
 
 def row_stats(summary: dict[str, Any]) -> dict[str, Any]:
     """One table row from a ``summary.json``: ``crossed``/``courses`` (episodes), ``speed``
-    (m/s, mean over the episodes that ran), ``sm_min``/``sm_median`` (m, over every lift-off),
-    ``low`` (lift-offs below :data:`LOW_MARGIN`), ``liftoffs``, ``falls``, ``distance`` (m,
-    mean) and ``courses_detail`` (per episode: terrain, status, distance, goal, sim time)."""
+    (m/s, mean over the episodes that ran; ``speed_crossed`` over those that crossed),
+    ``sm_min``/``sm_median`` (m, over every lift-off), ``low`` (lift-offs below
+    :data:`LOW_MARGIN`), ``liftoffs``, ``falls``, ``distance`` (m, mean) and
+    ``courses_detail`` (per episode: terrain, status, distance, goal, sim time)."""
     episodes = sorted(summary["episodes"], key=lambda e: (e["terrain_index"], e["episode"]))
     ran = [e for e in episodes if e["status"] not in FAILED_STATUSES]
     margins = [float(m) for e in ran for m in e["margins"]]
     speeds = [e["speed"] for e in ran if e["speed"] is not None]
+    crossed_speeds = [e["speed"] for e in ran if e["success"] and e["speed"] is not None]
     distances = [e["distance"] for e in ran if e["distance"] is not None]
     return {
         "crossed": sum(bool(e["success"]) for e in episodes),
         "courses": len(episodes),
         "speed": float(np.mean(speeds)) if speeds else None,
+        "speed_crossed": float(np.mean(crossed_speeds)) if crossed_speeds else None,
         "distance": float(np.mean(distances)) if distances else None,
         "sm_min": min(margins) if margins else None,
         "sm_median": float(np.median(margins)) if margins else None,
@@ -106,16 +117,17 @@ def markdown_table(rows: dict[str, dict[str, Any]], reference: str | None = None
     names = list(rows)
     ref = rows[reference or names[0]]["speed"] if names else None
     lines = [
-        "| policy | crossed | mean speed (mm/s) | min SM (cm) | median SM (cm) "
-        "| lift-offs < 2 cm | falls |",
-        "|---|---|---|---|---|---|---|",
+        "| policy | crossed | mean speed (mm/s) | speed on the courses crossed (mm/s) "
+        "| min SM (cm) | median SM (cm) | lift-offs < 2 cm | falls |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for name, r in rows.items():
         speed = _num(r["speed"], 1e3, 2)
         if ref and r["speed"] is not None and name != (reference or names[0]):
             speed += f" ({r['speed'] / ref:.2f}×)"
         lines.append(
-            f"| {name} | {r['crossed']}/{r['courses']} | {speed} | {_num(r['sm_min'], 100, 2)} "
+            f"| {name} | {r['crossed']}/{r['courses']} | {speed} "
+            f"| {_num(r['speed_crossed'], 1e3, 2)} | {_num(r['sm_min'], 100, 2)} "
             f"| {_num(r['sm_median'], 100, 2)} | {r['low']} / {r['liftoffs']} | {r['falls']} |"
         )
     return "\n".join(lines)
@@ -173,17 +185,18 @@ def plot_comparison(
     path: str | Path,
     curves: dict[str, str | Path],
     gait_curves: dict[str, str | Path] | None = None,
-    dagger: str | Path | None = None,
+    dagger: dict[str, str | Path] | None = None,
     rows: dict[str, dict[str, Any]] | None = None,
     window: int = 5,
 ) -> Path:
     """The figure: PPO distance per episode against env steps (``curves``), the gait-level
     run against decisions (``gait_curves``), DAgger's roll-out distance per iteration
-    (``dagger`` folder), and per row the held-out courses crossed and the speed (``rows``)."""
+    (``dagger``: name -> output folder), and per row the held-out courses crossed and the
+    speed (``rows``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    panels = [bool(curves), bool(gait_curves), dagger is not None, bool(rows)]
+    panels = [bool(curves), bool(gait_curves), bool(dagger), bool(rows)]
     n = sum(panels)
     if n == 0:
         raise ValueError("nothing to plot")
@@ -199,6 +212,7 @@ def plot_comparison(
             (line,) = ax.plot(m["steps"], m["distance"], "o", ms=3, alpha=0.35)
             sm = _smooth(m["distance"], window)
             ax.plot(m["steps"][len(m["steps"]) - len(sm) :], sm, color=line.get_color(), label=name)
+        ax.xaxis.set_major_formatter(lambda v, _: f"{v / 1e3:.0f}k")
         ax.set(
             xlabel="env steps (50 Hz ticks)",
             ylabel="distance per 120 s episode (m)",
@@ -220,26 +234,32 @@ def plot_comparison(
         )
         ax.legend()
         ax.grid(alpha=0.3)
-    if dagger is not None:
+    if dagger:
         ax = next(axes)
-        stats = json.loads((Path(dagger) / "dagger.json").read_text())
-        it = [s["iteration"] for s in stats]
-        ax.plot(it, [s["distance"] for s in stats], "o-", label="mixture roll-outs")
-        for s in stats:
-            ax.annotate(
-                f"β {s['beta']:.2f}\nlearner {s['learner_share']:.0%}",
-                (s["iteration"], s["distance"]),
-                textcoords="offset points",
-                xytext=(0, 8),
-                ha="center",
-                fontsize=7,
-            )
+        longest: list[int] = []
+        for name, folder in dagger.items():
+            stats = json.loads((Path(folder) / "dagger.json").read_text())
+            it = [s["iteration"] for s in stats]
+            longest = max(longest, it, key=len)
+            ax.plot(it, [s["distance"] for s in stats], "o-", label=name)
+            for s in stats:
+                ax.annotate(
+                    f"β {s['beta']:.2f}\n{s['falls']} falls"
+                    if s["falls"]
+                    else f"β {s['beta']:.2f}",
+                    (s["iteration"], s["distance"]),
+                    textcoords="offset points",
+                    xytext=(0, 6),
+                    ha="center",
+                    fontsize=6,
+                )
         ax.set(
             xlabel="DAgger iteration (0: BC on expert roll-outs)",
-            ylabel="mean roll-out distance (m, 120 s)",
+            ylabel="mean mixture roll-out distance (m, 120 s)",
             title="DAgger on the crossing suite",
-            xticks=it,
+            xticks=longest,
         )
+        ax.legend(fontsize=8)
         lo, hi = ax.get_ylim()
         ax.set_ylim(lo, hi + 0.25 * (hi - lo))
         ax.grid(alpha=0.3)
@@ -248,19 +268,25 @@ def plot_comparison(
         names = list(rows)
         x = np.arange(len(names))
         crossed = [r["crossed"] for r in rows.values()]
+        total = max(r["courses"] for r in rows.values())
         ax.bar(x - 0.2, crossed, 0.4, label="courses crossed", color="tab:green")
+        for xi, c in zip(x, crossed, strict=True):
+            ax.annotate(f"{c}/{total}", (xi - 0.2, c), ha="center", va="bottom", fontsize=8)
         ax.set_ylabel("held-out courses crossed")
-        ax.set_ylim(0, max(r["courses"] for r in rows.values()) + 0.5)
+        ax.set_ylim(0, 1.35 * total)
         ax2 = ax.twinx()
         speed = [1e3 * r["speed"] if r["speed"] is not None else 0.0 for r in rows.values()]
-        ax2.bar(x + 0.2, speed, 0.4, label="mean speed", color="tab:blue")
+        ax2.bar(x + 0.2, speed, 0.4, label="mean speed (mm/s)", color="tab:blue", alpha=0.8)
         ax2.set_ylabel("mean speed (mm/s)")
+        lo = min(0.0, *speed)
+        ax2.set_ylim(1.35 * lo, 1.35 * max(1e-3, *speed))
+        ax.set_ylim(1.35 * total * lo / (1.35 * max(1e-3, *speed)) if lo < 0 else 0, 1.35 * total)
         ax2.axhline(0, color="k", lw=0.5)
         ax.set_xticks(x, names, rotation=20, ha="right", fontsize=8)
-        ax.set_title("held-out crossing courses (420 s)")
+        ax.set_title("held-out crossing courses (420 s each)")
         h1, l1 = ax.get_legend_handles_labels()
         h2, l2 = ax2.get_legend_handles_labels()
-        ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper right")
+        ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper center", ncol=2)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=100)
@@ -330,7 +356,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--row", action="append", help="NAME=evaluation folder (summary.json)")
     p.add_argument("--curve", action="append", help="NAME=PPO run folder (monitor.csv)")
     p.add_argument("--gait-curve", action="append", help="NAME=gait-level run folder")
-    p.add_argument("--dagger", help="DAgger output folder (dagger.json)")
+    p.add_argument("--dagger", action="append", help="NAME=DAgger output folder (dagger.json)")
     p.add_argument("--figure", help="PNG to draw")
     p.add_argument("--json", help="write the rows as JSON here")
     p.add_argument("--fit-bc", metavar="DATASET_ID", help="fit BC (history 3) on this dataset")
@@ -354,7 +380,7 @@ def main(argv: list[str] | None = None) -> int:
             args.figure,
             _pairs(args.curve, "--curve"),
             _pairs(args.gait_curve, "--gait-curve"),
-            args.dagger,
+            _pairs(args.dagger, "--dagger"),
             rows,
         )
         print(f"\nfigure: {path}")

@@ -141,9 +141,13 @@ def test_row_stats_and_tables(cl, folders):
     table = cl.markdown_table({"expert": e, "learner": lr})
     lines = table.splitlines()
     speed_e = 1e3 * e["speed"]
-    assert lines[2] == (f"| expert | 1/2 | {speed_e:.2f} | 1.90 | 2.80 | 1 / 5 | 0 |")
+    crossed_e = 1e3 * (g_step + 0.001) / 100.0
+    assert e["speed_crossed"] == pytest.approx(crossed_e / 1e3)
+    assert lines[2] == (
+        f"| expert | 1/2 | {speed_e:.2f} | {crossed_e:.2f} | 1.90 | 2.80 | 1 / 5 | 0 |"
+    )
     assert lines[3].startswith("| learner | 0/2 | -1.50 (")
-    assert lines[3].endswith("| -0.50 | 0.25 | 2 / 2 | 1 |")
+    assert lines[3].endswith("| - | -0.50 | 0.25 | 2 / 2 | 1 |")
 
     courses = cl.course_table({"expert": e, "learner": lr}).splitlines()
     assert courses[0] == "| policy | step_11mm | slope_6deg |"
@@ -166,7 +170,13 @@ def test_main_prints_and_draws(cl, folders, tmp_path, capsys):
     (dag / "dagger.json").write_text(
         json.dumps(
             [
-                {"iteration": i, "beta": 0.5**i, "distance": 0.3 - 0.1 * i, "learner_share": 0.1}
+                {
+                    "iteration": i,
+                    "beta": 0.5**i,
+                    "distance": 0.3 - 0.1 * i,
+                    "falls": i % 2,
+                    "learner_share": 0.1,
+                }
                 for i in range(3)
             ]
         )
@@ -185,7 +195,7 @@ def test_main_prints_and_draws(cl, folders, tmp_path, capsys):
                 "--gait-curve",
                 f"gait={run}",
                 "--dagger",
-                str(dag),
+                f"4 x 4={dag}",
                 "--figure",
                 str(fig),
                 "--json",
