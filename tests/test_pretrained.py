@@ -1,4 +1,4 @@
-"""The shipped pretrained gait-level residual (``policies/pretrained``): it loads through the
+"""The shipped pretrained gait-level residuals (``policies/pretrained``): each loads through the
 sidecar like any trained model, acts on the gait only, and crosses the CI-size courses through
 ``bert-crawl evaluate --policy``."""
 
@@ -9,30 +9,38 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 from policies import cli, saved
 
-SHIPPED = Path(__file__).resolve().parents[1] / "policies" / "pretrained" / "gait_residual_ppo.zip"
+PRETRAINED = Path(__file__).resolve().parents[1] / "policies" / "pretrained"
+# the shipped models and the gait requests their actions make
+MODELS = {
+    "gait_residual_ppo": {"speed", "sm_threshold", "step_length"},
+    "gait_overlap_ppo": {"speed", "sm_threshold", "step_length", "overlap"},
+}
 
 
-def test_shipped_model_loads_and_acts_on_the_gait_only() -> None:
-    model, meta = saved.load_model(SHIPPED)
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_shipped_model_loads_and_acts_on_the_gait_only(name: str) -> None:
+    model, meta = saved.load_model(PRETRAINED / f"{name}.zip")
     assert meta["env_id"] == "BertCrawlResidual-v0"
     assert meta["env_kwargs"]["gait_residual"] and not meta["env_kwargs"]["joint_residual"]
     env = gym.make(meta["env_id"], terrain="flat", **meta["env_kwargs"])
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
-    assert action.shape == (3,) and np.all(np.abs(action) <= 1.0 + 1e-6)
+    assert action.shape == (len(MODELS[name]),) and np.all(np.abs(action) <= 1.0 + 1e-6)
     factors = env.get_wrapper_attr("gait_factors")(action)
-    assert set(factors) == {"speed", "sm_threshold", "step_length"}
+    assert set(factors) == MODELS[name]
     env.close()
 
 
-def test_shipped_model_crosses_the_smoke_courses(tmp_path: Path) -> None:
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_shipped_model_crosses_the_smoke_courses(name: str, tmp_path: Path) -> None:
     out = tmp_path / "eval"
+    policy = str(PRETRAINED / f"{name}.zip")
     code = cli.main(
-        ["evaluate", "--suite", "smoke", "--policy", str(SHIPPED), "--out", str(out)]
-        + ["--workers", "1"]
+        ["evaluate", "--suite", "smoke", "--policy", policy, "--out", str(out)] + ["--workers", "1"]
     )
     assert code == 0
     episodes = json.loads((out / "summary.json").read_text())["episodes"]
