@@ -57,7 +57,9 @@ from typing import Any
 
 import numpy as np
 
-FAILED_STATUSES = ("diverged", "crashed", "error")  # policies.evaluation.schema: not means
+from policies.evaluation.schema import FAILED_STATUSES  # left out of the means
+from policies.learning.train import read_monitor
+
 LOW_MARGIN = 0.02  # m: a lift-off below this counts as a low-margin lift-off
 
 
@@ -159,26 +161,19 @@ def course_table(rows: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def read_monitor(run_dir: str | Path) -> dict[str, np.ndarray]:
-    """Episodes of a run's ``monitor.csv``: ``steps`` (cumulative, at each episode's end),
-    ``reward``, ``distance`` (m)."""
-    import csv
-
-    with open(Path(run_dir) / "monitor.csv") as f:
-        f.readline()  # SB3's JSON comment line
-        data = list(csv.DictReader(f))
-    length = np.array([float(r["l"]) for r in data])
-    return {
-        "steps": np.cumsum(length),
-        "reward": np.array([float(r["r"]) for r in data]),
-        "distance": np.array([float(r["distance"]) for r in data]),
-    }
-
-
 def _smooth(x: np.ndarray, window: int) -> np.ndarray:
     if len(x) < window:
         return x
     return np.convolve(x, np.ones(window) / window, mode="valid")
+
+
+def _distance_curves(ax: Any, runs: dict[str, str | Path], window: int) -> None:
+    """Each run's distance per episode (points) and its moving mean over ``window`` episodes."""
+    for name, run in runs.items():
+        m = read_monitor(run)
+        (line,) = ax.plot(m["steps"], m["distance"], "o", ms=3, alpha=0.35)
+        sm = _smooth(m["distance"], window)
+        ax.plot(m["steps"][len(m["steps"]) - len(sm) :], sm, color=line.get_color(), label=name)
 
 
 def plot_comparison(
@@ -207,11 +202,7 @@ def plot_comparison(
     axes = iter(fig.add_subplot(nrows, cols, i + 1) for i in range(n))
     if curves:
         ax = next(axes)
-        for name, run in curves.items():
-            m = read_monitor(run)
-            (line,) = ax.plot(m["steps"], m["distance"], "o", ms=3, alpha=0.35)
-            sm = _smooth(m["distance"], window)
-            ax.plot(m["steps"][len(m["steps"]) - len(sm) :], sm, color=line.get_color(), label=name)
+        _distance_curves(ax, curves, window)
         ax.xaxis.set_major_formatter(lambda v, _: f"{v / 1e3:.0f}k")
         ax.set(
             xlabel="env steps (50 Hz ticks)",
@@ -222,11 +213,7 @@ def plot_comparison(
         ax.grid(alpha=0.3)
     if gait_curves:
         ax = next(axes)
-        for name, run in gait_curves.items():
-            m = read_monitor(run)
-            (line,) = ax.plot(m["steps"], m["distance"], "o", ms=3, alpha=0.35)
-            sm = _smooth(m["distance"], window)
-            ax.plot(m["steps"][len(m["steps"]) - len(sm) :], sm, color=line.get_color(), label=name)
+        _distance_curves(ax, gait_curves, window)
         ax.set(
             xlabel="decisions (one per gait step)",
             ylabel="distance per 120 s episode (m)",

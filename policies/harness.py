@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -33,9 +33,15 @@ def _inner_expert(env: gym.Env) -> Any:
         return None
 
 
-# the expert's phases in which its selected leg leaving the ground is its step (run_episode);
-# also Move CoG once the overlapped unload ramp runs (``telemetry.unloading``)
-_STEPPING = (Phase.UNLOAD, Phase.STEP)
+def _steps_with(gait: tuple[int, int, bool, float] | None, leg: int) -> bool:
+    """Whether ``leg`` leaving the ground is the step of the expert doing ``gait`` = (phase,
+    selected leg, overlapped unload ramp running, planned SM): its selected leg in Unload or
+    Step, or in Move CoG once the overlapped unload ramp runs. No expert (None): any leg."""
+    if gait is None:
+        return True
+    phase, selected, unloading, _ = gait
+    in_step = phase in (Phase.UNLOAD, Phase.STEP) or (phase == Phase.MOVE_COG and unloading)
+    return in_step and selected == leg
 
 
 @dataclass
@@ -98,7 +104,7 @@ def run_episode(
     policy = CrawlPolicy() if policy is None else policy
     expert = isinstance(policy, CrawlPolicy)
     obs, info = env.reset(seed=seed)
-    inside = not expert and _inner_expert(env) is not None  # a residual env
+    inner = None if expert else _inner_expert(env)  # the expert inside a residual env
     rows: dict[str, list] = {
         k: [] for k in ("time", "phase", "task", "pose", "task_des", "pos", "q", "theta", "forces")
     }
@@ -119,8 +125,11 @@ def run_episode(
         action, state = policy.predict(obs, state=state, episode_start=first, deterministic=True)
         first = np.array([False])
         tel = policy.telemetry[0] if expert else None
-        # what the (inner) expert is doing while this action runs, for the lift-off count
-        gait = replace(_inner_expert(env).telemetry) if inside else tel
+        # what the (inner) expert does while this action runs, for the lift-off count
+        source = tel if expert else (None if inner is None else inner.telemetry)
+        gait = None
+        if source is not None:
+            gait = (source.phase, source.selected_leg, source.unloading, source.planned_sm)
         obs, reward, terminated, truncated, info = env.step(action)
         total_reward += float(reward)
         t += sim.dt
@@ -136,16 +145,13 @@ def run_episode(
         contact = np.asarray(info["contact"], dtype=bool)
         left = in_contact & ~contact
         leg = int(np.flatnonzero(left)[0]) if left.sum() == 1 else -1
-        stepping = gait is None or (
-            (gait.phase in _STEPPING or (gait.phase == Phase.MOVE_COG and gait.unloading))
-            and gait.selected_leg == leg
-        )
+        stepping = _steps_with(gait, leg)
         if leg >= 0 and contact.sum() == 3:  # a candidate lift-off
             pending[leg] = {
                 "time": t,
                 "leg": leg,
                 "margin": float(info["stability_margin"]),
-                "planned": float("nan") if gait is None else float(gait.planned_sm),
+                "planned": float("nan") if gait is None else float(gait[3]),
                 "stepping": stepping,
             }
             off_steps[leg] = 0

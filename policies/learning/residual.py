@@ -22,10 +22,11 @@ policy modulates the gait generator rather than its joints): the expert's pace i
 :meth:`policies.crawl.gait.CrawlController.request_gait`. The controller takes them in Stance,
 i.e. once per step (about every 2.4 s at the fastest pace): the latest value then counts.
 ``joint_residual=False`` leaves only the gait entries. ``gait_overlap=True`` adds a fourth,
-``g3``: its positive part is the ``overlap`` request, the fraction of the fastest pace's
-overlapped phases (Unload begun during Move CoG, Move CoG begun during Load; thesis Fig. 4.13
-reordered, :mod:`policies.crawl.overlap`) walked at any pace, e.g. on uneven ground, where the
-expert's pace has none. ``g = 0`` is the expert, bit for bit.
+``g3``: its positive part is the ``overlap`` request, which puts the overlapped phases (Unload
+begun during Move CoG, Move CoG begun during Load; thesis Fig. 4.13 reordered,
+:mod:`policies.crawl.overlap`) on their measured plateau at any pace
+(:data:`policies.crawl.pace.OVERLAP_PLATEAU`), e.g. on uneven ground, where the expert's pace
+has none. ``g = 0`` is the expert, bit for bit.
 
 The terrain per episode comes from :class:`bert_gym.wrappers.SuiteTerrainWrapper`.
 """
@@ -342,9 +343,8 @@ def make_residual_env(
     :class:`ResidualCrawlWrapper` with ``residual_scale`` (rad), ``include_expert_action``,
     ``include_phase``, ``expert_params``, ``margin_threshold`` (m), ``margin_weight``,
     ``joint_residual``, ``gait_residual`` and ``gait_overlap``; with ``per_gait_step``
-    (gait-only) in a
-    :class:`GaitStepWrapper`, one action per gait step (a controller stop costing
-    ``stop_penalty``)."""
+    (gait-only) in a :class:`GaitStepWrapper`, one action per gait step (a controller stop
+    costing ``stop_penalty``)."""
     if isinstance(residual_scale, list | tuple):
         residual_scale = [float(s) for s in residual_scale]
     elif not isinstance(residual_scale, int | float) or not math.isfinite(residual_scale):
