@@ -52,7 +52,11 @@ import numpy as np
 import terrains
 from bert_gym import model as bert_model
 from bert_gym.env import DEFAULT_CONTROL_FREQUENCY
-from policies.learning.residual import DEFAULT_MARGIN_WEIGHT, DEFAULT_RESIDUAL_SCALE
+from policies.learning.residual import (
+    DEFAULT_MARGIN_WEIGHT,
+    DEFAULT_RESIDUAL_SCALE,
+    GAIT_RESIDUAL_EXPONENTS,
+)
 from policies.saved import ALGOS, save_model
 from policies.usage import EXIT_USAGE
 
@@ -469,7 +473,7 @@ def run(args: argparse.Namespace) -> int:
         env_kwargs["gait_overlap"] = True
     gait_init = None
     if args.gait_init is not None:
-        n_gait = 3 + int(args.gait_overlap)
+        n_gait = len(GAIT_RESIDUAL_EXPONENTS) + int(args.gait_overlap)
         try:
             gait_init = [float(v) for v in json.loads(args.gait_init)]
         except (ValueError, TypeError):
