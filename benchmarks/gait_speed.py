@@ -41,7 +41,7 @@ import numpy as np
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from policies.crawl.fsm import Phase
 from policies.crawl.policy import CrawlPolicy
-from policies.harness import run_episode
+from policies.harness import run_episode, touching
 
 T0: float = 20.0  # s, start of the steady window
 T1: float = 60.0  # s, end of the steady window (and of the walk)
@@ -93,7 +93,7 @@ def measure(
 
 class _SwingMargins(gym.Wrapper):
     """Records the true margin (``info["stability_margin"]``, m) of every step, NaN unless
-    exactly three feet are down."""
+    exactly three legs touch the ground (:func:`policies.harness.touching`)."""
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
@@ -102,7 +102,7 @@ class _SwingMargins(gym.Wrapper):
     def step(self, action: Any) -> tuple[Any, ...]:
         out = self.env.step(action)
         info = out[-1]
-        three = int(np.sum(info["contact"])) == 3
+        three = int(np.sum(touching(info))) == 3
         self.margins.append(float(info["stability_margin"]) if three else float("nan"))
         return out
 

@@ -109,10 +109,12 @@ class BertCrawlEnv(MujocoEnv):
 
     **Info** (same keys at reset and every step, arrays in leg order, every value finite):
     ``trunk_position`` (m, world), ``trunk_rpy`` (rad), ``contact`` (4 bools, the simulator's
-    contacts), ``support_feet`` (how many, 0-4), ``contact_forces`` (4 normal forces, N),
-    ``stability_margin`` (m, thesis Def. 4.3 from the true CoG and the feet in contact: > 0
-    inside their polygon, else minus the distance to their hull; with no foot down, minus the
-    horizontal distance to the nearest foot), ``terrain_height`` (m, under the trunk),
+    contacts of the feet), ``shank_contact`` (4 bools: the leg's thigh or shank touches the
+    terrain, e.g. a shank on a block's edge that holds its foot up), ``support_feet`` (how
+    many, 0-4), ``contact_forces`` (4 normal forces, N), ``stability_margin`` (m, thesis Def.
+    4.3 from the true CoG and the feet in contact: > 0 inside their polygon, else minus the
+    distance to their hull; with no foot down, minus the horizontal distance to the nearest
+    foot), ``terrain_height`` (m, under the trunk),
     ``height_above_terrain`` (m), ``distance`` (m along +x since reset), ``reward_<term>``,
     ``physics_warning`` (bool), ``terrain`` (the spec used). At a divergence the readings are
     the last valid step's (as the observation) and the reward terms 0.
@@ -357,11 +359,8 @@ class BertCrawlEnv(MujocoEnv):
 
     def _get_reset_info(self) -> dict[str, Any]:
         position = self.data.qpos[self._root_qpos : self._root_qpos + 3].tolist()
-        _, rpy, in_contact, forces, _, n_support, margin = self._readings.read(
-            self.model, self.data, self._command
-        )
-        ground = self._terrain_under_trunk()
-        return self._info(position, rpy, in_contact, forces, n_support, margin, ground, False)
+        readings = self._readings.read(self.model, self.data, self._command)
+        return self._info(position, readings, self._terrain_under_trunk(), False)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._warning_counts is None:
@@ -398,9 +397,8 @@ class BertCrawlEnv(MujocoEnv):
             return self._last_obs.copy(), 0.0, True, False, info
         self._forwarded = self._qpos.tobytes(), self._qvel.tobytes()
 
-        obs, rpy, in_contact, forces, trunk, n_support, margin = self._readings.read(
-            self.model, self.data, self._command
-        )
+        readings = self._readings.read(self.model, self.data, self._command)
+        obs, rpy, _, _, trunk, *_ = readings
         position = x, y, z = qpos[self._root_qpos : self._root_qpos + 3]
         roll, pitch, _ = rpy
         ground = self._heightmap.height_at(x, y)  # finite: the state is
@@ -420,9 +418,7 @@ class BertCrawlEnv(MujocoEnv):
         self._prev_action = a
         self._last_obs = obs
         truncated = (not terminated) and self.data.time >= self._time_limit - 1e-9
-        info = self._info(
-            position, rpy, in_contact, forces, n_support, margin, ground, physics_warning, terms
-        )
+        info = self._info(position, readings, ground, physics_warning, terms)
         if self.render_mode == "human":
             self.render()
         return obs.copy(), float(sum(terms)), bool(terminated), bool(truncated), info
@@ -499,24 +495,23 @@ class BertCrawlEnv(MujocoEnv):
     def _info(
         self,
         position: list[float],
-        rpy: tuple[float, float, float],
-        in_contact: np.ndarray,
-        forces: np.ndarray,
-        n_support: int,
-        margin: float,
+        readings: tuple,
         ground: float,
         physics_warning: bool,
         terms: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0),
     ) -> dict[str, Any]:
-        """The info of a valid state (Info in the class docstring); ``terms`` the reward terms
-        in the order of :data:`DEFAULT_REWARD_WEIGHTS` (zeros at reset). Kept as the last valid
-        readings (``_last_info``), which a divergence reports again."""
+        """The info of a valid state (Info in the class docstring) from ``readings``
+        (:meth:`bert_gym.readings.Readings.read`); ``terms`` the reward terms in the order of
+        :data:`DEFAULT_REWARD_WEIGHTS` (zeros at reset). Kept as the last valid readings
+        (``_last_info``), which a divergence reports again."""
         x, _, z = position
+        _, rpy, in_contact, forces, _, n_support, margin, shank = readings
         forward, healthy, orientation, action_rate = terms
         self._last_info = info = {
             "trunk_position": np.array(position),
             "trunk_rpy": np.array(rpy),
             "contact": in_contact,
+            "shank_contact": shank,
             "contact_forces": forces,
             "stability_margin": margin,
             "support_feet": n_support,

@@ -32,7 +32,9 @@ class Contacts(NamedTuple):
     ``in_contact`` (4 bools), ``forces`` (4 total normal forces, N), ``points`` (4 mean contact
     points ``[x, y, z]``, m, world, Python floats; zeros for a foot without contact), ``trunk``
     (bool),
-    ``support`` (``[x, y]`` of the feet in contact, m, Python floats, leg order).
+    ``support`` (``[x, y]`` of the feet in contact, m, Python floats, leg order),
+    ``shank`` (4 bools: the leg's thigh or shank, not its foot, touches the terrain, e.g. a
+    shank resting on a block's edge).
     """
 
     in_contact: np.ndarray
@@ -40,6 +42,7 @@ class Contacts(NamedTuple):
     points: list[list[float]]
     trunk: bool
     support: list[list[float]]
+    shank: np.ndarray
 
 
 class Readings:
@@ -85,6 +88,10 @@ class Readings:
         geom_to_foot = -np.ones(model.ngeom, dtype=int)
         geom_to_foot[self._foot_geoms] = np.arange(robot.N_LEGS)
         self._geom_to_foot: list[int] = geom_to_foot.tolist()
+        geom_to_segment = -np.ones(model.ngeom, dtype=int)  # thigh and shank geoms: their leg
+        for i, leg in enumerate(legs):
+            geom_to_segment[[model.geom(f"{part}_{leg}").id for part in ("thigh", "shank")]] = i
+        self._geom_to_segment: list[int] = geom_to_segment.tolist()
         self._opt = model.opt  # a live view
         self._data: mujoco.MjData | None = None  # the data the views below look into
 
@@ -133,23 +140,25 @@ class Readings:
         """Per foot: in contact, total normal force (N), mean contact point (m, world); and
         whether any contact involves the trunk. The normal force is ``mj_contactForce``'s first
         component: under the elliptic cone the contact's first ``efc_force`` row itself."""
-        forces, xs, ys, zs, counts, trunk = self._contact_sums(model, data)
+        forces, xs, ys, zs, counts, trunk, shank = self._contact_sums(model, data)
         points = [
             [x / c, y / c, z / c] if c else [0.0, 0.0, 0.0]
             for x, y, z, c in zip(xs, ys, zs, counts, strict=True)
         ]
         support = [p[:2] for p, c in zip(points, counts, strict=True) if c]
         in_contact = np.array(counts, dtype=bool)
-        return Contacts(in_contact, np.array(forces), points, trunk, support)
+        return Contacts(in_contact, np.array(forces), points, trunk, support, np.array(shank))
 
     def _contact_sums(
         self, model: mujoco.MjModel, data: mujoco.MjData
-    ) -> tuple[list[float], list[float], list[float], list[float], list[int], bool]:
+    ) -> tuple[list[float], list[float], list[float], list[float], list[int], bool, list[bool]]:
         """Per foot the sums of the normal forces and of the contact points' x, y, z, and the
-        number of contacts; whether the trunk touches anything. Python floats, in contact order."""
+        number of contacts; whether the trunk touches anything; per leg whether its thigh or
+        shank touches anything (the terrain: legs and trunk do not collide with each other).
+        Python floats, in contact order."""
         n = robot.N_LEGS
         forces, xs, ys, zs, counts = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0] * n
-        trunk = False
+        trunk, shank = False, [False] * n
         if data.ncon:
             con = data.contact
             geoms, pos = con.geom.tolist(), con.pos.tolist()
@@ -158,36 +167,43 @@ class Readings:
                 normals = [efc_force[i] if i >= 0 else 0.0 for i in con.efc_address.tolist()]
             else:  # pyramidal: MuJoCo decodes the pyramid's edges
                 normals = self._pyramidal_normals(model, data, len(geoms))
-            foot, trunk_geom = self._geom_to_foot, self._trunk_geom
+            foot, trunk_geom, segment = self._geom_to_foot, self._trunk_geom, self._geom_to_segment
             for (g0, g1), (px, py, pz), normal in zip(geoms, pos, normals, strict=True):
                 if g0 == trunk_geom or g1 == trunk_geom:
                     trunk = True
                 leg0, leg1 = foot[g0], foot[g1]
                 leg = leg0 if leg0 > leg1 else leg1  # -1: no foot
-                if leg >= 0:
+                if leg < 0:
+                    leg0, leg1 = segment[g0], segment[g1]
+                    if leg0 >= 0 or leg1 >= 0:
+                        shank[leg0 if leg0 > leg1 else leg1] = True
+                else:
                     forces[leg] += normal
                     xs[leg] += px
                     ys[leg] += py
                     zs[leg] += pz
                     counts[leg] += 1
-        return forces, xs, ys, zs, counts, trunk
+        return forces, xs, ys, zs, counts, trunk, shank
 
     # --- everything a step reports ----------------------------------------------------------
     def read(
         self, model: mujoco.MjModel, data: mujoco.MjData, command: float
-    ) -> tuple[np.ndarray, tuple[float, float, float], np.ndarray, np.ndarray, bool, int, float]:
+    ) -> tuple[
+        np.ndarray, tuple[float, float, float], np.ndarray, np.ndarray, bool, int, float, np.ndarray
+    ]:
         """One step's readings in one pass: the observation (:meth:`observation`), the trunk's
         roll, pitch and yaw (:meth:`trunk_rpy`), per foot in contact and normal force
-        (:meth:`contacts`), whether the trunk touches anything, how many feet are in contact
-        and the stability margin (:meth:`stability_margin`), the same values as those methods.
+        (:meth:`contacts`), whether the trunk touches anything, how many feet are in contact,
+        the stability margin (:meth:`stability_margin`) and per leg whether its thigh or shank
+        touches the terrain (:attr:`Contacts.shank`), the same values as those methods.
         """
         obs = self.observation(data, command)
         rpy = self.trunk_rpy(data)
-        forces, xs, ys, _, counts, trunk = self._contact_sums(model, data)
+        forces, xs, ys, _, counts, trunk, shank = self._contact_sums(model, data)
         support = [[x / c, y / c] for x, y, c in zip(xs, ys, counts, strict=True) if c]
         margin = self.stability_margin(data, support)
         in_contact = np.array(counts, dtype=bool)
-        return obs, rpy, in_contact, np.array(forces), trunk, len(support), margin
+        return obs, rpy, in_contact, np.array(forces), trunk, len(support), margin, np.array(shank)
 
     @staticmethod
     def _pyramidal_normals(model: mujoco.MjModel, data: mujoco.MjData, n: int) -> list[float]:

@@ -44,6 +44,11 @@ def _steps_with(gait: tuple[int, int, bool, float] | None, leg: int) -> bool:
     return in_step and selected == leg
 
 
+def touching(info: dict[str, Any]) -> np.ndarray:
+    """Per leg: its foot, thigh or shank touches the terrain (4 bools)."""
+    return np.asarray(info["contact"], dtype=bool) | np.asarray(info["shank_contact"], dtype=bool)
+
+
 @dataclass
 class Trajectory:
     """Recorded episode. Arrays have one row per control step; units m, rad, N, s."""
@@ -69,6 +74,8 @@ class Trajectory:
     reward: float = 0.0
     # expert only: feet that left the ground outside their own step (records as liftoffs)
     unplanned_contact_losses: list[dict[str, Any]] = field(default_factory=list)
+    # a thigh or shank began to touch the terrain: time, leg, whether its foot was down then
+    shank_contacts: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def margins(self) -> np.ndarray:
@@ -90,9 +97,13 @@ def run_episode(
     """Run ``policy`` (default: the expert :class:`CrawlPolicy`) for one episode of ``env``.
 
     ``until(info)`` may end the episode early (e.g. a goal distance reached). A lift-off is a
-    control step in which a foot that touched the ground has left it while the three others
+    control step in which a leg that touched the ground has left it while the three others
     stay down, and which stays up for ``LIFTOFF_DEBOUNCE`` s (an unloaded foot chatters on the
-    ground); it is read from ``info`` alone so that any policy is measured alike, except that
+    ground). A leg touches the ground with its foot (``info["contact"]``) or its thigh or
+    shank (``info["shank_contact"]``): a foot held up by its shank on a block's edge has not
+    lifted off (its load is on the shank), and each time a thigh or shank begins to touch the
+    terrain is recorded in ``shank_contacts``. All is read from ``info`` alone so that any
+    policy is measured alike, except that
     for the expert only the leg it is stepping with counts, in Unload or Step, or in Move CoG
     once its overlapped unload ramp runs (``GaitParams.unload_overlap``); other losses of
     contact (a foot slipping off an edge, a foot that leaves before it is unloaded) are
@@ -110,7 +121,9 @@ def run_episode(
     }
     liftoffs: list[dict[str, Any]] = []
     state = None
-    in_contact = np.asarray(info["contact"], dtype=bool)
+    in_contact = touching(info)
+    shank = np.asarray(info["shank_contact"], dtype=bool)
+    shank_contacts: list[dict[str, Any]] = []
     off_steps = np.full(len(in_contact), -1)  # control steps since a foot left, -1 if down
     pending: dict[int, dict[str, Any]] = {}
     unplanned: list[dict[str, Any]] = []
@@ -142,7 +155,11 @@ def run_episode(
         rows["q"].append(obs[observation.STRUCTURE["joint_angles"]].copy())
         rows["theta"].append(obs[observation.STRUCTURE["motor_angles"]].copy())
         rows["forces"].append(info["contact_forces"].copy())
-        contact = np.asarray(info["contact"], dtype=bool)
+        contact = touching(info)
+        for leg in np.flatnonzero(info["shank_contact"] & ~shank):
+            down = bool(info["contact"][leg])
+            shank_contacts.append({"time": t, "leg": int(leg), "foot_down": down})
+        shank = np.asarray(info["shank_contact"], dtype=bool)
         left = in_contact & ~contact
         leg = int(np.flatnonzero(left)[0]) if left.sum() == 1 else -1
         stepping = _steps_with(gait, leg)
@@ -190,4 +207,5 @@ def run_episode(
         sim_time=t,
         reward=total_reward,
         unplanned_contact_losses=unplanned,
+        shank_contacts=shank_contacts,
     )

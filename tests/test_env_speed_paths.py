@@ -351,7 +351,7 @@ def test_the_fused_readings_equal_the_single_readings() -> None:
     r, m, d = u._readings, u.model, u.data
     for _ in range(30):
         env.step(u._prev_action + 0.01)
-        obs, rpy, in_contact, forces, trunk, n_support, margin = r.read(m, d, u._command)
+        obs, rpy, in_contact, forces, trunk, n_support, margin, shank = r.read(m, d, u._command)
         contacts = r.contacts(m, d)
         np.testing.assert_array_equal(obs, r.observation(d, u._command))
         assert rpy == r.trunk_rpy(d)
@@ -359,6 +359,7 @@ def test_the_fused_readings_equal_the_single_readings() -> None:
         np.testing.assert_array_equal(forces, contacts.forces)
         assert trunk == contacts.trunk and n_support == len(contacts.support)
         assert margin == r.stability_margin(d, contacts.support)
+        np.testing.assert_array_equal(shank, contacts.shank)
     env.close()
 
 

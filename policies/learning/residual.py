@@ -45,6 +45,7 @@ from bert_gym.env import BertCrawlEnv
 from bert_gym.wrappers import make_suite_env
 from policies.crawl.gait import CrawlController, Phase
 from policies.crawl.policy import CrawlPolicy
+from policies.harness import touching
 from terrains.params import check_number
 
 DEFAULT_RESIDUAL_SCALE = 0.05  # rad: a full residual (|r| = 1) moves a servo set-point by ~2.9°
@@ -77,10 +78,12 @@ class ResidualCrawlWrapper(gym.Wrapper):
     above what the pace allows here) and ``reward_margin``.
 
     **Reward**: the base env's terms (forward progress, alive, attitude, action rate) plus a
-    stability-margin term: at a lift-off (a step in which one foot leaves the ground while the
-    three others stay down) whose true margin ``SM`` (``info["stability_margin"]``, Def. 4.3)
-    is below ``margin_threshold`` (m), ``-margin_weight * 100 * (margin_threshold - SM)``, i.e.
-    ``margin_weight`` per cm short. Termination and truncation are the base env's.
+    stability-margin term: at a lift-off (a step in which one leg leaves the ground while the
+    three others stay down; a leg touches it with its foot or its shank,
+    :func:`policies.harness.touching`) whose true margin ``SM``
+    (``info["stability_margin"]``, Def. 4.3) is below ``margin_threshold`` (m),
+    ``-margin_weight * 100 * (margin_threshold - SM)``, i.e. ``margin_weight`` per cm short.
+    Termination and truncation are the base env's.
 
     Arguments: ``residual_scale`` (rad, > 0, a number or 8 numbers), ``include_expert_action``,
     ``include_phase`` (bools), ``expert_params`` (dict of :class:`policies.crawl.gait.GaitParams`
@@ -211,7 +214,7 @@ class ResidualCrawlWrapper(gym.Wrapper):
 
     def _margin_term(self, info: dict[str, Any]) -> float:
         """The stability-margin reward of this step (<= 0), see the class docstring."""
-        contact = np.asarray(info["contact"], dtype=bool)
+        contact = touching(info)
         liftoff = contact.sum() == 3 and (self._contact & ~contact).sum() == 1
         self._contact = contact
         short = self._margin_threshold - float(info["stability_margin"])
@@ -225,7 +228,7 @@ class ResidualCrawlWrapper(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         self._state = None  # the expert's controller starts over: Init on this observation
         self._consult_expert(obs, start=True)
-        self._contact = np.asarray(info["contact"], dtype=bool)
+        self._contact = touching(info)
         expert = self._expert_action.astype(np.float64)
         applied = np.clip(expert, self._low, self._high)
         info = self._info(info, applied, expert)
