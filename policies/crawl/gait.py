@@ -513,6 +513,7 @@ class CrawlController:
                 landing_at(scale, depth),
                 p.reach_fraction,
                 p.joint_margin,
+                p.height_fraction,
             )
             if plan is not None:
                 if k > 1:

@@ -280,7 +280,13 @@ def pace_values(chosen: Pace, pinned: frozenset[str] = frozenset()) -> dict[str,
 
 # What a request scales: the pace (the speed it is planned for, the command or on uneven ground
 # ``rough_max_speed``), the margin Move CoG aims for and the stride.
-GAIT_REQUEST_FIELDS: Final[tuple[str, ...]] = ("speed", "sm_threshold", "step_length", "overlap")
+GAIT_REQUEST_FIELDS: Final[tuple[str, ...]] = (
+    "speed",
+    "sm_threshold",
+    "step_length",
+    "overlap",
+    "height",
+)
 # ``overlap`` is not a factor but a fraction o in [0, 1]: o > 0 puts the overlaps of GaitParams
 # (policies.crawl.overlap) on the plateau measured on flat ground (docs/gait-speed.md: unload
 # 0.75-0.9 with load 0.5 hold SM >= 2.98 cm, unload 0.25-0.65 lose margin), at least what the
@@ -289,22 +295,30 @@ OVERLAP_PLATEAU: Final[dict[str, tuple[float, float]]] = {
     "unload_overlap": (0.75, 0.9),
     "load_overlap": (0.5, 0.5),
 }
+# ``height`` is a fraction h in [-1, 1] as well: where in Alg. 3's band Move CoG puts the body
+# (GaitParams.height_fraction = HEIGHT_REQUEST_RANGE h; 0, the band's middle, is the thesis).
+HEIGHT_REQUEST_RANGE: Final[float] = 0.8  # GaitParams.height_fraction's bound
 _REQUEST_MAX: Final[dict[str, float]] = {"sm_threshold": 0.09, "step_length": 0.1}  # GaitParams
+
+
+# (low, high) of the requests that are fractions (neutral 0); the others are factors in (0, 4]
+_FRACTIONS: Final[dict[str, tuple[float, float]]] = {"overlap": (0.0, 1.0), "height": (-1.0, 1.0)}
 
 
 def check_request(factors: dict[str, Any]) -> dict[str, float]:
     """``factors`` validated (each of :data:`GAIT_REQUEST_FIELDS` in (0, 4], ``overlap`` in
-    [0, 1]); the neutral ones (1, ``overlap`` 0) dropped, so that a neutral request leaves the
-    gait exactly as it is."""
+    [0, 1], ``height`` in [-1, 1]); the neutral ones (1; ``overlap`` and ``height`` 0) dropped,
+    so that a neutral request leaves the gait exactly as it is."""
     unknown = set(factors) - set(GAIT_REQUEST_FIELDS)
     if unknown:
         raise ValueError(f"request_gait takes {GAIT_REQUEST_FIELDS}, got unknown {sorted(unknown)}")
     out = {}
     for name, value in factors.items():
-        fraction = name == "overlap"
+        fraction = name in _FRACTIONS
+        lo, hi = _FRACTIONS.get(name, (0.0, 4.0))
         number = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if not (number and (0.0 <= value <= 1.0 if fraction else 0.0 < value <= 4.0)):
-            bounds = "[0, 1]" if fraction else "(0, 4]"
+        if not (number and (lo <= value <= hi if fraction else lo < value <= hi)):
+            bounds = f"[{lo:g}, {hi:g}]" if fraction else "(0, 4]"
             raise ValueError(f"request_gait {name} must be in {bounds}, got {value!r}")
         if value != (0.0 if fraction else 1.0):
             out[name] = float(value)
@@ -317,8 +331,11 @@ def requested_values(values: dict[str, float], base: Any, request: dict[str, flo
     the foot pattern of each is planned once (``planner.feasible_landing_offsets`` is cached)
     and capped at GaitParams' bounds; ``sm_min`` follows a lower threshold down. An ``overlap``
     ``o`` > 0 raises each overlap to at least ``low + o (high - low)`` of
-    :data:`OVERLAP_PLATEAU`."""
+    :data:`OVERLAP_PLATEAU`. A ``height`` ``h`` sets ``height_fraction`` to
+    ``HEIGHT_REQUEST_RANGE h`` (not a pace field: the pace neither pins nor resets it)."""
     out = dict(values)
+    if "height" in request:
+        out["height_fraction"] = HEIGHT_REQUEST_RANGE * request["height"]
     if "overlap" in request:
         o = request["overlap"]
         for name, (low, high) in OVERLAP_PLATEAU.items():

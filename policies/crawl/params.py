@@ -39,6 +39,9 @@ class GaitParams:
     step_length: float = 0.05  # m, how far a swing foot moves forward (S, Fig. 4.22)
     step_height: float = 0.025  # m, swing foot clearance above its lift-off height
     body_height: float = 0.14  # m, z_b after Init, above the mean sole height
+    # Where in Alg. 3's band (§4.4.4) Move CoG puts the body, in [-0.8, 0.8]: 0 the middle
+    # (the thesis), +1 would be z_max, -1 z_min; height = middle + fraction (z_max - z_min) / 2
+    height_fraction: float = 0.0
     init_time: float = 1.0  # s, Init transition to the nominal pose
     stance_time: float = 0.2  # s, settling in Stance before the next leg
     cog_speed: float = 0.1  # m/s, Move CoG speed (Fig. 3.1 uses 2 cm/s)
@@ -82,6 +85,7 @@ class GaitParams:
             "step_length": (0.0, 0.1),
             "step_height": (0.0, 0.06),
             "body_height": (0.05, 0.16),
+            "height_fraction": (-0.8, 0.8),
             "contact_threshold": (0.0, 20.0),
             "edge_threshold": (0.0, 20.0),
             "search_reserve": (0.0, 0.04),

@@ -281,11 +281,15 @@ def plan_move(
     landing: Callable[[float, float], np.ndarray],
     reach_fraction: float = REACH_FRACTION,
     joint_margin: float = JOINT_MARGIN,
+    height_fraction: float = 0.0,
 ) -> MovePlan | None:
     """Move CoG target for lifting ``leg`` with margin ``threshold`` (eq. 4.4, Alg. 3) with the
     trunk at ``attitude`` (roll, pitch; rad); ``landing(x, pitch)`` is where the swing will land
     (foot centre (3,) in F) with the body at ``x``: Alg. 3's band must hold the foot there too.
-    None when the band is closed (z_max == z_min, error code 1 unless a re-plan exists)."""
+    The body height is ``height_fraction`` of the half band above the band's middle (§4.4.4
+    puts it at the middle of Alg. 3's band, ``height_fraction`` 0, exactly as the thesis; 1
+    would be ``z_max``, -1 ``z_min``). None when the band is closed (z_max == z_min, error
+    code 1 unless a re-plan exists) or the height is outside the band after the x shift."""
     roll, pitch = attitude
 
     def band(x: float) -> HeightLimits:
@@ -304,6 +308,8 @@ def plan_move(
     if not limits.feasible:
         return None
     z = limits.middle
+    if height_fraction != 0.0:  # 0: the middle exactly, as the thesis (bit for bit)
+        z += height_fraction * 0.5 * (limits.z_max - limits.z_min)
     x, margin = shift_for_margin(feet, leg, x, z, threshold, psi, pitch=pitch, roll=roll)
     limits = band(x)  # the secant moved x a little: the height must still be inside the band
     if not limits.z_min <= z <= limits.z_max:

@@ -26,7 +26,11 @@ i.e. once per step (about every 2.4 s at the fastest pace): the latest value the
 begun during Move CoG, Move CoG begun during Load; thesis Fig. 4.13 reordered,
 :mod:`policies.crawl.overlap`) on their measured plateau at any pace
 (:data:`policies.crawl.pace.OVERLAP_PLATEAU`), e.g. on uneven ground, where the expert's pace
-has none. ``g = 0`` is the expert, bit for bit.
+has none. ``gait_height=True`` adds one more after it (``g3``, or ``g4`` with the overlap entry):
+the ``height`` request, where in Alg. 3's band Move CoG puts the body (§4.4.4;
+``GaitParams.height_fraction = 0.8 g``, 0 the middle of the band as the thesis, +-1 would be
+its ends). The entries, in order: speed, margin, stride, [overlap], [height]. ``g = 0`` is the
+expert, bit for bit.
 
 The terrain per episode comes from :class:`bert_gym.wrappers.SuiteTerrainWrapper`.
 """
@@ -61,7 +65,9 @@ class ResidualCrawlWrapper(gym.Wrapper):
 
     **Action**: ``Box(-1, 1, (8,), float32)``, normalised residual ``r`` (values outside are
     clipped to [-1, 1]); the base env receives ``clip(expert + residual_scale * r, low, high)``
-    (rad).
+    (rad). With ``gait_residual`` the gait entries follow (alone without ``joint_residual``):
+    ``speed``, ``sm_threshold``, ``step_length``, then ``overlap`` (``gait_overlap``) and
+    ``height`` (``gait_height``), in that order (module docstring, :meth:`gait_factors`).
 
     **Observation**: the base observation (38 floats), then optionally ``expert_action`` (8,
     rad, the expert's command for this state, clipped to the action bounds) and
@@ -88,7 +94,9 @@ class ResidualCrawlWrapper(gym.Wrapper):
     Arguments: ``residual_scale`` (rad, > 0, a number or 8 numbers), ``include_expert_action``,
     ``include_phase`` (bools), ``expert_params`` (dict of :class:`policies.crawl.gait.GaitParams`
     overrides), ``actuation`` (the base env's, so the expert compensates the right servo model),
-    ``margin_threshold`` (m, in [0, 0.1]) and ``margin_weight`` (>= 0).
+    ``margin_threshold`` (m, in [0, 0.1]), ``margin_weight`` (>= 0), ``joint_residual``,
+    ``gait_residual`` (bools), ``gait_overlap`` and ``gait_height`` (bools, each needs
+    ``gait_residual``).
     """
 
     def __init__(
@@ -104,6 +112,7 @@ class ResidualCrawlWrapper(gym.Wrapper):
         joint_residual: bool = True,
         gait_residual: bool = False,
         gait_overlap: bool = False,
+        gait_height: bool = False,
     ) -> None:
         super().__init__(env)
         self._margin_threshold = float(check_number("margin_threshold", margin_threshold, 0, 0.1))
@@ -124,15 +133,18 @@ class ResidualCrawlWrapper(gym.Wrapper):
             ("joint_residual", joint_residual),
             ("gait_residual", gait_residual),
             ("gait_overlap", gait_overlap),
+            ("gait_height", gait_height),
         ):
             if not isinstance(flag, bool):
                 raise ValueError(f"{name} must be a bool, got {flag!r}")
         if not (joint_residual or gait_residual):
             raise ValueError("joint_residual and gait_residual cannot both be False")
-        if gait_overlap and not gait_residual:
-            raise ValueError("gait_overlap needs gait_residual=True")
+        for name, flag in (("gait_overlap", gait_overlap), ("gait_height", gait_height)):
+            if flag and not gait_residual:
+                raise ValueError(f"{name} needs gait_residual=True")
         self._joint, self._gait = joint_residual, gait_residual
-        self._gait_names = (*GAIT_RESIDUAL_EXPONENTS, *(("overlap",) if gait_overlap else ()))
+        extra = (("overlap", gait_overlap), ("height", gait_height))
+        self._gait_names = (*GAIT_RESIDUAL_EXPONENTS, *(name for name, on in extra if on))
         if expert_params is not None and not isinstance(expert_params, dict):
             raise ValueError(f"expert_params must be a dict, got {expert_params!r}")
         self._scale = np.broadcast_to(scale, (n,)).copy()
@@ -250,16 +262,20 @@ class ResidualCrawlWrapper(gym.Wrapper):
 
     def gait_factors(self, residual: np.ndarray) -> dict[str, float]:
         """The :meth:`policies.crawl.gait.CrawlController.request_gait` factors of
-        ``residual``'s gait entries (empty without ``gait_residual``)."""
+        ``residual``'s gait entries (empty without ``gait_residual``), each read by its name:
+        ``2^(e g)`` for those of :data:`GAIT_RESIDUAL_EXPONENTS`, ``overlap`` ``max(g, 0)`` (a
+        fraction, 0 for g <= 0), ``height`` ``g`` (a fraction in [-1, 1])."""
         if not self._gait:
             return {}
         g = np.clip(np.asarray(residual, dtype=np.float64)[-len(self._gait_names) :], -1, 1)
-        factors = {
-            name: float(2.0 ** (GAIT_RESIDUAL_EXPONENTS[name] * value))
-            for name, value in zip(GAIT_RESIDUAL_EXPONENTS, g, strict=False)
-        }
-        if "overlap" in self._gait_names:
-            factors["overlap"] = float(max(g[-1], 0.0))  # a fraction, 0 for g3 <= 0
+        factors = {}
+        for name, value in zip(self._gait_names, g, strict=True):
+            if name == "overlap":
+                factors[name] = float(max(value, 0.0))
+            elif name == "height":
+                factors[name] = float(value)
+            else:
+                factors[name] = float(2.0 ** (GAIT_RESIDUAL_EXPONENTS[name] * value))
         return factors
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -336,6 +352,7 @@ def make_residual_env(
     joint_residual: bool = True,
     gait_residual: bool = False,
     gait_overlap: bool = False,
+    gait_height: bool = False,
     per_gait_step: bool = False,
     stop_penalty: float = 0.0,
     **kwargs: Any,
@@ -345,9 +362,9 @@ def make_residual_env(
     ``resample_terrain_seed`` and ``max_difficulty`` of :func:`make_suite_env`), wrapped in a
     :class:`ResidualCrawlWrapper` with ``residual_scale`` (rad), ``include_expert_action``,
     ``include_phase``, ``expert_params``, ``margin_threshold`` (m), ``margin_weight``,
-    ``joint_residual``, ``gait_residual`` and ``gait_overlap``; with ``per_gait_step``
-    (gait-only) in a :class:`GaitStepWrapper`, one action per gait step (a controller stop
-    costing ``stop_penalty``)."""
+    ``joint_residual``, ``gait_residual``, ``gait_overlap`` and ``gait_height``; with
+    ``per_gait_step`` (gait-only) in a :class:`GaitStepWrapper`, one action per gait step (a
+    controller stop costing ``stop_penalty``)."""
     if isinstance(residual_scale, list | tuple):
         residual_scale = [float(s) for s in residual_scale]
     elif not isinstance(residual_scale, int | float) or not math.isfinite(residual_scale):
@@ -366,5 +383,6 @@ def make_residual_env(
         joint_residual=joint_residual,
         gait_residual=gait_residual,
         gait_overlap=gait_overlap,
+        gait_height=gait_height,
     )
     return GaitStepWrapper(env, stop_penalty=stop_penalty) if per_gait_step else env

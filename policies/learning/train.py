@@ -355,6 +355,7 @@ def markdown_table(summaries: dict[str, dict[str, float]]) -> str:
 # --- command line -----------------------------------------------------------------------------
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``bert-crawl train``."""
+    add = parser.add_argument
     parser.add_argument("--algo", choices=ALGOS, default="ppo", help="SB3 algorithm")
     parser.add_argument(
         "--residual",
@@ -374,9 +375,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_RESIDUAL_SCALE,
         help=f"rad per unit residual (default {DEFAULT_RESIDUAL_SCALE:g})",
     )
-    parser.add_argument(
-        "--time-limit", type=float, default=30.0, help="episode length, s (default 30)"
-    )
+    add("--time-limit", type=float, default=30.0, help="episode length, s (default 30)")
     parser.add_argument(
         "--checkpoint-every", type=int, default=50_000, help="env steps between checkpoints"
     )
@@ -408,8 +407,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="gait-level residual (pace, margin target, stride): off, with the joint residual, "
         "or only (one action per gait step while training)",
     )
-    add = parser.add_argument
     add("--gait-overlap", action="store_true", help="a 4th gait entry: overlapped phases")
+    add("--gait-height", action="store_true", help="a gait entry after those: body height")
     add("--stop-penalty", type=float, default=0.0, help="--gait only: cost of a controller stop")
     add("--gait-init", help="JSON list: the gait entries' initial mean, e.g. '[0, 0, 0, 0.5]'")
 
@@ -467,13 +466,13 @@ def run(args: argparse.Namespace) -> int:
             flag = "--" + name.replace("_", "-")
             return _fail(f"{flag} must be a number >= 0, got {getattr(args, name)}")
     env_kwargs = env_kwargs_for(args.residual, args.time_limit, args.residual_scale, args.gait)
-    if args.gait_overlap:
-        if args.gait == "off":
-            return _fail("--gait-overlap needs --gait with or only")
-        env_kwargs["gait_overlap"] = True
+    extra = [name for name in ("gait_overlap", "gait_height") if getattr(args, name)]
+    if extra and args.gait == "off":  # one more gait entry each, in this order (residual.py)
+        return _fail(f"--{extra[0].replace('_', '-')} needs --gait with or only")
+    env_kwargs.update(dict.fromkeys(extra, True))
     gait_init = None
     if args.gait_init is not None:
-        n_gait = len(GAIT_RESIDUAL_EXPONENTS) + int(args.gait_overlap)
+        n_gait = len(GAIT_RESIDUAL_EXPONENTS) + len(extra)
         try:
             gait_init = [float(v) for v in json.loads(args.gait_init)]
         except (ValueError, TypeError):
