@@ -65,6 +65,25 @@ def test_fourth_entry_zero_is_the_expert_and_positive_overlaps_the_phases() -> N
         make_residual_env(terrain="flat", gait_overlap=True)
 
 
+def test_a_request_back_to_neutral_gives_the_pace_its_values_back() -> None:
+    """``g3 > 0`` for a while, then ``g3 <= 0`` (a neutral request): from the next Stance on the
+    controller walks with its pace's overlaps again (0 on flat ground, where the pace stays the
+    same), not with the last request's."""
+    env = make_residual_env(
+        terrain="flat", time_limit=60.0, gait_residual=True, joint_residual=False, gait_overlap=True
+    )
+    env.reset(seed=3)
+    controller = env.get_wrapper_attr("expert_controller")
+    for _ in range(600):
+        env.step(np.array([0, 0, 0, 0.6], dtype=np.float32))
+    assert controller.params.unload_overlap == 0.84
+    for _ in range(600):
+        env.step(np.array([0, 0, 0, -0.5], dtype=np.float32))
+    assert controller.params.unload_overlap == 0.0 and controller.params.load_overlap == 0.0
+    expected = pace.pace_values(controller._pace, controller.pinned)  # the pace's, no request
+    assert {k: getattr(controller.params, k) for k in expected} == expected
+
+
 def test_liftoffs_in_an_overlapped_move_cog_count_as_the_steps_lift_offs() -> None:
     """With Unload begun during Move CoG the stepping foot leaves the ground before Move CoG
     ends: the harness records those lift-offs (with their true margin) as the step's, not as

@@ -138,9 +138,9 @@ class CrawlController:
         else:
             walking = command > 0.0
             t.planned_speed, t.pace_clamped = float("nan"), False
-        values = pacing.requested_values(values, base, self._request)
-        if any(getattr(self.params, name) != value for name, value in values.items()):
-            self._use_params(replace(base, **values))
+        target = replace(base, **pacing.requested_values(values, base, self._request))
+        if target != self.params:  # also when a request went back to neutral: its values go
+            self._use_params(target)
         return walking
 
     def request_gait(self, **factors: float) -> None:
