@@ -10,6 +10,11 @@ reset ``info`` are therefore computed on the chosen terrain. ``BertCrawlSuite-v0
 :class:`ObservationHistory` gives a memoryless learner the last few observations, newest first,
 so that the first 38 entries stay BertCrawl-v0's observation (what the harness and the expert
 read) and the rest show where the motors are heading.
+
+:class:`MotorDeltaAction` makes the action a change of the motor angles the observation reports
+(``theta_des = theta + scale * a``), so that a learner predicts what the expert changes rather
+than copying the motor angles it sees (the copycat problem of cloning from observation
+histories: the command differs from the measured motor angles by 9 mrad at the median).
 """
 
 from __future__ import annotations
@@ -21,7 +26,11 @@ import gymnasium as gym
 import numpy as np
 
 import terrains
+from bert_gym import observation
 from bert_gym.env import BertCrawlEnv
+from terrains.params import check_number
+
+_MOTORS = observation.STRUCTURE["motor_angles"]
 
 
 def _difficulty(entry: dict[str, Any]) -> float:
@@ -130,15 +139,50 @@ class ObservationHistory(gym.ObservationWrapper):
         return self._frames.reshape(-1).copy()
 
 
+class MotorDeltaAction(gym.Wrapper):
+    """Action ``a`` in ``[-1, 1]^8`` (clipped): the env receives ``clip(theta + scale * a, low,
+    high)`` (rad), ``theta`` the motor angles of the last observation (``scale`` rad per unit,
+    > 0). ``a = 0`` holds the motors where they are. :meth:`delta` is the action that commands
+    a given ``theta_des`` from an observation (for labelling, e.g. DAgger's expert)."""
+
+    def __init__(self, env: gym.Env, scale: float) -> None:
+        super().__init__(env)
+        self.scale = float(check_number("motor_delta", scale, 1e-3, 1.0))
+        self._low = env.action_space.low.astype(np.float64)
+        self._high = env.action_space.high.astype(np.float64)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, env.action_space.shape, np.float32)
+        self._theta = np.zeros(env.action_space.shape)
+
+    def delta(self, obs: np.ndarray, theta_des: np.ndarray) -> np.ndarray:
+        """The action (float32, clipped to [-1, 1]) that commands ``theta_des`` (rad) from ``obs``
+        (its first entries the BertCrawl-v0 observation)."""
+        a = (np.asarray(theta_des, np.float64) - np.asarray(obs, np.float64)[_MOTORS]) / self.scale
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._theta = np.asarray(obs[_MOTORS], np.float64)
+        return obs, info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
+        target = np.clip(self._theta + self.scale * a, self._low, self._high)
+        obs, reward, terminated, truncated, info = self.env.step(target)
+        self._theta = np.asarray(obs[_MOTORS], np.float64)
+        return obs, reward, terminated, truncated, info
+
+
 def make_suite_env(
     terrain_suite: str | None = None,
     resample_terrain_seed: bool = True,
     max_difficulty: float = 1.0,
     history: int = 1,
+    motor_delta: float | None = None,
     **base_kwargs: Any,
 ) -> gym.Env:
     """``BertCrawlEnv(**base_kwargs)``, with a :class:`SuiteTerrainWrapper` if ``terrain_suite``
-    names a suite (then ``terrain`` and ``fixed_terrain`` must not be given), and an
+    names a suite (then ``terrain`` and ``fixed_terrain`` must not be given), a
+    :class:`MotorDeltaAction` of ``motor_delta`` rad per unit if given, and an
     :class:`ObservationHistory` of ``history`` observations if ``history`` > 1."""
     if terrain_suite is None:
         env: gym.Env = BertCrawlEnv(**base_kwargs)
@@ -150,4 +194,6 @@ def make_suite_env(
         entries = terrains.suite(terrain_suite)
         env = BertCrawlEnv(terrain=entries[0], fixed_terrain=True, **base_kwargs)
         env = SuiteTerrainWrapper(env, entries, resample_terrain_seed, max_difficulty)
+    if motor_delta is not None:
+        env = MotorDeltaAction(env, motor_delta)
     return env if type(history) is int and history == 1 else ObservationHistory(env, history)

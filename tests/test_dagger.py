@@ -122,3 +122,55 @@ def test_imitate_runs_torch_on_one_thread(tmp_path: Path) -> None:
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(1)
+
+
+def test_motor_delta_actions_command_the_expert_walk_and_zero_holds_the_motors() -> None:
+    """Through :class:`bert_gym.wrappers.MotorDeltaAction` the expert's labels (``delta`` of its
+    commands) walk it as in the plain env (trunk within 0.1 mm after 8 s), ``a = 0`` commands
+    the motor angles just read, and a bad scale names ``motor_delta``."""
+    from bert_gym.wrappers import MotorDeltaAction
+
+    env = make_suite_env(terrain="flat", time_limit=8.0, history=2, motor_delta=0.25)
+    _, labels, stats = dagger.rollout(
+        env, CrawlPolicy(), None, 1.0, np.random.default_rng(0), seed=3
+    )
+    assert np.abs(labels).max() < 1.0  # no label clipped at this scale
+    plain = make_suite_env(terrain="flat", time_limit=8.0)
+    traj = run_episode(plain, CrawlPolicy(), seed=3)
+    assert stats["distance"] == pytest.approx(traj.distance, abs=1e-4)
+    assert traj.distance > 0.01  # it walked
+    inner = make_suite_env(terrain="flat", time_limit=1.0, motor_delta=0.25)
+    o, _ = inner.reset(seed=0)
+    sent = []
+    base_step = inner.env.step
+    inner.env.step = lambda a: (sent.append(np.array(a)), base_step(a))[1]
+    inner.step(np.zeros(8))
+    np.testing.assert_allclose(sent[0], o[:8], atol=1e-6)  # float32 observation
+    inner.step(np.full(8, 2.0))  # clipped to 1: theta + scale
+    assert np.all(sent[1] >= o[:8] - 0.05)
+    with pytest.raises(ValueError, match="motor_delta"):
+        MotorDeltaAction(plain, 0.0)
+    for e in (env, plain, inner):
+        e.close()
+
+
+def test_dagger_with_motor_delta_saves_a_sidecar_that_rebuilds_its_env(tmp_path: Path) -> None:
+    model, stats = dagger.train_dagger(
+        suite="smoke",
+        iterations=2,
+        episodes=1,
+        time_limit=TIME_LIMIT,
+        history=2,
+        motor_delta=0.25,
+        epochs=2,
+    )
+    assert np.isfinite(stats[1].new_state_rms)
+    path = bc.save_bc(model, tmp_path / "delta")
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["env_kwargs"]["motor_delta"] == 0.25 and meta["env_kwargs"]["history"] == 2
+    policy = saved.load_policy(saved.resolve_policy(str(path)))
+    env = make_suite_env(terrain="flat", **meta["env_kwargs"])
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs, deterministic=True)
+    assert action.shape == (8,) and env.action_space.contains(np.clip(action, -1, 1))
+    env.close()

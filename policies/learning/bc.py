@@ -59,12 +59,14 @@ def fit_bc(
     seed: int = 0,
     time_limit: float = 120.0,
     history: int = 1,
+    motor_delta: float | None = None,
     **overrides: Any,
 ):
     """Fit a PPO actor to ``(obs, actions)`` by MSE; returns the SB3 model (untrained critic).
-    ``overrides`` update ``BC_DEFAULTS``; ``time_limit`` (s) and ``history`` (observations the
-    policy sees, :class:`bert_gym.wrappers.ObservationHistory`) describe its env, which the
-    sidecar records (:func:`policy_env`)."""
+    ``overrides`` update ``BC_DEFAULTS``; ``time_limit`` (s), ``history`` (observations the
+    policy sees, :class:`bert_gym.wrappers.ObservationHistory`) and ``motor_delta`` (rad per
+    unit: ``actions`` are then :class:`bert_gym.wrappers.MotorDeltaAction` changes of the motor
+    angles) describe its env, which the sidecar records (:func:`policy_env`)."""
     import torch
     from stable_baselines3 import PPO
 
@@ -78,7 +80,7 @@ def fit_bc(
         raise ValueError(
             f"need as many observations as actions (> 0), got {len(obs)}, {len(actions)}"
         )
-    env = make_suite_env(**policy_env(time_limit, history)[1])
+    env = make_suite_env(**policy_env(time_limit, history, motor_delta)[1])
     model = PPO(
         "MlpPolicy",
         env,
@@ -114,16 +116,21 @@ def fit_bc(
         losses.append(total / len(x))
     policy.set_training_mode(False)
     model.bc_losses = losses  # per-epoch mean squared error, rad^2
-    model.bc_env = policy_env(time_limit, history)
+    model.bc_env = policy_env(time_limit, history, motor_delta)
     return model
 
 
-def policy_env(time_limit: float, history: int = 1) -> tuple[str, dict[str, Any]]:
+def policy_env(
+    time_limit: float, history: int = 1, motor_delta: float | None = None
+) -> tuple[str, dict[str, Any]]:
     """Env id and kwargs of a cloned policy: ``BertCrawl-v0``, or ``BertCrawlSuite-v0`` with an
-    observation history when ``history`` > 1."""
-    if history == 1:
+    observation history when ``history`` > 1 and motor-delta actions when ``motor_delta``."""
+    if history == 1 and motor_delta is None:
         return "BertCrawl-v0", {"time_limit": float(time_limit)}
-    return "BertCrawlSuite-v0", {"time_limit": float(time_limit), "history": int(history)}
+    kwargs: dict[str, Any] = {"time_limit": float(time_limit), "history": int(history)}
+    if motor_delta is not None:
+        kwargs["motor_delta"] = float(motor_delta)
+    return "BertCrawlSuite-v0", kwargs
 
 
 def train_bc(dataset_id: str, seed: int = 0, **overrides: Any):

@@ -75,21 +75,27 @@ def rollout(
     seed: int,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
     """One episode of the mixture policy; returns the visited observations (learner's view),
-    the expert's labels for them (rad) and ``{"distance", "fell", "learner_share", "rms"}``."""
+    the expert's labels for them (rad; with motor-delta actions, ``env``'s
+    :class:`bert_gym.wrappers.MotorDeltaAction`, the actions that command them) and
+    ``{"distance", "fell", "learner_share", "rms"}`` (``rms`` in rad)."""
     obs, _ = env.reset(seed=seed)
     expert.reset()
+    delta = _delta_of(env)
+    unit = 1.0 if delta is None else delta.__self__.scale  # rad per action unit
     observations, labels, errors = [], [], []
     executed_learner = 0
     terminated = truncated = False
     info: dict[str, Any] = {"distance": 0.0}
     while not (terminated or truncated):
         label, _ = expert.predict(obs[: observation.SIZE])
+        if delta is not None:
+            label = delta(obs, label)
         observations.append(obs)
         labels.append(label)
         action = label
         if learner is not None:
             guess, _ = learner.predict(obs, deterministic=True)
-            errors.append(float(np.mean((guess - label) ** 2)))
+            errors.append(float(np.mean(((guess - label) * unit) ** 2)))
             if rng.random() >= beta:
                 action, executed_learner = guess, executed_learner + 1
         obs, _, terminated, truncated, info = env.step(action)
@@ -102,6 +108,14 @@ def rollout(
     return np.asarray(observations, np.float32), np.asarray(labels, np.float32), stats
 
 
+def _delta_of(env: Any) -> Any:
+    """``env``'s :meth:`bert_gym.wrappers.MotorDeltaAction.delta`, or None without one."""
+    try:
+        return env.get_wrapper_attr("delta")
+    except AttributeError:
+        return None
+
+
 def train_dagger(
     suite: str = DEFAULT_SUITE,
     iterations: int = DEFAULT_ITERATIONS,
@@ -112,10 +126,13 @@ def train_dagger(
     decay: float = DEFAULT_DECAY,
     seed: int = 0,
     progress: bool = False,
+    motor_delta: float | None = None,
     **bc_overrides: Any,
 ) -> tuple[Any, list[IterationStats]]:
     """Run DAgger; returns the final learner (an SB3 PPO model, saved with
     :func:`policies.learning.bc.save_bc`) and one :class:`IterationStats` per iteration.
+    ``motor_delta`` (rad per unit): the learner's action changes the motor angles it sees
+    (:class:`bert_gym.wrappers.MotorDeltaAction`) instead of setting them.
 
     ``bc_overrides`` go to :func:`policies.learning.bc.fit_bc` (e.g. ``epochs``)."""
     from tqdm import tqdm
@@ -129,7 +146,9 @@ def train_dagger(
     for name, value in (("beta0", beta0), ("decay", decay)):
         if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= 1:
             raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
-    env = make_suite_env(terrain_suite=suite, time_limit=time_limit, history=history)
+    env = make_suite_env(
+        terrain_suite=suite, time_limit=time_limit, history=history, motor_delta=motor_delta
+    )
     rng = np.random.default_rng(seed)
     expert = CrawlPolicy()
     data_obs: list[np.ndarray] = []
@@ -149,7 +168,13 @@ def train_dagger(
                 bar.update(1)
             x, y = np.concatenate(data_obs), np.concatenate(data_act)
             learner = bc.fit_bc(
-                x, y, seed=seed, time_limit=time_limit, history=history, **bc_overrides
+                x,
+                y,
+                seed=seed,
+                time_limit=time_limit,
+                history=history,
+                motor_delta=motor_delta,
+                **bc_overrides,
             )
             stats.append(
                 IterationStats(
@@ -201,6 +226,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--history", type=int, default=DEFAULT_HISTORY, help="observations seen")
     parser.add_argument("--decay", type=float, default=DEFAULT_DECAY, help="beta_i = decay**i")
     parser.add_argument("--epochs", type=int, default=bc.BC_DEFAULTS["epochs"], help="per fit")
+    parser.add_argument(
+        "--motor-delta",
+        type=float,
+        default=None,
+        help="rad per unit: the learner changes the motor angles it sees (default: sets them)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="runs/dagger", help="output folder")
 
@@ -223,6 +254,7 @@ def run(args: argparse.Namespace) -> int:
             decay=args.decay,
             seed=args.seed,
             progress=True,
+            motor_delta=args.motor_delta,
             epochs=args.epochs,
         )
     except (UsageError, ValueError) as err:
