@@ -42,16 +42,21 @@ def test_expert_roll_out_labels_are_the_expert_walk() -> None:
     plain.close()
 
 
-def test_dagger_grows_the_data_and_mixes_at_one_minus_beta(tmp_path: Path) -> None:
-    model, stats = dagger.train_dagger(
+def _tiny_dagger(**kwargs):
+    """Two iterations of one roll-out each on the smoke suite, history 2, 2 epochs per fit."""
+    return dagger.train_dagger(
         suite="smoke",
         iterations=2,
         episodes=1,
         time_limit=TIME_LIMIT,
         history=2,
-        decay=0.5,
         epochs=2,
+        **kwargs,
     )
+
+
+def test_dagger_grows_the_data_and_mixes_at_one_minus_beta(tmp_path: Path) -> None:
+    model, stats = _tiny_dagger(decay=0.5)
     assert [s.samples for s in stats] == [STEPS, 2 * STEPS]
     assert stats[0].learner_share == 0.0 and np.isnan(stats[0].new_state_rms)
     assert 0.25 <= stats[1].learner_share <= 0.75  # beta = 0.5 over 50 draws
@@ -155,15 +160,7 @@ def test_motor_delta_actions_command_the_expert_walk_and_zero_holds_the_motors()
 
 
 def test_dagger_with_motor_delta_saves_a_sidecar_that_rebuilds_its_env(tmp_path: Path) -> None:
-    model, stats = dagger.train_dagger(
-        suite="smoke",
-        iterations=2,
-        episodes=1,
-        time_limit=TIME_LIMIT,
-        history=2,
-        motor_delta=0.25,
-        epochs=2,
-    )
+    model, stats = _tiny_dagger(motor_delta=0.25)
     assert np.isfinite(stats[1].new_state_rms)
     path = bc.save_bc(model, tmp_path / "delta")
     meta = json.loads(path.with_suffix(".json").read_text())
