@@ -149,10 +149,11 @@ def test_motor_delta_actions_command_the_expert_walk_and_zero_holds_the_motors()
     sent = []
     base_step = inner.env.step
     inner.env.step = lambda a: (sent.append(np.array(a)), base_step(a))[1]
-    inner.step(np.zeros(8))
+    o1 = inner.step(np.zeros(8))[0]
     np.testing.assert_allclose(sent[0], o[:8], atol=1e-6)  # float32 observation
-    inner.step(np.full(8, 2.0))  # clipped to 1: theta + scale
-    assert np.all(sent[1] >= o[:8] - 0.05)
+    inner.step(np.full(8, 2.0))  # clipped to 1: theta + scale, within the action bounds
+    low, high = plain.action_space.low, plain.action_space.high
+    np.testing.assert_allclose(sent[1], np.clip(o1[:8] + 0.25, low, high), atol=1e-6)
     with pytest.raises(ValueError, match="motor_delta"):
         MotorDeltaAction(plain, 0.0)
     for e in (env, plain, inner):

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from bert_gym import observation
+from bert_gym.wrappers import MotorDeltaAction
 from policies.crawl.policy import CrawlPolicy
 from policies.learning import bc
 from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
@@ -80,8 +81,8 @@ def rollout(
     ``{"distance", "fell", "learner_share", "rms"}`` (``rms`` in rad)."""
     obs, _ = env.reset(seed=seed)
     expert.reset()
-    delta = _delta_of(env)
-    unit = 1.0 if delta is None else delta.__self__.scale  # rad per action unit
+    delta = _motor_delta(env)
+    unit = 1.0 if delta is None else delta.scale  # rad per action unit
     observations, labels, errors = [], [], []
     executed_learner = 0
     terminated = truncated = False
@@ -89,7 +90,7 @@ def rollout(
     while not (terminated or truncated):
         label, _ = expert.predict(obs[: observation.SIZE])
         if delta is not None:
-            label = delta(obs, label)
+            label = delta.delta(obs, label)
         observations.append(obs)
         labels.append(label)
         action = label
@@ -108,12 +109,13 @@ def rollout(
     return np.asarray(observations, np.float32), np.asarray(labels, np.float32), stats
 
 
-def _delta_of(env: Any) -> Any:
-    """``env``'s :meth:`bert_gym.wrappers.MotorDeltaAction.delta`, or None without one."""
-    try:
-        return env.get_wrapper_attr("delta")
-    except AttributeError:
-        return None
+def _motor_delta(env: Any) -> MotorDeltaAction | None:
+    """The :class:`bert_gym.wrappers.MotorDeltaAction` in ``env``'s wrapper chain, or None."""
+    while not isinstance(env, MotorDeltaAction):
+        if not hasattr(env, "env"):
+            return None
+        env = env.env
+    return env
 
 
 def train_dagger(

@@ -477,7 +477,8 @@ def run(args: argparse.Namespace) -> int:
             gait_init = [float(v) for v in json.loads(args.gait_init)]
         except (ValueError, TypeError):
             gait_init = []
-        if args.gait == "off" or len(gait_init) != n_gait or max(map(abs, gait_init)) > 1:
+        inside = all(-1 <= v <= 1 for v in gait_init)  # False for NaN too
+        if args.gait == "off" or len(gait_init) != n_gait or not inside:
             n_numbers = f"{n_gait} numbers in [-1, 1] (with --gait)"
             return _fail(f"--gait-init must be a JSON list of {n_numbers}, got {args.gait_init!r}")
         if args.algo != "ppo":
