@@ -13,8 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
 from bert_gym.wrappers import make_suite_env
 from policies import CrawlPolicy, saved
 from policies.evaluation import evaluate as ev

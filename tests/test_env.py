@@ -59,7 +59,8 @@ def test_gymnasium_check_env_passes() -> None:
 
 
 def test_stable_baselines3_check_env_passes() -> None:
-    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    from stable_baselines3.common import env_checker as sb3_checker
+
     env = gym.make("BertCrawl-v0", terrain=TILES)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -368,15 +369,63 @@ def test_tilting_past_max_tilt_terminates() -> None:
     env.close()
 
 
+def _lying_down(env: gym.Env, trunk_bottom: float) -> np.ndarray:
+    """Put the trunk level with its bottom ``trunk_bottom`` m above the flat ground, at rest,
+    legs folded out horizontally (front legs forward, rear legs backward, springs relaxed) so
+    that nothing but the trunk can touch the ground; return the motor angles that hold it."""
+    u = env.unwrapped
+    m = u.model
+    qpos = u.data.qpos.copy()
+    qpos[2] = robot.TRUNK_SIZE[2] / 2 + trunk_bottom
+    qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+    theta = []
+    for i, leg in enumerate(robot.LEG_NAMES):
+        q1 = -np.pi / 2 if robot.IS_FRONT[i] else np.pi / 2  # thigh horizontal, knee straight
+        qpos[m.joint(f"hip_{leg}").qposadr[0]] = q1
+        qpos[m.joint(f"knee_{leg}").qposadr[0]] = 0.0
+        for s in (1, 2):
+            qpos[m.joint(f"motor{s}_{leg}").qposadr[0]] = q1
+        theta += [q1, q1]
+    u.set_state(qpos, np.zeros(m.nv))
+    return np.array(theta)
+
+
 def test_trunk_touching_the_ground_terminates() -> None:
+    # The trunk rests on the ground at the static depth of its weight on the 1e6 N/m contact
+    # and only the trunk touches. (The test used to put the legs 6-11 cm through the ground,
+    # a state that MuJoCo 4.0.1 and 4.1.0 resolve differently: 4.1.0 throws the trunk up.)
     env = gym.make("BertCrawl-v0")
     env.reset(seed=0)
+    depth = robot.M_TOTAL * robot.GRAVITY / robot.CONTACT_STIFFNESS  # m, 2.5e-5
+    theta = _lying_down(env, trunk_bottom=-depth)
+    _, _, terminated, _, info = env.step(theta)
     u = env.unwrapped
-    qpos = u.data.qpos.copy()
-    qpos[2] = robot.TRUNK_SIZE[2] / 2 - 0.002  # trunk resting on the ground, legs through it
-    u.set_state(qpos, np.zeros(u.model.nv))
-    _, _, terminated, _, _ = env.step(u._prev_action)
+    touching = {
+        u.model.geom(g).name for c in u.data.contact[: u.data.ncon] for g in (c.geom1, c.geom2)
+    }
     assert terminated
+    assert not info["contact"].any() and not info["shank_contact"].any()
+    assert "trunk" in touching
+    env.close()
+
+
+def test_trunk_just_above_the_ground_terminates() -> None:
+    # 3 mm of clearance under the trunk (< 5 mm) ends the episode before anything touches.
+    env = gym.make("BertCrawl-v0")
+    env.reset(seed=0)
+    theta = _lying_down(env, trunk_bottom=0.003)
+    _, _, terminated, _, _ = env.step(theta)
+    assert terminated
+    assert env.unwrapped.data.ncon == 0  # it fell 2 mm at most in one 20 ms step
+    env.close()
+
+
+def test_trunk_well_above_the_ground_does_not_terminate() -> None:
+    env = gym.make("BertCrawl-v0")
+    env.reset(seed=0)
+    theta = _lying_down(env, trunk_bottom=0.02)
+    _, _, terminated, _, _ = env.step(theta)
+    assert not terminated
     env.close()
 
 

@@ -190,7 +190,6 @@ def test_resume_finishes_without_redoing_episodes(cli_run: Path, tmp_path: Path)
 
 
 def test_saved_sb3_policy(tmp_path: Path) -> None:
-    pytest.importorskip("stable_baselines3")
     import gymnasium as gym
     from stable_baselines3 import PPO
 
