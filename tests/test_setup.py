@@ -11,6 +11,7 @@ from __future__ import annotations
 import ast
 import importlib.metadata as metadata
 import re
+import subprocess
 import sys
 import tomllib
 from pathlib import Path
@@ -114,3 +115,18 @@ def test_the_test_command_runs_in_the_virtualenv_it_installed() -> None:
     install, _ = _readme_setup_commands()
     venv = re.search(r"python3 -m venv (\S+)", install).group(1)
     assert f". {venv}/bin/activate" in install
+
+
+def _commit_msg_hook(message: str, tmp_path: Path) -> int:
+    path = tmp_path / "COMMIT_EDITMSG"
+    path.write_text(message)
+    hook = ROOT / ".githooks" / "commit-msg"
+    return subprocess.run(["bash", str(hook), str(path)], capture_output=True).returncode
+
+
+def test_commit_msg_hook_holds_the_subject_to_72_characters(tmp_path: Path) -> None:
+    assert _commit_msg_hook("Env: info['is_success'] on crossing\n\nWhy.\n", tmp_path) == 0
+    assert _commit_msg_hook("x" * 72 + "\n", tmp_path) == 0
+    assert _commit_msg_hook("x" * 73 + "\n", tmp_path) == 1
+    assert _commit_msg_hook("Subject\nbody without a blank line\n", tmp_path) == 1
+    assert _commit_msg_hook("# only a comment\n", tmp_path) == 1
