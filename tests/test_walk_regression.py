@@ -39,7 +39,7 @@ FLAT, TILES, STEP = (
     _COURSES["thesis_exp1_step"],
 )
 _HARD = {spec["name"]: spec for spec in terrains.suite("hard")}
-_COUNTERS = ("retries", "replans", "replaces")  # renamed, same values
+_COUNTERS = ("swing_retries", "fallback_plans", "foot_replacements")  # renamed, same values
 
 
 def _telemetry_row(tel: Any) -> list[float]:

@@ -27,6 +27,7 @@ from policies.crawl import overlap, planner
 from policies.crawl import pace as pacing
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
 from policies.crawl.hermite import quintic
+from policies.crawl.motion import BalanceRequest, MapBlend, StepPlan, Transition, UnloadRamp
 from policies.crawl.params import GaitParams
 from policies.crawl.sensors import Sensors as _Sensors
 from policies.crawl.swing import SwingPlan, retry_plan, swing_point
@@ -34,6 +35,7 @@ from policies.crawl.swing import SwingPlan, retry_plan, swing_point
 __all__ = ["CrawlController", "Error", "GaitParams", "Phase", "Telemetry"]
 
 _ALL = np.ones(robot.N_LEGS, dtype=bool)
+LEVEL_PITCH = 1e-4  # rad: a planned trunk pitch at most this is level (no second, level try)
 
 
 @dataclass
@@ -47,10 +49,12 @@ class Telemetry:
     z_max: float = float("nan")
     z_min: float = float("nan")
     error: int = int(Error.NONE)
-    step_count: int = 0
-    retries: int = 0  # swings re-planned shorter because no ground was found (Fig. 4.21)
-    replans: int = 0  # Move CoG plans that needed a shorter step or a lower margin (§4.4.4)
-    replaces: int = 0  # feet stepped again further forward because the next leg had no plan
+    step_count: int = 0  # steps completed (Load ended)
+    swing_retries: int = 0  # swings re-planned shorter because no ground was found (Fig. 4.21)
+    # Move CoG plans not at the SM threshold with the first trunk pitch: at a lower margin, a
+    # level trunk or a shorter step (§4.4.4)
+    fallback_plans: int = 0
+    foot_replacements: int = 0  # feet stepped again further forward: the next leg had no plan
     contact_force: float = 0.0  # N, eq. 4.5 estimate on the swing leg
     command: float = 0.0  # m/s, the speed command read in the last Stance
     planned_speed: float = 0.0  # m/s, the pace planned for it (flat ground; 0: standing)
@@ -166,20 +170,16 @@ class CrawlController:
         self._selected = planner.FL
         self._a = 0.0
         self._pose = ve.Pose(0.0, self.params.body_height)
-        self._pose_from = self._pose
-        self._pose_to = self._pose
-        self._move_time = 1.0
-        self._unload_lead = 0.0  # s the unload ramp runs in Move CoG (overlap.py)
-        self._a_from = 0.0
-        self._a_to = 0.0
-        self._map_blend: tuple | None = None
+        self._motion = Transition(self._pose, self._pose, self.params.init_time)  # Init, Balance
+        self._step: StepPlan | None = None  # from Next leg to Load
+        self._unload = UnloadRamp(0.0, 0.0)
+        self._map_blend: MapBlend | None = None
         self._swing: SwingPlan | None = None
-        self._retry = 0
-        self._replaces = 0
-        self._landing_x = 0.0
+        self._retry = 0  # swing retries of this step
+        self._replaces_in_row = 0  # foot re-placements since the last step planned at once
         self._last: ve.Solution | None = None
         self._error = Error.NONE
-        self._pending: tuple[np.ndarray, int | None, float | None, float] | None = None
+        self._pending: BalanceRequest | None = None
 
     @property
     def phase(self) -> Phase:
@@ -207,7 +207,8 @@ class CrawlController:
             raise ValueError(f"leg must be in 0..3 (Fr, Fl, Rl, Rr), got {leg!r}")
         if a is not None and not -1.0 <= a <= 1.0:
             raise ValueError(f"a must be in [-1, 1], got {a!r}")
-        self._pending = (np.asarray(displacement, dtype=float), leg, a, float(duration))
+        displacement_ = np.asarray(displacement, dtype=float)
+        self._pending = BalanceRequest(displacement_, leg, a, float(duration))
 
     # --- the tick ---------------------------------------------------------------------------
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -248,12 +249,12 @@ class CrawlController:
 
     # --- phase handlers (one per phase of Fig. 4.13) ------------------------------------------
     def _init_tick(self, elapsed: float, s: _Sensors) -> str | None:
-        self._pose = self._interp_pose(elapsed, self.params.init_time)
-        return "posed" if elapsed >= self.params.init_time else None
+        self._pose = self._motion.pose(elapsed)
+        return "posed" if elapsed >= self._motion.duration else None
 
     def _stance_tick(self, elapsed: float, s: _Sensors) -> str | None:
         if self._pending is not None:
-            self._start_balance(*self._pending)
+            self._start_balance(self._pending)
             return "balance"
         walking = self._follow_command(s.command)
         if elapsed >= self.params.stance_time and walking:
@@ -261,9 +262,9 @@ class CrawlController:
         return None
 
     def _balance_tick(self, elapsed: float, s: _Sensors) -> str | None:
-        self._pose = self._interp_pose(elapsed, self._move_time)
-        self._a = float(quintic(elapsed, 0.0, self._move_time, self._a_from, self._a_to))
-        return "done" if elapsed >= self._move_time else None
+        self._pose = self._motion.pose(elapsed)
+        self._a = self._motion.a(elapsed)
+        return "done" if elapsed >= self._motion.duration else None
 
     def _next_leg_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Next leg (§4.4.3) with Alg. 1, then the stance re-estimation (§4.4.2) and the plan
@@ -271,47 +272,47 @@ class CrawlController:
         no plan exists for the next leg, the leg that stepped last is re-placed
         ``replace_shift`` further forward first (at most ``max_replaces`` times in a row)."""
         p = self.params
-        feet, psi = self._feet.copy(), self._psi.copy()
         previous = self._selected
         self._switch_leg(planner.next_leg(previous))  # Alg. 1 on the map in use
-        self._reestimate(s, _ALL.copy())
-        planned = self._plan_move()
-        if planned:
-            self._replaces = 0
-        elif self._replaces < p.max_replaces:
-            measured = self._feet.copy(), self._psi.copy()
-            self._feet, self._psi = feet.copy(), psi.copy()
+        measured = self._reestimated(s, _ALL)
+        plan = self._plan_step(measured)
+        if plan is not None:
+            self._replaces_in_row = 0
+        elif self._replaces_in_row < p.max_replaces:
             self._switch_leg(previous)  # Alg. 1 back, on the map in use
-            self._feet, self._psi = measured
-            self._replaces += 1
-            planned = self._plan_move(extra=self._replaces * p.replace_shift)
-            if planned:
-                self.telemetry.replaces += 1
-        measured = self._feet.copy(), self._psi.copy()
-        self._feet, self._psi = feet, psi
-        if not planned:
+            self._replaces_in_row += 1
+            plan = self._plan_step(measured, extra=self._replaces_in_row * p.replace_shift)
+            if plan is not None:
+                self.telemetry.foot_replacements += 1
+        if plan is None:
             return "no_band"
-        self._blend_map(*measured, self._move_time)
+        self._step = plan
+        t = self.telemetry
+        t.planned_sm = float(plan.target.margin)
+        t.z_max, t.z_min = plan.target.limits.z_max, plan.target.limits.z_min
+        self._blend_map(measured, plan.move.duration)
         return "planned"
 
     def _move_cog_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Move CoG (§4.4.4); with ``unload_overlap`` the unload ramp starts before its end
         (:mod:`policies.crawl.overlap`)."""
-        self._pose = self._interp_pose(elapsed, self._move_time)
-        lead, t_move = self._unload_lead, self._move_time
-        self.telemetry.unloading = lead > 0.0 and elapsed >= t_move - lead
+        assert self._step is not None
+        move, lead = self._step.move, self._step.unload_lead
+        self._pose = move.pose(elapsed)
+        self.telemetry.unloading = lead > 0.0 and elapsed >= move.duration - lead
         a_move, self._a = overlap.move_cog_load(
-            elapsed, t_move, self._a_from, self._a_to, lead, self.params.unload_time
+            elapsed, move.duration, move.a_from, move.a_to, lead, self.params.unload_time
         )
-        if elapsed >= t_move:
-            self._a_from, self._unload_lead = a_move, overlap.unload_start(elapsed, t_move, lead)
+        if elapsed >= move.duration:
+            ran = overlap.unload_start(elapsed, move.duration, lead)
+            self._unload = UnloadRamp(a_move, ran)
             return "reached"
         return None
 
     def _unload_tick(self, elapsed: float, s: _Sensors) -> str | None:
-        p, started = self.params, self._unload_lead
-        self._a = overlap.unload_load(elapsed, started, p.unload_time, self._a_from)
-        return "unloaded" if elapsed + started >= p.unload_time else None
+        p, ramp = self.params, self._unload
+        self._a = overlap.unload_load(elapsed, ramp.ran, p.unload_time, ramp.a_start)
+        return "unloaded" if elapsed + ramp.ran >= p.unload_time else None
 
     def _step_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Step (§4.4.6): the swing of Fig. 4.21; contact from eq. 4.5 ends it. A swing that
@@ -331,16 +332,12 @@ class CrawlController:
             if self._retry < len(self.params.retry_scales):
                 # a stance foot may have slid (off an edge): re-estimate the stance (§4.4.2)
                 # and blend the map in during the retry, which is planned on it
-                feet, psi = self._feet.copy(), self._psi.copy()
-                self._reestimate(s, self._stance.copy())
-                measured = self._feet.copy(), self._psi.copy()
-                self._feet, self._psi = feet, psi
-                self._blend_map(*measured, self.params.step_time)
+                self._blend_map(self._reestimated(s, self._stance), self.params.step_time)
                 self._swing = retry_plan(
                     self._swing, point.foot, self.params.retry_scales[self._retry]
                 )
                 self._retry += 1
-                self.telemetry.retries += 1
+                self.telemetry.swing_retries += 1
                 return "retry"
             return "no_ground"
         return None
@@ -365,14 +362,17 @@ class CrawlController:
         anchored = ve.rolled_feet(self._feet, self._psi, s.q, s.pitch)
         return np.mean(anchored[legs] - rel[legs], axis=0)
 
-    def _reestimate(self, s: _Sensors, legs: np.ndarray) -> None:
-        """Stance re-estimation (§4.4.2): feet of ``legs`` from kinematics and the IMU, placed in F
-        through B as estimated from the other stance feet (or all of them)."""
+    def _reestimated(self, s: _Sensors, legs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Stance re-estimation (§4.4.2): the map ``(feet, psi)`` with the feet of ``legs`` from
+        kinematics and the IMU, placed in F through B as estimated from the other stance feet
+        (or all of them); the map in use stays as it is (it is blended towards this one)."""
         rel = kin.feet_heading(s.q, s.roll, s.pitch)
         others = self._stance & ~legs
         body = self._body_estimate(s, others if others.any() else self._stance)
-        self._feet[legs] = body + rel[legs]
-        self._psi[legs] = s.q[1::2][legs] + s.pitch
+        feet, psi = self._feet.copy(), self._psi.copy()
+        feet[legs] = body + rel[legs]
+        psi[legs] = s.q[1::2][legs] + s.pitch
+        return feet, psi
 
     def _leg_force(self, s: _Sensors, leg: int) -> tuple[float, float]:
         """Ground force ``(f_x, f_z)`` on ``leg`` (N, heading frame) from its spring torques,
@@ -381,22 +381,17 @@ class CrawlController:
         return float(f[0]), float(f[2])
 
     # --- the map and the equilibrium ----------------------------------------------------------
-    def _blend_map(self, feet: np.ndarray, psi: np.ndarray, duration: float) -> None:
-        """Move the feet map from what it is to ``feet``/``psi`` over ``duration`` s (quintic),
-        so that a re-estimation does not step theta (Figs. 4.16, 4.20)."""
-        feet0, psi0 = self._feet.copy(), self._psi.copy()
-        self._map_blend = (feet0, psi0, feet - feet0, psi - psi0, self._t, duration)
+    def _blend_map(self, measured: tuple[np.ndarray, np.ndarray], duration: float) -> None:
+        """Move the feet map from what it is to ``measured`` (feet, psi) over ``duration`` s
+        (quintic), so that a re-estimation does not step theta (Figs. 4.16, 4.20)."""
+        self._map_blend = MapBlend.between((self._feet, self._psi), measured, self._t, duration)
 
     def _apply_map_blend(self) -> None:
-        """The map blend of :meth:`_blend_map` at this tick: ``quintic`` of the map, its
-        weight computed once for the feet and the shank angles."""
+        """The map blend of :meth:`_blend_map` at this tick."""
         if self._map_blend is None:
             return
-        feet0, psi0, dfeet, dpsi, t0, duration = self._map_blend
-        blend = quintic(self._t, t0, t0 + duration, 0.0, 1.0)  # a float
-        self._feet = feet0 + dfeet * blend
-        self._psi = psi0 + dpsi * blend
-        if self._t >= t0 + duration:
+        self._feet, self._psi = self._map_blend.at(self._t)
+        if self._map_blend.ended(self._t):
             self._map_blend = None
 
     def _task_coordinates_des(self) -> np.ndarray:
@@ -422,10 +417,6 @@ class CrawlController:
             self.params.servo_kp,
         )
 
-    def _interp_pose(self, elapsed: float, duration: float) -> ve.Pose:
-        v = quintic(elapsed, 0.0, duration, self._pose_from.as_array(), self._pose_to.as_array())
-        return ve.Pose(*map(float, v))
-
     # --- entry actions and planning -------------------------------------------------------------
     def _start_init(self, s: _Sensors) -> None:
         """Init (§4.4.1): four feet down, a = 0, selected leg Fl; F has its origin under B at the
@@ -438,23 +429,22 @@ class CrawlController:
         self._stance = _ALL.copy()
         self._selected = planner.FL
         self._a = 0.0
-        self._pose_from = ve.Pose(0.0, z_b, s.roll, s.pitch)
         ground = float(np.mean(self._feet[:, 2])) - robot.FOOT_RADIUS
-        self._pose_to = ve.Pose(0.0, ground + self.params.body_height, 0.0, 0.0)
-        self._pose = self._pose_from
+        self._motion = Transition(
+            ve.Pose(0.0, z_b, s.roll, s.pitch),
+            ve.Pose(0.0, ground + self.params.body_height, 0.0, 0.0),
+            self.params.init_time,
+        )
+        self._pose = self._motion.pose_from
         self._phase, self._phase_t0 = Phase.INIT, 0.0
 
-    def _start_balance(
-        self, displacement: np.ndarray, leg: int | None, a: float | None, duration: float
-    ) -> None:
+    def _start_balance(self, request: BalanceRequest) -> None:
         self._pending = None
-        if leg is not None and leg != self._selected:  # Alg. 1: switch with theta continuous
-            self._switch_leg(leg)
-        self._pose_from = self._pose
-        self._pose_to = ve.Pose(*map(float, self._pose.as_array() + displacement))
-        self._a_from = self._a
-        self._a_to = self._a if a is None else float(a)
-        self._move_time = duration
+        if request.leg is not None and request.leg != self._selected:  # Alg. 1, theta continuous
+            self._switch_leg(request.leg)
+        target = ve.Pose(*map(float, self._pose.as_array() + request.displacement))
+        a_to = self._a if request.a is None else float(request.a)
+        self._motion = Transition(self._pose, target, request.duration, self._a, a_to)
 
     def _switch_leg(self, new: int) -> None:
         """Alg. 1: the new leg's a^des is the load share it has now, so the motor angles do not
@@ -465,22 +455,25 @@ class CrawlController:
         self._a = ve.load_coordinate(current.forces[:, 2], new)
         self._selected = new
 
-    def _plan_move(self, extra: float = 0.0) -> bool:
+    def _plan_step(
+        self, measured: tuple[np.ndarray, np.ndarray], extra: float = 0.0
+    ) -> StepPlan | None:
         """Move CoG (§4.4.4): the CoG target for lifting the selected leg, planned on the
-        (re-estimated) map, its swing to land ``extra`` m beyond the pattern of Fig. 4.22.
-        Tried in order until Alg. 3's band is open: the margin from the SM threshold down to
-        ``sm_min`` in ``margin_step`` steps, at each the trunk pitched with the feet's plane
-        (``pitch_gain``) and, failing that, level, at each the landing point kept reachable
-        ``search_reserve`` below the landing depth (Fig. 4.21's search) and, failing that, at
-        the landing depth; then all of it with the step shortened to ``retry_scales[0]``.
-        False: no plan (error code 1 unless a foot can be re-placed)."""
+        re-estimated map ``measured`` (feet, psi), its swing to land ``extra`` m beyond the
+        pattern of Fig. 4.22. Tried in order until Alg. 3's band is open: the margin from the
+        SM threshold down to ``sm_min`` in ``margin_step`` steps, at each the trunk pitched with
+        the feet's plane (``pitch_gain``) and, failing that, level, at each the landing point
+        kept reachable ``search_reserve`` below the landing depth (Fig. 4.21's search) and,
+        failing that, at the landing depth; then all of it with the step shortened to
+        ``retry_scales[0]``. None: no plan (error code 1 unless a foot can be re-placed)."""
         p = self.params
         leg = self._selected
-        plane = planner.foot_plane_pitch(self._feet)
+        feet, psi = measured
+        plane = planner.foot_plane_pitch(feet)
         pitch = float(np.clip(p.pitch_gain * plane, -p.max_pitch, p.max_pitch))
-        pitches = (pitch, 0.0) if abs(pitch) > 1e-4 else (0.0,)
+        pitches = (pitch, 0.0) if abs(pitch) > LEVEL_PITCH else (0.0,)
         levels = np.arange(p.sm_threshold, p.sm_min - 1e-9, -p.margin_step)
-        lift = self._feet[leg].copy()
+        lift = feet[leg].copy()
         offset = self._landing_offsets[leg] + extra
         sx = robot.SHOULDER_POSITIONS[leg, 0]
 
@@ -500,11 +493,10 @@ class CrawlController:
             for trunk_pitch in pitches
             for depth in depths
         ]
-        plan = None
         for k, (threshold, attitude, scale, depth) in enumerate(tries):
-            plan = planner.plan_move(
-                self._feet,
-                self._psi,
+            target = planner.plan_move(
+                feet,
+                psi,
                 leg,
                 self._pose.x,
                 self._pose.z,
@@ -515,29 +507,31 @@ class CrawlController:
                 p.joint_margin,
                 p.height_fraction,
             )
-            if plan is not None:
-                if k > 1:
-                    self.telemetry.replans += 1
-                break
-        if plan is None:
-            return False
-        self.telemetry.planned_sm = float(plan.margin)
-        self.telemetry.z_max, self.telemetry.z_min = plan.limits.z_max, plan.limits.z_min
-        self._landing_x = plan.landing_x
-        self._pose_from = self._pose
-        self._pose_to = ve.Pose(plan.x, plan.z, plan.roll, plan.pitch)
-        # a at the target: the most even load share there (Alg. 1's a_{k+1} is only right for
-        # the CoG where the switch happened; held fixed while the CoG moves it could ask a
-        # foot to pull)
-        target = ve.solve(self._pose_to, self._feet, _ALL, self._psi, None, 0.0, p.servo_kp)
-        self._a_from, self._a_to = self._a, ve.load_coordinate(target.forces[:, 2], leg)
-        distance = math.hypot(plan.x - self._pose.x, plan.z - self._pose.z)
-        self._move_time = max(p.min_move_time, distance / p.cog_speed)
-        ramp = (self._a_from, self._a_to, self._move_time)  # a's in Move CoG
-        self._unload_lead = overlap.feasible_unload_lead(
-            self._pose, self._pose_to, self._feet, self._psi, leg, *ramp, p
+            if target is not None:
+                if k >= len(depths):  # not the first margin and pitch
+                    self.telemetry.fallback_plans += 1
+                return self._step_to(target, feet, psi)
+        return None
+
+    def _step_to(self, target: planner.MovePlan, feet: np.ndarray, psi: np.ndarray) -> StepPlan:
+        """The step that moves the CoG to ``target`` on the map ``feet``, ``psi``: ``a`` at the
+        target is the most even load share there (Alg. 1's a_{k+1} is only right for the CoG
+        where the switch happened; held fixed while the CoG moves it could ask a foot to pull),
+        the move as long as ``cog_speed`` needs (at least ``min_move_time``), the unload lead
+        as long as static stability permits (:func:`overlap.feasible_unload_lead`)."""
+        p = self.params
+        leg = self._selected
+        pose_to = ve.Pose(target.x, target.z, target.roll, target.pitch)
+        even = ve.solve(pose_to, feet, _ALL, psi, None, 0.0, p.servo_kp)
+        a_to = ve.load_coordinate(even.forces[:, 2], leg)
+        distance = math.hypot(target.x - self._pose.x, target.z - self._pose.z)
+        move = Transition(
+            self._pose, pose_to, max(p.min_move_time, distance / p.cog_speed), self._a, a_to
         )
-        return True
+        lead = overlap.feasible_unload_lead(
+            move.pose_from, pose_to, feet, psi, leg, move.a_from, a_to, move.duration, p
+        )
+        return StepPlan(target, move, lead)
 
     def _enter_step(self, s: _Sensors) -> None:
         """Step (§4.4.6): switch to three contacts (the leg carries nothing now, Fig. 4.20) and
@@ -549,7 +543,7 @@ class CrawlController:
             return  # a retry: ``_step_tick`` has set the shorter swing already
         p = self.params
         leg = self._selected
-        assert self._last is not None
+        assert self._last is not None and self._step is not None
         start = self._last.feet[leg].copy()  # where the rolled foot is now
         self._feet[leg] = start
         self._stance = _ALL.copy()
@@ -559,7 +553,7 @@ class CrawlController:
         self._swing = SwingPlan(
             start,
             float(start[2] + p.step_height),
-            float(self._landing_x),
+            float(self._step.target.landing_x),
             float(start[2] - p.landing_depth),
             float(start[2] - p.max_descent),
             shoulder,
@@ -571,15 +565,13 @@ class CrawlController:
         moves there from the commanded swing point (a few mm below, where the ground stopped
         the foot) during Load, so that theta stays continuous at the framework switch."""
         leg = self._selected
-        feet, psi = self._feet.copy(), self._psi.copy()
         legs = np.zeros(robot.N_LEGS, dtype=bool)
         legs[leg] = True
-        self._reestimate(s, legs)
-        measured = self._feet.copy(), self._psi.copy()
-        self._feet, self._psi = feet, psi
+        measured = self._reestimated(s, legs)
         self._psi[leg] = measured[1][leg]  # roll from the measured shank angle on
-        self._blend_map(*measured, self.params.load_time)
+        self._blend_map(measured, self.params.load_time)
         self._stance = _ALL.copy()
         self._a = -1.0
+        self._step = None  # the step is done: its plan goes
         self._swing = None
         self._retry = 0

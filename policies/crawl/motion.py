@@ -1,0 +1,109 @@
+"""The walking controller's plans: what one phase or one step makes, uses and drops together.
+
+:class:`policies.crawl.gait.CrawlController` keeps its live state (the feet map, the trunk
+pose, the load coordinate ``a`` of eq. 3.14) in a few attributes and everything it plans in
+one value each: the quintic transition a phase runs (:class:`Transition`, §3.4), the plan of a
+step made in Next leg (:class:`StepPlan`, §4.4.3-4.4.4), the rest of Unload's ramp
+(:class:`UnloadRamp`, §4.4.5), the blend of a re-estimated map (:class:`MapBlend`, Figs. 4.16,
+4.20) and a balancing request (:class:`BalanceRequest`, Sims. 1-2). Pure values on numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from policies.crawl import equilibrium as ve
+from policies.crawl import planner
+from policies.crawl.hermite import quintic
+
+
+@dataclass(frozen=True)
+class Transition:
+    """A quintic transition (§3.4) of ``duration`` s: the trunk from ``pose_from`` to
+    ``pose_to`` and the load coordinate ``a`` from ``a_from`` to ``a_to`` (Init moves the trunk
+    only; a balancing transition and Move CoG both)."""
+
+    pose_from: ve.Pose
+    pose_to: ve.Pose
+    duration: float
+    a_from: float = 0.0
+    a_to: float = 0.0
+
+    def pose(self, elapsed: float) -> ve.Pose:
+        """The trunk pose ``elapsed`` s into the transition."""
+        start, end = self.pose_from.as_array(), self.pose_to.as_array()
+        return ve.Pose(*map(float, quintic(elapsed, 0.0, self.duration, start, end)))
+
+    def a(self, elapsed: float) -> float:
+        """The load coordinate ``elapsed`` s into the transition."""
+        return float(quintic(elapsed, 0.0, self.duration, self.a_from, self.a_to))
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """One step as Next leg plans it (§4.4.3-4.4.4): Move CoG's ``target`` (body pose, margin,
+    Alg. 3's band, the swing's landing x), the ``move`` there (the CoG by a quintic, ``a`` of
+    the selected leg to its most even share at the target) and ``unload_lead``, the s before
+    the move's end at which the overlapped unload ramp starts (:mod:`policies.crawl.overlap`;
+    0 is the thesis)."""
+
+    target: planner.MovePlan
+    move: Transition
+    unload_lead: float
+
+
+@dataclass(frozen=True)
+class UnloadRamp:
+    """Unload's ramp of ``a`` (§4.4.5) from ``a_start`` (Move CoG's own ramp at its end) to -1,
+    of which ``ran`` s ran in Move CoG already (an overlapped unload; 0 without one)."""
+
+    a_start: float
+    ran: float
+
+
+@dataclass(frozen=True)
+class MapBlend:
+    """The feet map moving from ``feet0``/``psi0`` by ``dfeet``/``dpsi`` (m, rad) over
+    ``duration`` s from ``t0`` (quintic), so that a re-estimation does not step theta."""
+
+    feet0: np.ndarray
+    psi0: np.ndarray
+    dfeet: np.ndarray
+    dpsi: np.ndarray
+    t0: float
+    duration: float
+
+    @classmethod
+    def between(
+        cls,
+        start: tuple[np.ndarray, np.ndarray],
+        end: tuple[np.ndarray, np.ndarray],
+        t0: float,
+        duration: float,
+    ) -> MapBlend:
+        """The blend from the map ``start`` to ``end`` (each ``(feet, psi)``), from ``t0``."""
+        feet0, psi0 = start[0].copy(), start[1].copy()
+        return cls(feet0, psi0, end[0] - feet0, end[1] - psi0, t0, duration)
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The map ``(feet, psi)`` at time ``t``, its weight computed once for both."""
+        blend = quintic(t, self.t0, self.t0 + self.duration, 0.0, 1.0)  # a float
+        return self.feet0 + self.dfeet * blend, self.psi0 + self.dpsi * blend
+
+    def ended(self, t: float) -> bool:
+        """Whether the map has arrived at time ``t``."""
+        return t >= self.t0 + self.duration
+
+
+class BalanceRequest(NamedTuple):
+    """A balancing transition asked for (``CrawlController.balance``): ``displacement`` of the
+    desired ``[x_b, z_b, roll, pitch]``, ``leg`` and the ``a`` to drive it to (None: keep),
+    ``duration`` s."""
+
+    displacement: np.ndarray
+    leg: int | None
+    a: float | None
+    duration: float
