@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -33,15 +33,28 @@ def _inner_expert(env: gym.Env) -> Any:
         return None
 
 
-def _steps_with(gait: tuple[int, int, bool, float] | None, leg: int) -> bool:
-    """Whether ``leg`` leaving the ground is the step of the expert doing ``gait`` = (phase,
-    selected leg, overlapped unload ramp running, planned SM): its selected leg in Unload or
-    Step, or in Move CoG once the overlapped unload ramp runs. No expert (None): any leg."""
-    if gait is None:
-        return True
-    phase, selected, unloading, _ = gait
-    in_step = phase in (Phase.UNLOAD, Phase.STEP) or (phase == Phase.MOVE_COG and unloading)
-    return in_step and selected == leg
+class ExpertGait(NamedTuple):
+    """What the expert does while an action runs, as far as the lift-off count needs it: its
+    ``phase`` (:class:`policies.crawl.fsm.Phase`), ``selected_leg``, whether the overlapped
+    unload ramp runs (``unloading``) and the stability margin it planned (``planned_sm``, m)."""
+
+    phase: int
+    selected_leg: int
+    unloading: bool
+    planned_sm: float
+
+    @classmethod
+    def of(cls, telemetry: Any) -> ExpertGait:
+        """The gait of a :class:`policies.crawl.gait.Telemetry`."""
+        t = telemetry
+        return cls(t.phase, t.selected_leg, t.unloading, t.planned_sm)
+
+    def steps_with(self, leg: int) -> bool:
+        """Whether ``leg`` leaving the ground is this gait's step: the selected leg in Unload or
+        Step, or in Move CoG once the overlapped unload ramp runs."""
+        phase = self.phase
+        unloading = phase == Phase.MOVE_COG and self.unloading
+        return (phase in (Phase.UNLOAD, Phase.STEP) or unloading) and self.selected_leg == leg
 
 
 def touching(info: dict[str, Any]) -> np.ndarray:
@@ -116,21 +129,12 @@ def run_episode(
     expert = isinstance(policy, CrawlPolicy)
     obs, info = env.reset(seed=seed)
     inner = None if expert else _inner_expert(env)  # the expert inside a residual env
-    rows: dict[str, list] = {
-        k: [] for k in ("time", "phase", "task", "pose", "task_des", "pos", "q", "theta", "forces")
-    }
-    liftoffs: list[dict[str, Any]] = []
+    sim = env.unwrapped
+    rows = _Rows()
+    contacts = _ContactLog(info, max(1, round(LIFTOFF_DEBOUNCE / sim.dt)))
     state = None
-    in_contact = touching(info)
-    shank = np.asarray(info["shank_contact"], dtype=bool)
-    shank_contacts: list[dict[str, Any]] = []
-    off_steps = np.full(len(in_contact), -1)  # control steps since a foot left, -1 if down
-    pending: dict[int, dict[str, Any]] = {}
-    unplanned: list[dict[str, Any]] = []
-    debounce = max(1, round(LIFTOFF_DEBOUNCE / env.unwrapped.dt))
     terminated = truncated = False
     total_reward = 0.0
-    sim = env.unwrapped
     start = time.perf_counter()
     t = 0.0
     first = np.array([True])  # the policy's first call of the episode: it starts over
@@ -140,63 +144,19 @@ def run_episode(
         tel = policy.telemetry[0] if expert else None
         # what the (inner) expert does while this action runs, for the lift-off count
         source = tel if expert else (None if inner is None else inner.telemetry)
-        gait = None
-        if source is not None:
-            gait = (source.phase, source.selected_leg, source.unloading, source.planned_sm)
+        gait = None if source is None else ExpertGait.of(source)
         obs, reward, terminated, truncated, info = env.step(action)
         total_reward += float(reward)
         t += sim.dt
-        rows["time"].append(t)
-        rows["phase"].append(-1 if tel is None else tel.phase)
-        rows["task"].append(obs[observation.STRUCTURE["task_coordinates"]].copy())
-        rows["pose"].append(np.full(4, np.nan) if tel is None else tel.pose_des.copy())
-        rows["task_des"].append(np.full(4, np.nan) if tel is None else tel.task_des.copy())
-        rows["pos"].append(info["trunk_position"].copy())
-        rows["q"].append(obs[observation.STRUCTURE["joint_angles"]].copy())
-        rows["theta"].append(obs[observation.STRUCTURE["motor_angles"]].copy())
-        rows["forces"].append(info["contact_forces"].copy())
-        contact = touching(info)
-        for leg in np.flatnonzero(info["shank_contact"] & ~shank):
-            down = bool(info["contact"][leg])
-            shank_contacts.append({"time": t, "leg": int(leg), "foot_down": down})
-        shank = np.asarray(info["shank_contact"], dtype=bool)
-        left = in_contact & ~contact
-        leg = int(np.flatnonzero(left)[0]) if left.sum() == 1 else -1
-        stepping = _steps_with(gait, leg)
-        if leg >= 0 and contact.sum() == 3:  # a candidate lift-off
-            pending[leg] = {
-                "time": t,
-                "leg": leg,
-                "margin": float(info["stability_margin"]),
-                "planned": float("nan") if gait is None else float(gait[3]),
-                "stepping": stepping,
-            }
-            off_steps[leg] = 0
-        off_steps = np.where(contact, -1, np.where(off_steps >= 0, off_steps + 1, -1))
-        for leg_up in np.flatnonzero(off_steps >= debounce):
-            record = pending.pop(int(leg_up), None)  # stayed up: a step, not contact chatter
-            if record is not None and record.pop("stepping"):
-                liftoffs.append(record)
-            elif record is not None:  # the expert did not lift it (a foot slipping off an edge)
-                unplanned.append(record)
-        for leg in np.flatnonzero(contact):
-            pending.pop(int(leg), None)
-        in_contact = contact
+        rows.add(t, obs, info, tel)
+        contacts.update(t, info, gait)
         if until is not None and until(info):
             break
     wall = time.perf_counter() - start
     last = policy.telemetry[0] if expert else None
     return Trajectory(
-        time=np.array(rows["time"]),
-        phase=np.array(rows["phase"]),
-        task=np.array(rows["task"]),
-        pose_des=np.array(rows["pose"]),
-        task_des=np.array(rows["task_des"]),
-        trunk_position=np.array(rows["pos"]),
-        joint_angles=np.array(rows["q"]),
-        motor_angles=np.array(rows["theta"]),
-        contact_forces=np.array(rows["forces"]),
-        liftoffs=liftoffs,
+        **rows.arrays(),
+        liftoffs=contacts.liftoffs,
         distance=float(info["distance"]),
         terminated=bool(terminated),
         truncated=bool(truncated),
@@ -206,6 +166,95 @@ def run_episode(
         wall_time=wall,
         sim_time=t,
         reward=total_reward,
-        unplanned_contact_losses=unplanned,
-        shank_contacts=shank_contacts,
+        unplanned_contact_losses=contacts.unplanned,
+        shank_contacts=contacts.shank_contacts,
     )
+
+
+_ARRAYS = (
+    "time",
+    "phase",
+    "task",
+    "pose_des",
+    "task_des",
+    "trunk_position",
+    "joint_angles",
+    "motor_angles",
+    "contact_forces",
+)  # Trajectory's per-step arrays
+
+
+class _Rows:
+    """The per-step rows of a :class:`Trajectory`'s arrays."""
+
+    _TASK = observation.STRUCTURE["task_coordinates"]
+    _JOINTS = observation.STRUCTURE["joint_angles"]
+    _MOTORS = observation.STRUCTURE["motor_angles"]
+
+    def __init__(self) -> None:
+        self._rows: dict[str, list] = {name: [] for name in _ARRAYS}
+
+    def add(self, t: float, obs: np.ndarray, info: dict[str, Any], tel: Any | None) -> None:
+        """One control step: the observation and info after it, the expert's telemetry (None:
+        not the expert) of the action that led there."""
+        rows = self._rows
+        rows["time"].append(t)
+        rows["phase"].append(-1 if tel is None else tel.phase)
+        rows["task"].append(obs[self._TASK].copy())
+        rows["pose_des"].append(np.full(4, np.nan) if tel is None else tel.pose_des.copy())
+        rows["task_des"].append(np.full(4, np.nan) if tel is None else tel.task_des.copy())
+        rows["trunk_position"].append(info["trunk_position"].copy())
+        rows["joint_angles"].append(obs[self._JOINTS].copy())
+        rows["motor_angles"].append(obs[self._MOTORS].copy())
+        rows["contact_forces"].append(info["contact_forces"].copy())
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The rows as :class:`Trajectory`'s arrays, by field name."""
+        return {name: np.array(rows) for name, rows in self._rows.items()}
+
+
+class _ContactLog:
+    """Lift-offs, other losses of contact and shank contacts, from each step's ``info`` (see
+    :func:`run_episode`): a leg that left the ground while the three others stay down is a
+    candidate lift-off, which counts once it stayed up ``debounce`` control steps."""
+
+    def __init__(self, info: dict[str, Any], debounce: int) -> None:
+        self._debounce = debounce
+        self._in_contact = touching(info)
+        self._shank = np.asarray(info["shank_contact"], dtype=bool)
+        self._off_steps = np.full(len(self._in_contact), -1)  # steps since it left, -1: down
+        self._pending: dict[int, dict[str, Any]] = {}
+        self.liftoffs: list[dict[str, Any]] = []
+        self.unplanned: list[dict[str, Any]] = []
+        self.shank_contacts: list[dict[str, Any]] = []
+
+    def update(self, t: float, info: dict[str, Any], gait: ExpertGait | None) -> None:
+        """The step that ended at ``t`` s with ``info``, the expert doing ``gait`` (None: no
+        expert, any leg's lift-off counts)."""
+        contact = touching(info)
+        for leg in np.flatnonzero(info["shank_contact"] & ~self._shank):
+            down = bool(info["contact"][leg])
+            self.shank_contacts.append({"time": t, "leg": int(leg), "foot_down": down})
+        self._shank = np.asarray(info["shank_contact"], dtype=bool)
+        left = self._in_contact & ~contact
+        leg = int(np.flatnonzero(left)[0]) if left.sum() == 1 else -1
+        if leg >= 0 and contact.sum() == 3:  # a candidate lift-off
+            self._pending[leg] = {
+                "time": t,
+                "leg": leg,
+                "margin": float(info["stability_margin"]),
+                "planned": float("nan") if gait is None else float(gait.planned_sm),
+                "stepping": gait is None or gait.steps_with(leg),
+            }
+            self._off_steps[leg] = 0
+        off = self._off_steps
+        self._off_steps = np.where(contact, -1, np.where(off >= 0, off + 1, -1))
+        for leg_up in np.flatnonzero(self._off_steps >= self._debounce):
+            record = self._pending.pop(int(leg_up), None)  # stayed up: a step, not chatter
+            if record is not None and record.pop("stepping"):
+                self.liftoffs.append(record)
+            elif record is not None:  # the expert did not lift it (a foot slipping off an edge)
+                self.unplanned.append(record)
+        for leg_down in np.flatnonzero(contact):
+            self._pending.pop(int(leg_down), None)
+        self._in_contact = contact
