@@ -57,15 +57,17 @@ def test_clamps_above_the_feasible_maximum() -> None:
 
 def test_anchors_are_reproduced_and_valid() -> None:
     for speed, overrides in pace.PACES:
-        assert pace.pace(speed).overrides == pace._trimmed(pace._filled(overrides))
-        GaitParams(**overrides)  # a valid parameter set
+        params = GaitParams(**overrides)  # a valid parameter set
+        expected = {name: getattr(params, name) for name in pace.PACE_FIELDS}
+        assert pace.pace_values(pace.pace(speed)) == expected
     assert pace.PACES[0][1] == {}  # the slowest walking pace is the thesis gait
 
 
-def test_defaults_match_gait_params() -> None:
+def test_pace_fields_are_gait_params_and_the_slowest_pace_is_the_thesis_gait() -> None:
     defaults = asdict(GaitParams())
-    for name, value in pace._DEFAULTS.items():
-        assert defaults[name] == value
+    assert set(pace.PACE_FIELDS) <= set(defaults)
+    slowest = pace.pace_values(pace.pace(pace.PACES[0][0]))
+    assert slowest == {name: defaults[name] for name in pace.PACE_FIELDS}
 
 
 def test_natural_frequencies_derived() -> None:
@@ -94,11 +96,11 @@ def test_surge_mode_measured_in_the_simulator() -> None:
     )
 
 
-def _run(command: float, seconds: float, terrain="flat", policy=None, change=None):
-    """Walk ``CrawlPolicy()`` (or ``policy``) with the env's ``command_velocity`` = ``command``
-    (m/s); ``change(t)``, if given, is the command at time t (s), set through the env's
-    ``set_command_velocity`` (the observation at t reports it). Returns the trajectory and the
-    telemetry of every tick."""
+def _run(command: float, seconds: float, terrain="flat", policy=None, change=None, state=None):
+    """Walk ``CrawlPolicy()`` (or ``policy``, with its controllers ``state`` if given) with the
+    env's ``command_velocity`` = ``command`` (m/s); ``change(t)``, if given, is the command at
+    time t (s), set through the env's ``set_command_velocity`` (the observation at t reports
+    it). Returns the trajectory and the telemetry of every tick."""
     import gymnasium as gym
 
     from policies.crawl.policy import CrawlPolicy
@@ -109,7 +111,7 @@ def _run(command: float, seconds: float, terrain="flat", policy=None, change=Non
     ticks, infos, t = [], [], 0.0
     done = False
     while not done:
-        action, _ = policy.predict(obs)
+        action, _ = policy.predict(obs, state)
         ticks.append(replace(policy.telemetry[0]))
         infos.append(info)
         t += env.unwrapped.dt
@@ -242,11 +244,12 @@ def test_uneven_ground_clamps_the_pace_and_pinned_parameters_stay() -> None:
     assert any(t.planned_speed == pace.MAX_SPEED for t in ticks if not t.rough)
 
     policy = CrawlPolicy(step_length=0.06)
-    _run(0.01, 4.0, policy=policy)
-    controller = policy._controllers[0]
-    assert controller.params.step_length == 0.06 and controller.params.step_time == 0.4
+    state = [policy.new_controller()]
+    _run(0.01, 4.0, policy=policy, state=state)
+    assert state[0].params.step_length == 0.06 and state[0].params.step_time == 0.4
     thesis = CrawlPolicy(follow_command=False)
-    _run(0.01, 4.0, policy=thesis)
-    assert thesis._controllers[0].params == GaitParams(follow_command=False)
+    state = [thesis.new_controller()]
+    _run(0.01, 4.0, policy=thesis, state=state)
+    assert state[0].params == GaitParams(follow_command=False)
     with pytest.raises(ValueError, match="pinned"):
         CrawlController(pinned=("sm_threshold",))

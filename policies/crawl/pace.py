@@ -36,6 +36,7 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot
+from policies.crawl.params import GaitParams
 
 # --- natural frequencies -----------------------------------------------------------------------
 
@@ -208,17 +209,19 @@ PACES: Final[tuple[tuple[float, dict[str, Any]], ...]] = (
 CANDIDATES: Final[tuple[dict[str, Any], ...]] = tuple(o for _, o in PACES)
 MAX_SPEED: Final[float] = PACES[-1][0]  # m/s, the fastest pace that holds SM >= 2.9 cm
 DEADBAND: Final[float] = 1e-4  # m/s, commands at or below this stand still
-_DEFAULTS: Final[dict[str, Any]] = {
-    "stance_time": 0.2,
-    "step_length": 0.05,
-    "cog_speed": 0.1,
-    "min_move_time": 0.8,
-    "unload_time": 0.6,
-    "load_time": 0.6,
-    "step_time": 0.8,
-    "swing_forward_end": 0.85,
-}  # GaitParams' defaults of the parameters the pace sets (a test holds them equal)
-PACE_FIELDS: Final[tuple[str, ...]] = tuple(_DEFAULTS)  # the GaitParams fields a pace sets
+# The GaitParams fields a pace sets.
+PACE_FIELDS: Final[tuple[str, ...]] = (
+    "stance_time",
+    "step_length",
+    "cog_speed",
+    "min_move_time",
+    "unload_time",
+    "load_time",
+    "step_time",
+    "swing_forward_end",
+)
+_THESIS: Final[GaitParams] = GaitParams()
+_DEFAULTS: Final[dict[str, Any]] = {name: getattr(_THESIS, name) for name in PACE_FIELDS}
 _SLOW_PERIOD: Final[float] = 3.30  # s, the measured step period of the slowest anchor
 
 
@@ -347,8 +350,3 @@ def requested_values(values: dict[str, float], base: Any, request: dict[str, flo
     if "sm_threshold" in out:
         out["sm_min"] = min(base.sm_min, out["sm_threshold"])
     return out
-
-
-def pace_overrides(command: float) -> dict[str, Any]:
-    """``pace(command).overrides``: keyword arguments for ``CrawlPolicy(**overrides)``."""
-    return pace(command).overrides
