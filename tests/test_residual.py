@@ -196,7 +196,7 @@ def test_gait_residual_scales_the_pace_and_zero_is_the_expert() -> None:
     the speed the pace is planned for (10 mm/s -> 5 mm/s: unclamped), and the stride and the
     margin target follow ``g2`` and ``g1``."""
     from policies.crawl import pace
-    from policies.learning.residual import GAIT_RESIDUAL_EXPONENTS
+    from policies.learning.residual import gait_entries
 
     def run(env, action, steps=300):
         env.reset(seed=4)
@@ -207,8 +207,8 @@ def test_gait_residual_scales_the_pace_and_zero_is_the_expert() -> None:
     gait = make_residual_env(
         terrain="flat", time_limit=10.0, gait_residual=True, joint_residual=False
     )
-    assert both.action_space.shape == (8 + len(GAIT_RESIDUAL_EXPONENTS),)
-    assert gait.action_space.shape == (len(GAIT_RESIDUAL_EXPONENTS),)
+    assert both.action_space.shape == (8 + len(gait_entries()),)
+    assert gait.action_space.shape == (len(gait_entries()),)
     expert = run(plain, np.zeros(8, dtype=np.float32))
     zero = run(both, np.zeros(11, dtype=np.float32))
     np.testing.assert_array_equal(

@@ -36,7 +36,7 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot
-from policies.crawl.params import GaitParams
+from policies.crawl.params import BOUNDS, GaitParams
 
 # --- natural frequencies -----------------------------------------------------------------------
 
@@ -281,72 +281,108 @@ def pace_values(chosen: Pace, pinned: frozenset[str] = frozenset()) -> dict[str,
 
 # --- the gait-level residual's requests (CrawlController.request_gait) ---------------------------
 
-# What a request scales: the pace (the speed it is planned for, the command or on uneven ground
-# ``rough_max_speed``), the margin Move CoG aims for and the stride.
-GAIT_REQUEST_FIELDS: Final[tuple[str, ...]] = (
-    "speed",
-    "sm_threshold",
-    "step_length",
-    "overlap",
-    "height",
+
+@dataclass(frozen=True)
+class GaitRequest:
+    """One entry of a gait request (:meth:`policies.crawl.gait.CrawlController.request_gait`)
+    and of the gait-level residual's action (``policies.learning.residual``).
+
+    ``name`` is the request's keyword, ``fields`` the :class:`GaitParams` fields it changes
+    (none: the speed the pace is planned for). A *factor* (``exponent`` set) scales them by a
+    request in ``(0, high]`` (neutral 1); the residual's entry ``g`` in [-1, 1] asks for
+    ``2^(exponent g)``. A *fraction* (``exponent`` None) is a request in ``[low, high]``
+    (neutral 0); the residual asks for ``g`` clipped to that range. ``optional``: the residual
+    env has the entry only with ``gait_<name>=True``.
+    """
+
+    name: str
+    fields: tuple[str, ...]
+    exponent: float | None
+    low: float
+    high: float
+    optional: bool = False
+
+    @property
+    def neutral(self) -> float:
+        """The request that leaves the gait as it is: 1 for a factor, 0 for a fraction."""
+        return 0.0 if self.exponent is None else 1.0
+
+    def of_action(self, g: float) -> float:
+        """The request a residual action entry ``g`` (in [-1, 1]) asks for."""
+        if self.exponent is None:
+            return float(min(max(g, self.low), self.high))
+        return float(2.0 ** (self.exponent * g))
+
+
+# The entries in the residual action's order. ``overlap`` o > 0 puts the overlaps of GaitParams
+# (policies.crawl.overlap) on the plateau measured on flat ground (OVERLAP_PLATEAU), at least
+# what the pace has; 0 leaves them as the pace has them. ``height`` h sets where in Alg. 3's band
+# Move CoG puts the body (GaitParams.height_fraction = HEIGHT_REQUEST_RANGE h; 0, the band's
+# middle, is the thesis).
+GAIT_REQUESTS: Final[tuple[GaitRequest, ...]] = (
+    GaitRequest("speed", (), exponent=1.0, low=0.0, high=4.0),
+    GaitRequest("sm_threshold", ("sm_threshold",), exponent=0.2, low=0.0, high=4.0),
+    GaitRequest("step_length", ("step_length",), exponent=0.25, low=0.0, high=4.0),
+    GaitRequest("overlap", ("unload_overlap", "load_overlap"), None, 0.0, 1.0, optional=True),
+    GaitRequest("height", ("height_fraction",), None, -1.0, 1.0, optional=True),
 )
-# ``overlap`` is not a factor but a fraction o in [0, 1]: o > 0 puts the overlaps of GaitParams
-# (policies.crawl.overlap) on the plateau measured on flat ground (docs/gait-speed.md: unload
-# 0.75-0.9 with load 0.5 hold SM >= 2.98 cm, unload 0.25-0.65 lose margin), at least what the
-# pace has; 0 leaves them as the pace has them. (low, high) of each, at o -> 0 and o = 1:
+GAIT_REQUEST_FIELDS: Final[tuple[str, ...]] = tuple(r.name for r in GAIT_REQUESTS)
+_REQUESTS: Final[dict[str, GaitRequest]] = {r.name: r for r in GAIT_REQUESTS}
+# (low, high) of each overlap at o -> 0 and o = 1 (docs/gait-speed.md: unload 0.75-0.9 with
+# load 0.5 hold SM >= 2.98 cm, unload 0.25-0.65 lose margin)
 OVERLAP_PLATEAU: Final[dict[str, tuple[float, float]]] = {
     "unload_overlap": (0.75, 0.9),
     "load_overlap": (0.5, 0.5),
 }
-# ``height`` is a fraction h in [-1, 1] as well: where in Alg. 3's band Move CoG puts the body
-# (GaitParams.height_fraction = HEIGHT_REQUEST_RANGE h; 0, the band's middle, is the thesis).
-HEIGHT_REQUEST_RANGE: Final[float] = 0.8  # GaitParams.height_fraction's bound
-_REQUEST_MAX: Final[dict[str, float]] = {"sm_threshold": 0.09, "step_length": 0.1}  # GaitParams
-
-
-# (low, high) of the requests that are fractions (neutral 0); the others are factors in (0, 4]
-_FRACTIONS: Final[dict[str, tuple[float, float]]] = {"overlap": (0.0, 1.0), "height": (-1.0, 1.0)}
+HEIGHT_REQUEST_RANGE: Final[float] = BOUNDS["height_fraction"][1]  # height_fraction at h = 1
 
 
 def check_request(factors: dict[str, Any]) -> dict[str, float]:
-    """``factors`` validated (each of :data:`GAIT_REQUEST_FIELDS` in (0, 4], ``overlap`` in
-    [0, 1], ``height`` in [-1, 1]); the neutral ones (1; ``overlap`` and ``height`` 0) dropped,
-    so that a neutral request leaves the gait exactly as it is."""
+    """``factors`` validated against :data:`GAIT_REQUESTS` (a factor in ``(0, high]``, a
+    fraction in ``[low, high]``); the neutral ones dropped, so that a neutral request leaves
+    the gait exactly as it is."""
     unknown = set(factors) - set(GAIT_REQUEST_FIELDS)
     if unknown:
         raise ValueError(f"request_gait takes {GAIT_REQUEST_FIELDS}, got unknown {sorted(unknown)}")
     out = {}
     for name, value in factors.items():
-        fraction = name in _FRACTIONS
-        lo, hi = _FRACTIONS.get(name, (0.0, 4.0))
+        entry = _REQUESTS[name]
+        lo, hi = entry.low, entry.high
+        fraction = entry.exponent is None
         number = isinstance(value, (int, float)) and not isinstance(value, bool)
         if not (number and (lo <= value <= hi if fraction else lo < value <= hi)):
-            bounds = f"[{lo:g}, {hi:g}]" if fraction else "(0, 4]"
+            bounds = f"[{lo:g}, {hi:g}]" if fraction else f"({lo:g}, {hi:g}]"
             raise ValueError(f"request_gait {name} must be in {bounds}, got {value!r}")
-        if value != (0.0 if fraction else 1.0):
+        if value != entry.neutral:
             out[name] = float(value)
     return out
 
 
 def requested_values(values: dict[str, float], base: Any, request: dict[str, float]) -> dict:
-    """``values`` (GaitParams overrides) with the ``sm_threshold`` and ``step_length`` factors
-    of ``request`` applied to them (or to ``base``'s, a GaitParams), rounded to 1 mm so that
-    the foot pattern of each is planned once (``planner.feasible_landing_offsets`` is cached)
-    and capped at GaitParams' bounds; ``sm_min`` follows a lower threshold down. An ``overlap``
-    ``o`` > 0 raises each overlap to at least ``low + o (high - low)`` of
-    :data:`OVERLAP_PLATEAU`. A ``height`` ``h`` sets ``height_fraction`` to
-    ``HEIGHT_REQUEST_RANGE h`` (not a pace field: the pace neither pins nor resets it)."""
+    """``values`` (GaitParams overrides) with ``request`` applied to the fields of its entries
+    (:data:`GAIT_REQUESTS`), each from its value in ``values`` or else ``base``'s (a
+    GaitParams): a factor scales its field, rounded to 1 mm so that the foot pattern of each
+    is planned once (``planner.feasible_landing_offsets`` is cached) and capped at GaitParams'
+    bound, and ``sm_min`` follows a lower threshold down; an ``overlap`` ``o`` > 0 raises each
+    overlap to at least ``low + o (high - low)`` of :data:`OVERLAP_PLATEAU`; a ``height``
+    ``h`` sets ``height_fraction`` to ``HEIGHT_REQUEST_RANGE h`` (not a pace field: the pace
+    neither pins nor resets it). ``speed`` has no field: it scales the pace's command."""
     out = dict(values)
-    if "height" in request:
-        out["height_fraction"] = HEIGHT_REQUEST_RANGE * request["height"]
-    if "overlap" in request:
-        o = request["overlap"]
-        for name, (low, high) in OVERLAP_PLATEAU.items():
-            out[name] = round(max(out.get(name, getattr(base, name)), low + o * (high - low)), 6)
-    for name in ("sm_threshold", "step_length"):
-        if name in request:
-            value = out.get(name, getattr(base, name)) * request[name]
-            out[name] = round(min(value, _REQUEST_MAX[name]), 3)
+    for entry in GAIT_REQUESTS:
+        if entry.name in request:
+            for name in entry.fields:
+                current = out.get(name, getattr(base, name))
+                out[name] = _requested(entry, name, current, request[entry.name])
     if "sm_threshold" in out:
         out["sm_min"] = min(base.sm_min, out["sm_threshold"])
     return out
+
+
+def _requested(entry: GaitRequest, name: str, current: float, value: float) -> float:
+    """The GaitParams field ``name`` at ``current`` with the request ``value`` of ``entry``."""
+    if entry.exponent is not None:  # a factor
+        return round(min(current * value, BOUNDS[name][1]), 3)
+    if name in OVERLAP_PLATEAU:
+        low, high = OVERLAP_PLATEAU[name]
+        return round(max(current, low + value * (high - low)), 6)
+    return BOUNDS[name][1] * value  # the field's range, symmetric, scaled

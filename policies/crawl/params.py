@@ -20,6 +20,34 @@ JOINT_MARGIN: Final[float] = math.radians(3.0)
 # §4.4.4 recovery: where Alg. 3's band is closed the SM threshold is lowered in steps of this, m.
 MARGIN_STEP: Final[float] = 0.001
 
+# The range [low, high] of each bounded GaitParams field (its units), checked at construction.
+BOUNDS: Final[dict[str, tuple[float, float]]] = {
+    "control_frequency": (1.0, 2000.0),
+    "sm_threshold": (0.0, 0.09),
+    "sm_min": (0.0, 0.09),
+    "margin_step": (1e-4, 0.09),
+    "step_length": (0.0, 0.1),
+    "step_height": (0.0, 0.06),
+    "body_height": (0.05, 0.16),
+    "height_fraction": (-0.8, 0.8),
+    "contact_threshold": (0.0, 20.0),
+    "edge_threshold": (0.0, 20.0),
+    "search_reserve": (0.0, 0.04),
+    "reach_fraction": (0.5, 1.0),
+    "swing_lift_end": (0.0, 1.0),
+    "swing_forward_start": (0.0, 1.0),
+    "swing_forward_end": (0.0, 1.0),
+    "swing_lower_start": (0.0, 1.0),
+    "pitch_gain": (0.0, 1.0),
+    "max_pitch": (0.0, math.radians(30.0)),
+    "replace_shift": (0.0, 0.05),
+    "rough_max_speed": (0.0, 0.2),
+    "rough_height": (0.0, 0.1),
+    "max_replaces": (0, 10),
+    "unload_overlap": (0.0, 1.0),
+    "load_overlap": (0.0, 1.0),
+}
+
 
 @dataclass(frozen=True)
 class GaitParams:
@@ -77,33 +105,7 @@ class GaitParams:
     # next Move CoG (§4.4.4) brings the landed leg to its share while the CoG moves
 
     def __post_init__(self) -> None:
-        checks = {
-            "control_frequency": (1.0, 2000.0),
-            "sm_threshold": (0.0, 0.09),
-            "sm_min": (0.0, 0.09),
-            "margin_step": (1e-4, 0.09),
-            "step_length": (0.0, 0.1),
-            "step_height": (0.0, 0.06),
-            "body_height": (0.05, 0.16),
-            "height_fraction": (-0.8, 0.8),
-            "contact_threshold": (0.0, 20.0),
-            "edge_threshold": (0.0, 20.0),
-            "search_reserve": (0.0, 0.04),
-            "reach_fraction": (0.5, 1.0),
-            "swing_lift_end": (0.0, 1.0),
-            "swing_forward_start": (0.0, 1.0),
-            "swing_forward_end": (0.0, 1.0),
-            "swing_lower_start": (0.0, 1.0),
-            "pitch_gain": (0.0, 1.0),
-            "max_pitch": (0.0, math.radians(30.0)),
-            "replace_shift": (0.0, 0.05),
-            "rough_max_speed": (0.0, 0.2),
-            "rough_height": (0.0, 0.1),
-            "max_replaces": (0, 10),
-            "unload_overlap": (0.0, 1.0),
-            "load_overlap": (0.0, 1.0),
-        }
-        for name, (lo, hi) in checks.items():
+        for name, (lo, hi) in BOUNDS.items():
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and lo <= value <= hi):
                 raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")

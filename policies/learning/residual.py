@@ -48,16 +48,26 @@ from gymnasium import spaces
 from bert_gym.env import BertCrawlEnv
 from bert_gym.wrappers import make_suite_env
 from policies.crawl.gait import CrawlController, Phase
+from policies.crawl.pace import GAIT_REQUESTS, GaitRequest
 from policies.crawl.policy import CrawlPolicy
 from policies.harness import touching
 from terrains.params import check_number
 
 DEFAULT_RESIDUAL_SCALE = 0.05  # rad: a full residual (|r| = 1) moves a servo set-point by ~2.9°
-# The gait-level residual: log2 of each request_gait factor per unit of action (module docs).
-GAIT_RESIDUAL_EXPONENTS: dict[str, float] = {"speed": 1.0, "sm_threshold": 0.2, "step_length": 0.25}
+# The options that add an optional gait entry (policies.crawl.pace.GAIT_REQUESTS), in order.
+GAIT_OPTIONS: tuple[str, ...] = tuple(f"gait_{r.name}" for r in GAIT_REQUESTS if r.optional)
 DEFAULT_MARGIN_THRESHOLD = 0.025  # m, true SM at a lift-off below which the margin term bites
 DEFAULT_MARGIN_WEIGHT = 2.0  # reward per cm of true SM below the threshold at a lift-off
 N_PHASES = len(Phase)  # size of the one-hot phase code in the observation
+
+
+def gait_entries(**options: bool) -> tuple[GaitRequest, ...]:
+    """The gait action's entries, in order: those of :data:`policies.crawl.pace.GAIT_REQUESTS`
+    that are always there and the optional ones whose :data:`GAIT_OPTIONS` flag is True."""
+    unknown = set(options) - set(GAIT_OPTIONS)
+    if unknown:
+        raise ValueError(f"gait options are {GAIT_OPTIONS}, got {sorted(unknown)}")
+    return tuple(r for r in GAIT_REQUESTS if not r.optional or options.get(f"gait_{r.name}"))
 
 
 class ResidualCrawlWrapper(gym.Wrapper):
@@ -120,34 +130,20 @@ class ResidualCrawlWrapper(gym.Wrapper):
         base = env.unwrapped
         if not isinstance(base, BertCrawlEnv):
             raise ValueError("ResidualCrawlWrapper needs a BertCrawl-v0 environment inside")
-        scale = np.asarray(residual_scale, dtype=np.float64)
         n = base.action_space.shape[0]
-        if scale.shape not in ((), (n,)) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
-            raise ValueError(
-                f"residual_scale must be a positive number or {n} positive numbers (rad), "
-                f"got {residual_scale!r}"
-            )
-        for name, flag in (
-            ("include_expert_action", include_expert_action),
-            ("include_phase", include_phase),
-            ("joint_residual", joint_residual),
-            ("gait_residual", gait_residual),
-            ("gait_overlap", gait_overlap),
-            ("gait_height", gait_height),
-        ):
-            if not isinstance(flag, bool):
-                raise ValueError(f"{name} must be a bool, got {flag!r}")
-        if not (joint_residual or gait_residual):
-            raise ValueError("joint_residual and gait_residual cannot both be False")
-        for name, flag in (("gait_overlap", gait_overlap), ("gait_height", gait_height)):
-            if flag and not gait_residual:
-                raise ValueError(f"{name} needs gait_residual=True")
-        self._joint, self._gait = joint_residual, gait_residual
-        extra = (("overlap", gait_overlap), ("height", gait_height))
-        self._gait_names = (*GAIT_RESIDUAL_EXPONENTS, *(name for name, on in extra if on))
+        self._scale = _checked_scale(residual_scale, n)
+        options = {"gait_overlap": gait_overlap, "gait_height": gait_height}
+        _check_flags(
+            include_expert_action=include_expert_action,
+            include_phase=include_phase,
+            joint_residual=joint_residual,
+            gait_residual=gait_residual,
+            **options,
+        )
         if expert_params is not None and not isinstance(expert_params, dict):
             raise ValueError(f"expert_params must be a dict, got {expert_params!r}")
-        self._scale = np.broadcast_to(scale, (n,)).copy()
+        self._joint, self._gait = joint_residual, gait_residual
+        self._gait_entries = gait_entries(**options) if gait_residual else ()
         self._low = base.action_space.low.astype(np.float64)
         self._high = base.action_space.high.astype(np.float64)
         params = dict(expert_params or {})
@@ -155,34 +151,39 @@ class ResidualCrawlWrapper(gym.Wrapper):
         self.expert = CrawlPolicy(actuation=actuation, **params)
         self._include_action = include_expert_action
         self._include_phase = include_phase
-
-        size = (n if joint_residual else 0) + (len(self._gait_names) if gait_residual else 0)
+        size = (n if joint_residual else 0) + len(self._gait_entries)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(size,), dtype=np.float32)
-        structure = dict(base.observation_structure)
-        size = base.observation_space.shape[0]
-        lows = [base.observation_space.low]
-        highs = [base.observation_space.high]
-        if include_expert_action:
-            structure["expert_action"] = slice(size, size + n)
-            size += n
-            lows.append(base.action_space.low)
-            highs.append(base.action_space.high)
-        if include_phase:
-            structure["expert_phase"] = slice(size, size + N_PHASES)
-            size += N_PHASES
-            lows.append(np.zeros(N_PHASES, dtype=np.float32))
-            highs.append(np.ones(N_PHASES, dtype=np.float32))
-        self.observation_structure: dict[str, slice] = structure
-        self.observation_space = spaces.Box(
-            np.concatenate(lows).astype(np.float32),
-            np.concatenate(highs).astype(np.float32),
-            dtype=np.float32,
-        )
+        self.observation_structure, self.observation_space = self._observation_layout(base)
         self._state: Any = None
         self._expert_action = np.zeros(n, dtype=np.float32)
         self._phase = int(Phase.INIT)
         self._error = 0
         self._contact = np.ones(4, dtype=bool)
+
+    def _observation_layout(self, base: BertCrawlEnv) -> tuple[dict[str, slice], spaces.Box]:
+        """The observation's structure (name -> slice) and space: the base env's, then the
+        expert's action and phase if they are included."""
+        structure = dict(base.observation_structure)
+        size = base.observation_space.shape[0]
+        lows = [base.observation_space.low]
+        highs = [base.observation_space.high]
+        if self._include_action:
+            n = base.action_space.shape[0]
+            structure["expert_action"] = slice(size, size + n)
+            size += n
+            lows.append(base.action_space.low)
+            highs.append(base.action_space.high)
+        if self._include_phase:
+            structure["expert_phase"] = slice(size, size + N_PHASES)
+            size += N_PHASES
+            lows.append(np.zeros(N_PHASES, dtype=np.float32))
+            highs.append(np.ones(N_PHASES, dtype=np.float32))
+        space = spaces.Box(
+            np.concatenate(lows).astype(np.float32),
+            np.concatenate(highs).astype(np.float32),
+            dtype=np.float32,
+        )
+        return structure, space
 
     @property
     def expert_controller(self) -> CrawlController:
@@ -262,21 +263,14 @@ class ResidualCrawlWrapper(gym.Wrapper):
 
     def gait_factors(self, residual: np.ndarray) -> dict[str, float]:
         """The :meth:`policies.crawl.gait.CrawlController.request_gait` factors of
-        ``residual``'s gait entries (empty without ``gait_residual``), each read by its name:
-        ``2^(e g)`` for those of :data:`GAIT_RESIDUAL_EXPONENTS`, ``overlap`` ``max(g, 0)`` (a
-        fraction, 0 for g <= 0), ``height`` ``g`` (a fraction in [-1, 1])."""
+        ``residual``'s gait entries (empty without ``gait_residual``), each by its row of
+        :data:`policies.crawl.pace.GAIT_REQUESTS`: ``2^(exponent g)`` for a factor, ``g``
+        clipped to the range of a fraction (``overlap`` ``max(g, 0)``, ``height`` ``g``)."""
         if not self._gait:
             return {}
-        g = np.clip(np.asarray(residual, dtype=np.float64)[-len(self._gait_names) :], -1, 1)
-        factors = {}
-        for name, value in zip(self._gait_names, g, strict=True):
-            if name == "overlap":
-                factors[name] = float(max(value, 0.0))
-            elif name == "height":
-                factors[name] = float(value)
-            else:
-                factors[name] = float(2.0 ** (GAIT_RESIDUAL_EXPONENTS[name] * value))
-        return factors
+        g = np.clip(np.asarray(residual, dtype=np.float64)[-len(self._gait_entries) :], -1, 1)
+        entries = self._gait_entries
+        return {entry.name: entry.of_action(value) for entry, value in zip(entries, g, strict=True)}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         expert = self._expert_action.astype(np.float64)
@@ -340,6 +334,30 @@ class GaitStepWrapper(gym.Wrapper):
             RATE_TICKS * (total - margin) / ticks + margin - (self._stop_penalty if stopped else 0)
         )
         return obs, rate, terminated, truncated, info
+
+
+def _checked_scale(residual_scale: float | Sequence[float], n: int) -> np.ndarray:
+    """``residual_scale`` (rad, a number or ``n``) as ``n`` positive numbers."""
+    scale = np.asarray(residual_scale, dtype=np.float64)
+    if scale.shape not in ((), (n,)) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+        raise ValueError(
+            f"residual_scale must be a positive number or {n} positive numbers (rad), "
+            f"got {residual_scale!r}"
+        )
+    return np.broadcast_to(scale, (n,)).copy()
+
+
+def _check_flags(**flags: bool) -> None:
+    """The wrapper's bool options: bools, a residual at all, the optional gait entries only
+    with the gait residual."""
+    for name, flag in flags.items():
+        if not isinstance(flag, bool):
+            raise ValueError(f"{name} must be a bool, got {flag!r}")
+    if not (flags["joint_residual"] or flags["gait_residual"]):
+        raise ValueError("joint_residual and gait_residual cannot both be False")
+    for name in GAIT_OPTIONS:
+        if flags[name] and not flags["gait_residual"]:
+            raise ValueError(f"{name} needs gait_residual=True")
 
 
 def make_residual_env(

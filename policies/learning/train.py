@@ -55,7 +55,8 @@ from bert_gym.env import DEFAULT_CONTROL_FREQUENCY
 from policies.learning.residual import (
     DEFAULT_MARGIN_WEIGHT,
     DEFAULT_RESIDUAL_SCALE,
-    GAIT_RESIDUAL_EXPONENTS,
+    GAIT_OPTIONS,
+    gait_entries,
 )
 from policies.saved import ALGOS, save_model
 from policies.usage import EXIT_USAGE
@@ -466,13 +467,13 @@ def run(args: argparse.Namespace) -> int:
             flag = "--" + name.replace("_", "-")
             return _fail(f"{flag} must be a number >= 0, got {getattr(args, name)}")
     env_kwargs = env_kwargs_for(args.residual, args.time_limit, args.residual_scale, args.gait)
-    extra = [name for name in ("gait_overlap", "gait_height") if getattr(args, name)]
+    extra = [name for name in GAIT_OPTIONS if getattr(args, name)]
     if extra and args.gait == "off":  # one more gait entry each, in this order (residual.py)
         return _fail(f"--{extra[0].replace('_', '-')} needs --gait with or only")
     env_kwargs.update(dict.fromkeys(extra, True))
     gait_init = None
     if args.gait_init is not None:
-        n_gait = len(GAIT_RESIDUAL_EXPONENTS) + len(extra)
+        n_gait = len(gait_entries(**dict.fromkeys(extra, True)))
         try:
             gait_init = [float(v) for v in json.loads(args.gait_init)]
         except (ValueError, TypeError):
