@@ -472,7 +472,7 @@ class CrawlController:
         plane = planner.foot_plane_pitch(feet)
         pitch = float(np.clip(p.pitch_gain * plane, -p.max_pitch, p.max_pitch))
         pitches = (pitch, 0.0) if abs(pitch) > LEVEL_PITCH else (0.0,)
-        levels = np.arange(p.sm_threshold, p.sm_min - 1e-9, -p.margin_step)
+        levels = np.arange(p.sm_threshold, p.sm_min - planner.RANGE_END, -p.margin_step)
         lift = feet[leg].copy()
         offset = self._landing_offsets[leg] + extra
         sx = robot.SHOULDER_POSITIONS[leg, 0]

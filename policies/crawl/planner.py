@@ -25,6 +25,13 @@ GAIT_SEQUENCE: tuple[int, ...] = (RR, FR, RL, FL)  # §4.2: Rr - Fr - Rl - Fl
 CRITICAL_EDGE: dict[int, tuple[int, int]] = {RR: (RL, FR), FR: (RR, FL), RL: (RR, FL), FL: (RL, FR)}
 _Z_STEP = 0.0005  # m, Alg. 3's search step for z_b,min
 _Z_FIRST = 64  # heights searched first (3.2 cm), before the rest of the depth
+_Z_DEPTH = 0.12  # m, how far below z_max Alg. 3 searches for z_b,min at most
+_SECANT_START = 0.01  # m, the secant's second body x after the first, for Move CoG's x
+_SECANT_ITERATIONS = 3  # secant steps of Move CoG's x (the margin is nearly linear in x)
+_SECANT_FLAT = 1e-12  # m, margins this close at two body x leave the secant where it is
+RANGE_END = 1e-9  # m, below the last margin of a range, so that it is included
+_GAIT_CYCLES = 8  # gait cycles simulated for the periodic foot pattern (Fig. 4.22)
+_CACHE_SIZE = 256  # strides and margins whose foot pattern is kept
 
 
 def next_leg(current: int) -> int:
@@ -41,24 +48,14 @@ def _xy(point: np.ndarray) -> _Point:
     return x, y
 
 
-def line_distance(point: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> float:
-    """Distance from ``point`` to the line through ``q1`` and ``q2`` (eq. 4.4 without sign)."""
-    return _line_distance(_xy(point), _xy(q1), _xy(q2))
-
-
 def _line_distance(p: _Point, a: _Point, b: _Point) -> float:
-    """:func:`line_distance` of float pairs."""
+    """Distance from ``p`` to the line through ``a`` and ``b`` (eq. 4.4 without sign)."""
     ex, ey = b[0] - a[0], b[1] - a[1]
     return abs(kin.cross(ex, ey, p[0] - a[0], p[1] - a[1])) / kin.length(ex, ey)
 
 
-def same_side(c1: np.ndarray, c2: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
-    """Alg. 2 ``SameSide``: true if ``c1`` and ``c2`` lie on the same side of line ``ab``."""
-    return _same_side(_xy(c1), _xy(c2), _xy(a), _xy(b))
-
-
 def _same_side(c1: _Point, c2: _Point, a: _Point, b: _Point) -> bool:
-    """:func:`same_side` of float pairs."""
+    """Alg. 2 ``SameSide``: true if ``c1`` and ``c2`` lie on the same side of line ``ab``."""
     ex, ey = b[0] - a[0], b[1] - a[1]
     cp1 = kin.cross(ex, ey, c1[0] - a[0], c1[1] - a[1])
     return cp1 * kin.cross(ex, ey, c2[0] - a[0], c2[1] - a[1]) >= 0.0
@@ -85,15 +82,9 @@ def _triangle_margin(p: _Point, q1: _Point, q2: _Point, third: _Point) -> float:
     return (1.0 if inside else -1.0) * _line_distance(p, q1, q2)
 
 
-def support_margin(cog_xy: np.ndarray, soles_xy: np.ndarray, lifted: int) -> float:
-    """Eq. 4.4 with Alg. 2: margin of ``cog_xy`` in the triangle left when ``lifted`` is up,
-    measured to the edge of Tab. 4.3; soles in leg order (4, 2), m."""
-    soles = [(f[0], f[1]) for f in np.asarray(soles_xy, dtype=float).tolist()]
-    return _support_margin(_xy(cog_xy), soles, lifted)
-
-
 def _support_margin(cog: _Point, soles: list[_Point], lifted: int) -> float:
-    """:func:`support_margin` of float pairs (Move CoG's secant evaluates it)."""
+    """Eq. 4.4 with Alg. 2: margin of ``cog`` in the triangle left when ``lifted`` is up,
+    measured to the edge of Tab. 4.3; soles in leg order, m (Move CoG's secant evaluates it)."""
     a, b = CRITICAL_EDGE[lifted]
     third = next(i for i in range(robot.N_LEGS) if i not in (lifted, a, b))
     return _triangle_margin(cog, soles[a], soles[b], soles[third])
@@ -123,7 +114,7 @@ def shift_for_margin(
     z: float,
     threshold: float,
     anchor_psi: np.ndarray | None = None,
-    iterations: int = 3,
+    iterations: int = _SECANT_ITERATIONS,
     pitch: float = 0.0,
     roll: float = 0.0,
 ) -> tuple[float, float]:
@@ -138,30 +129,24 @@ def shift_for_margin(
         return _support_margin(legs.cog[:2], [f[:2] for f in legs.feet], lifted)
 
     xa, ma = x0, margin(x0)
-    xb = x0 + 0.01
+    xb = x0 + _SECANT_START
     mb = margin(xb)
     for _ in range(iterations):
-        if abs(mb - ma) < 1e-12:
+        if abs(mb - ma) < _SECANT_FLAT:
             break
         xc = xb + (threshold - mb) * (xb - xa) / (mb - ma)
         xa, ma, xb, mb = xb, mb, xc, margin(xc)
     return xb, mb
 
 
-def foot_plane_attitude(feet: np.ndarray) -> tuple[float, float]:
-    """Roll and pitch (rad, Tab. 2.1 signs: left side up and nose down are positive) of the
-    least-squares plane through the foot centres ``feet`` (4, 3; m in F): the trunk attitude
-    that keeps the legs as on level ground when the feet climb or descend (a slope, a step or
-    a tile under some feet only)."""
+def foot_plane_pitch(feet: np.ndarray) -> float:
+    """Pitch (rad, Tab. 2.1 signs: nose down is positive) of the least-squares plane through
+    the foot centres ``feet`` (4, 3; m in F): the trunk pitch that keeps the legs as on level
+    ground when the feet climb or descend (a slope, a step or a tile under some feet only)."""
     f = np.asarray(feet, dtype=float)
     a = np.column_stack([np.ones(len(f)), f[:, 0], f[:, 1]])
     coef = np.linalg.lstsq(a, f[:, 2], rcond=None)[0]
-    return math.atan(float(coef[2])), -math.atan(float(coef[1]))
-
-
-def foot_plane_pitch(feet: np.ndarray) -> float:
-    """Pitch (rad) of :func:`foot_plane_attitude`."""
-    return foot_plane_attitude(feet)[1]
+    return -math.atan(float(coef[1]))
 
 
 @dataclass(frozen=True)
@@ -207,7 +192,7 @@ def body_height_limits(
     legs: tuple[int, ...] = tuple(range(robot.N_LEGS)),
     reach_fraction: float = REACH_FRACTION,
     joint_margin: float = JOINT_MARGIN,
-    depth: float = 0.12,
+    depth: float = _Z_DEPTH,
     pitch: float = 0.0,
     extra: tuple[tuple[int, np.ndarray], ...] = (),
     roll: float = 0.0,
@@ -335,7 +320,7 @@ def simulate_gait(
     step_length: float,
     sm_threshold: float,
     body_height: float | None = None,
-    cycles: int = 8,
+    cycles: int = _GAIT_CYCLES,
     reach_fraction: float = REACH_FRACTION,
     joint_margin: float = JOINT_MARGIN,
 ) -> list[PlannedStep] | None:
@@ -374,7 +359,7 @@ def simulate_gait(
     return steps
 
 
-@lru_cache(maxsize=256)
+@lru_cache(maxsize=_CACHE_SIZE)
 def landing_offsets(
     step_length: float, sm_threshold: float, reach_fraction: float, joint_margin: float
 ) -> tuple[float, ...]:
@@ -388,7 +373,7 @@ def landing_offsets(
     steps = simulate_gait(
         step_length,
         sm_threshold,
-        cycles=8,
+        cycles=_GAIT_CYCLES,
         reach_fraction=reach_fraction,
         joint_margin=joint_margin,
     )
@@ -401,7 +386,7 @@ def landing_offsets(
     return tuple(last[i] for i in range(robot.N_LEGS))
 
 
-@lru_cache(maxsize=256)
+@lru_cache(maxsize=_CACHE_SIZE)
 def feasible_landing_offsets(
     step_length: float,
     sm_threshold: float,
@@ -414,7 +399,7 @@ def feasible_landing_offsets(
     (m). Raises ``ValueError`` when even ``sm_min`` has none. Cached (the answer is immutable):
     a controller asks at construction and whenever its stride changes, and each miss simulates
     the gait for every margin it tries (~0.1 s)."""
-    levels = np.arange(sm_threshold, sm_min - 1e-9, -MARGIN_STEP)
+    levels = np.arange(sm_threshold, sm_min - RANGE_END, -MARGIN_STEP)
     for level in [*levels, sm_min]:
         try:
             offsets = landing_offsets(
