@@ -11,7 +11,8 @@ import pytest
 
 import bert_gym  # noqa: F401  (registers the envs)
 from policies import cli
-from policies.crawl import pace
+from policies.crawl import pace, planner
+from policies.crawl.fsm import Error
 from policies.crawl.params import GaitParams
 from policies.crawl.policy import CrawlPolicy
 from policies.harness import run_episode
@@ -80,7 +81,8 @@ def test_a_request_back_to_neutral_gives_the_pace_its_values_back() -> None:
     for _ in range(600):
         env.step(np.array([0, 0, 0, -0.5], dtype=np.float32))
     assert controller.params.unload_overlap == 0.0 and controller.params.load_overlap == 0.0
-    expected = pace.pace_values(controller._pace, controller.pinned)  # the pace's, no request
+    paced = pace.pace(controller.telemetry.command)  # the pace's values, no request's
+    expected = pace.pace_values(paced, controller.pinned)
     assert {k: getattr(controller.params, k) for k in expected} == expected
 
 
@@ -144,9 +146,10 @@ def test_a_residual_is_counted_by_the_inner_experts_phases_like_the_expert() -> 
     ]
 
 
-def test_a_controller_stop_costs_the_stop_penalty() -> None:
+def test_a_controller_stop_costs_the_stop_penalty(monkeypatch: pytest.MonkeyPatch) -> None:
     """GaitStepWrapper: the decision in which the expert stops with an error is terminated and
-    its reward is lowered by ``stop_penalty``; no other decision is."""
+    its reward is lowered by ``stop_penalty``; no other decision is. The stop is a closed band
+    (error 1): after three decisions Move CoG has no plan anywhere."""
     rewards = {}
     for penalty in (0.0, 500.0):
         env = make_residual_env(
@@ -154,11 +157,11 @@ def test_a_controller_stop_costs_the_stop_penalty() -> None:
             per_gait_step=True, stop_penalty=penalty,
         )  # fmt: skip
         env.reset(seed=0)
-        controller = env.get_wrapper_attr("expert_controller")
         out = [env.step(np.zeros(3, dtype=np.float32))[1:3] for _ in range(3)]
-        controller._error, controller._phase = 1, 8  # what a closed band does (error 1, Stop)
-        controller.telemetry.error = 1
-        out.append(env.step(np.zeros(3, dtype=np.float32))[1:3])
+        with monkeypatch.context() as closed:
+            closed.setattr(planner, "plan_move", lambda *args, **kwargs: None)
+            out.append(env.step(np.zeros(3, dtype=np.float32))[1:3])
+        assert env.get_wrapper_attr("expert_controller").telemetry.error == Error.HEIGHT_LIMITS
         rewards[penalty] = out
     assert [t for _, t in rewards[500.0]] == [False, False, False, True]
     for (r0, _), (r1, _) in zip(rewards[0.0][:3], rewards[500.0][:3], strict=True):

@@ -20,22 +20,28 @@ from policies.harness import Trajectory, run_episode
 WEIGHT = robot.M_TOTAL * robot.GRAVITY
 
 
-def run_balance(env, ctl, seconds: float):
-    obs = env.unwrapped._last_obs.copy()
-    info = None
-    for _ in range(round(seconds / env.unwrapped.dt)):
-        obs, _, terminated, _, info = env.step(ctl.act(obs))
-        assert not terminated
-    return obs, info
+class Standing:
+    """The env and a controller acting on its last observation."""
+
+    def __init__(self, env: gym.Env, ctl: CrawlController, obs: np.ndarray) -> None:
+        self.env, self.ctl, self.obs = env, ctl, obs
+
+    def run(self, seconds: float) -> dict:
+        """Act for ``seconds``; the info of the last step."""
+        info: dict = {}
+        for _ in range(round(seconds / self.env.unwrapped.dt)):
+            self.obs, _, terminated, _, info = self.env.step(self.ctl.act(self.obs))
+            assert not terminated
+        return info
 
 
 @pytest.fixture
 def standing():
     env = gym.make("BertCrawl-v0", command_velocity=0.0, reset_noise_scale=0.0)
-    env.reset(seed=0)
-    ctl = CrawlController()
-    run_balance(env, ctl, 2.0)  # Init
-    yield env, ctl
+    obs, _ = env.reset(seed=0)
+    robot_ = Standing(env, CrawlController(), obs)
+    robot_.run(2.0)  # Init
+    yield robot_
     env.close()
 
 
@@ -94,11 +100,10 @@ def test_equilibrium_reports_singular_and_unreachable_requests() -> None:
     ],
 )
 def test_sim1_goal_reaching_within_3_mm_and_1_degree(standing, displacement) -> None:
-    env, ctl = standing
-    start_pos = env.unwrapped.data.qpos[:3].copy()
-    _, _info0 = run_balance(env, ctl, 0.1)
-    ctl.balance(displacement, duration=1.5)
-    _, info = run_balance(env, ctl, 4.0)
+    start_pos = standing.env.unwrapped.data.qpos[:3].copy()
+    standing.run(0.1)
+    standing.ctl.balance(displacement, duration=1.5)
+    info = standing.run(4.0)
     dx, dz, droll, dpitch = displacement
     pos = info["trunk_position"]
     assert pos[0] - start_pos[0] == pytest.approx(dx, abs=3e-3)
@@ -110,11 +115,11 @@ def test_sim1_goal_reaching_within_3_mm_and_1_degree(standing, displacement) -> 
 
 # --- Sim. 2: unload and load the front-right leg (Fig. 5.3) -------------------------------------
 def test_sim2_unloading_and_loading_the_front_right_leg(standing) -> None:
-    env, ctl = standing
+    ctl = standing.ctl
     ctl.balance((-0.04, 0.0, 0.0, 0.0), duration=1.5)  # CoG away from Fr first
-    _, before = run_balance(env, ctl, 2.5)
+    before = standing.run(2.5)
     ctl.balance(leg=0, a=-1.0, duration=2.0)  # t = 2 s .. 4 s in Fig. 5.3
-    _, unloaded = run_balance(env, ctl, 3.0)
+    unloaded = standing.run(3.0)
     forces = unloaded["contact_forces"]
     assert forces[0] < 0.03 * WEIGHT
     assert forces.sum() == pytest.approx(WEIGHT, rel=0.01)
@@ -125,7 +130,7 @@ def test_sim2_unloading_and_loading_the_front_right_leg(standing) -> None:
     assert forces[1] > before["contact_forces"][1] + 1.0
     assert forces[3] > before["contact_forces"][3] + 1.0
     ctl.balance(leg=0, a=0.0, duration=2.0)  # t = 6 s .. 8 s
-    _, loaded = run_balance(env, ctl, 3.0)
+    loaded = standing.run(3.0)
     share = loaded["contact_forces"] / loaded["contact_forces"].sum()
     f = loaded["contact_forces"]
     assert f[0] == pytest.approx((f[1] + f[2] + f[3]) / 3.0, rel=0.05)  # a = 0, eq. 3.14
@@ -188,8 +193,6 @@ def test_transition_table_is_fig_4_13() -> None:
     assert sorted(fsm.ERROR_OF_EVENT.values()) == [1, 2, 3] == sorted(e for e in Error if e)
     assert fsm.next_phase(Phase.STEP, "retry") == Phase.STEP  # Fig. 4.21's shorter retry
     assert fsm.next_phase(Phase.LOAD, fsm.NO_EQUILIBRIUM) == Phase.STOP
-    controller = CrawlController()
-    assert set(controller._handlers) == set(Phase)
     with pytest.raises(KeyError):
         fsm.next_phase(Phase.UNLOAD, "contact")  # no such arrow in Fig. 4.13
 
