@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Collection
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,7 +24,7 @@ from bert_gym import kinematics as kin
 from bert_gym import robot
 from policies.crawl import equilibrium as ve
 from policies.crawl import overlap, planner
-from policies.crawl import pace as pacing
+from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
 from policies.crawl.hermite import quintic
 from policies.crawl.motion import BalanceRequest, MapBlend, StepPlan, Transition, UnloadRamp
@@ -83,11 +83,7 @@ class CrawlController:
 
     def __init__(self, params: GaitParams | None = None, pinned: Collection[str] = ()) -> None:
         self.base_params = GaitParams() if params is None else params
-        unknown = set(pinned) - set(pacing.PACE_FIELDS)
-        if unknown:
-            raise ValueError(
-                f"pinned must name pace parameters {pacing.PACE_FIELDS}, got {sorted(unknown)}"
-            )
+        PaceFollower(self.base_params, pinned)  # checks pinned (ValueError)
         self.pinned = frozenset(pinned)
         self.dt = 1.0 / self.base_params.control_frequency
         self._handlers: dict[Phase, Callable[[float, _Sensors], str | None]] = {
@@ -120,45 +116,27 @@ class CrawlController:
         )
 
     def _follow_command(self, command: float) -> bool:
-        """The pace for ``command`` (m/s) on the ground under the feet, taken in Stance; True
-        if it walks. Where the mapped soles' heights spread more than ``rough_height`` the
-        command is clamped to ``rough_max_speed`` (docs/gait-speed.md: the fastest pace's 8 cm
-        stride and short transitions stop on 12 mm tiles, a 6 degree slope and Exp. 2)."""
+        """The pace for ``command`` (m/s) on the ground under the feet
+        (:meth:`policies.crawl.command.PaceFollower.follow`), taken in Stance; True if it
+        walks."""
+        paced = self._pacer.follow(command, self._feet[:, 2])
         t = self.telemetry
-        base = self.base_params
-        soles = self._feet[:, 2]
-        rough = float(soles.max() - soles.min()) > base.rough_height
-        t.command, t.rough = command, rough
-        values: dict[str, float] = {}
-        if base.follow_command:
-            key = min(command, base.rough_max_speed) if rough else command
-            key *= self._request.get("speed", 1.0)
-            if key != self._paced_command:
-                self._paced_command, self._pace = key, pacing.pace(key)
-            values = pacing.pace_values(self._pace, self.pinned)
-            walking = self._pace.walking
-            t.planned_speed = self._pace.planned
-            t.pace_clamped = self._pace.clamped or (rough and command > base.rough_max_speed)
-        else:
-            walking = command > 0.0
-            t.planned_speed, t.pace_clamped = float("nan"), False
-        target = replace(base, **pacing.requested_values(values, base, self._request))
-        if target != self.params:  # also when a request went back to neutral: its values go
-            self._use_params(target)
-        return walking
+        t.command, t.rough = command, paced.rough
+        t.planned_speed, t.pace_clamped = paced.planned_speed, paced.clamped
+        if paced.params != self.params:  # also when a request went back to neutral
+            self._use_params(paced.params)
+        return paced.walking
 
     def request_gait(self, **factors: float) -> None:
         """Scale the gait from the next Stance on (a gait-level residual, issue 12): factors of
         :data:`policies.crawl.pace.GAIT_REQUEST_FIELDS` (see :func:`pace.requested_values`)
         that hold until the next request; 1 (or an empty request) is the expert, bit for bit."""
-        self._request = pacing.check_request(factors)
+        self._pacer.request(**factors)
 
     def reset(self) -> None:
         """Forget everything: the next :meth:`act` runs Init."""
+        self._pacer = PaceFollower(self.base_params, self.pinned)
         self._use_params(self.base_params)
-        self._request: dict[str, float] = {}
-        self._paced_command: float | None = None
-        self._pace = pacing.pace(0.0)
         self.telemetry = Telemetry()
         self._t = 0.0
         self._phase = Phase.INIT
