@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Collection
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -149,11 +149,8 @@ class CrawlController:
         self._a = 0.0
         self._pose = ve.Pose(0.0, self.params.body_height)
         self._motion = Transition(self._pose, self._pose, self.params.init_time)  # Init, Balance
-        self._step: StepPlan | None = None  # from Next leg to Load
-        self._unload = UnloadRamp(0.0, 0.0)
+        self._step: StepPlan | None = None  # from Next leg to Load: plan, unload ramp, swing
         self._map_blend: MapBlend | None = None
-        self._swing: SwingPlan | None = None
-        self._retry = 0  # swing retries of this step
         self._replaces_in_row = 0  # foot re-placements since the last step planned at once
         self._last: ve.Solution | None = None
         self._error = Error.NONE
@@ -283,12 +280,13 @@ class CrawlController:
         )
         if elapsed >= move.duration:
             ran = overlap.unload_start(elapsed, move.duration, lead)
-            self._unload = UnloadRamp(a_move, ran)
+            self._step = replace(self._step, unload=UnloadRamp(a_move, ran))
             return "reached"
         return None
 
     def _unload_tick(self, elapsed: float, s: _Sensors) -> str | None:
-        p, ramp = self.params, self._unload
+        assert self._step is not None and self._step.unload is not None
+        p, ramp = self.params, self._step.unload
         self._a = overlap.unload_load(elapsed, ramp.ran, p.unload_time, ramp.a_start)
         return "unloaded" if elapsed + ramp.ran >= p.unload_time else None
 
@@ -296,9 +294,10 @@ class CrawlController:
         """Step (§4.4.6): the swing of Fig. 4.21; contact from eq. 4.5 ends it. A swing that
         finds no ground is retried shorter (``retry_scales``, the last back to the lift-off
         point, where there was ground) before error code 2."""
-        assert self._swing is not None
+        step = self._step
+        assert step is not None and step.swing is not None
         leg = self._selected
-        point = swing_point(self._swing, elapsed, self.params)
+        point = swing_point(step.swing, elapsed, self.params)
         self._feet[leg] = point.foot
         f_x, force = self._leg_force(s, leg)
         self.telemetry.contact_force = force
@@ -307,14 +306,13 @@ class CrawlController:
         if point.may_land and (force > p.contact_threshold or edge):
             return "contact"
         if point.exhausted:
-            if self._retry < len(self.params.retry_scales):
+            retries = step.swing_retries
+            if retries < len(p.retry_scales):
                 # a stance foot may have slid (off an edge): re-estimate the stance (§4.4.2)
                 # and blend the map in during the retry, which is planned on it
-                self._blend_map(self._reestimated(s, self._stance), self.params.step_time)
-                self._swing = retry_plan(
-                    self._swing, point.foot, self.params.retry_scales[self._retry]
-                )
-                self._retry += 1
+                self._blend_map(self._reestimated(s, self._stance), p.step_time)
+                swing = retry_plan(step.swing, point.foot, p.retry_scales[retries])
+                self._step = replace(step, swing=swing, swing_retries=retries + 1)
                 self.telemetry.swing_retries += 1
                 return "retry"
             return "no_ground"
@@ -517,18 +515,18 @@ class CrawlController:
         with Move CoG (where the periodic gait of ``step_length`` puts this foot relative to its
         shoulder, Fig. 4.22 with one S per leg), down to ``landing_depth`` below the lift-off
         height, then on downwards until contact."""
-        if self._swing is not None and self._retry > 0 and not self._stance.all():
+        assert self._last is not None and self._step is not None
+        if self._step.swing_retries > 0 and not self._stance.all():
             return  # a retry: ``_step_tick`` has set the shorter swing already
         p = self.params
         leg = self._selected
-        assert self._last is not None and self._step is not None
         start = self._last.feet[leg].copy()  # where the rolled foot is now
         self._feet[leg] = start
         self._stance = _ALL.copy()
         self._stance[leg] = False
         rot = kin.trunk_rotation(self._pose.roll, self._pose.pitch)
         shoulder = self._last.body + rot @ robot.SHOULDER_POSITIONS[leg]
-        self._swing = SwingPlan(
+        swing = SwingPlan(
             start,
             float(start[2] + p.step_height),
             float(self._step.target.landing_x),
@@ -536,7 +534,7 @@ class CrawlController:
             float(start[2] - p.max_descent),
             shoulder,
         )
-        self._retry = 0
+        self._step = replace(self._step, swing=swing, swing_retries=0)
 
     def _enter_load(self, s: _Sensors) -> None:
         """Contact: Load (§4.4.7). The foot's measured position becomes its anchor; the map
@@ -550,6 +548,4 @@ class CrawlController:
         self._blend_map(measured, self.params.load_time)
         self._stance = _ALL.copy()
         self._a = -1.0
-        self._step = None  # the step is done: its plan goes
-        self._swing = None
-        self._retry = 0
+        self._step = None  # the step is done: its plan goes, with its swing

@@ -3,8 +3,8 @@
 :class:`policies.crawl.gait.CrawlController` keeps its live state (the feet map, the trunk
 pose, the load coordinate ``a`` of eq. 3.14) in a few attributes and everything it plans in
 one value each: the quintic transition a phase runs (:class:`Transition`, §3.4), the plan of a
-step made in Next leg (:class:`StepPlan`, §4.4.3-4.4.4), the rest of Unload's ramp
-(:class:`UnloadRamp`, §4.4.5), the blend of a re-estimated map (:class:`MapBlend`, Figs. 4.16,
+step from Next leg to Load (:class:`StepPlan`, §4.4.3-4.4.7, with Unload's ramp,
+:class:`UnloadRamp`, and the swing), the blend of a re-estimated map (:class:`MapBlend`, Figs. 4.16,
 4.20) and a balancing request (:class:`BalanceRequest`, Sims. 1-2). Pure values on numbers.
 """
 
@@ -18,6 +18,7 @@ import numpy as np
 from policies.crawl import equilibrium as ve
 from policies.crawl import planner
 from policies.crawl.hermite import quintic
+from policies.crawl.swing import SwingPlan
 
 
 @dataclass(frozen=True)
@@ -43,25 +44,29 @@ class Transition:
 
 
 @dataclass(frozen=True)
-class StepPlan:
-    """One step as Next leg plans it (§4.4.3-4.4.4): Move CoG's ``target`` (body pose, margin,
-    Alg. 3's band, the swing's landing x), the ``move`` there (the CoG by a quintic, ``a`` of
-    the selected leg to its most even share at the target) and ``unload_lead``, the s before
-    the move's end at which the overlapped unload ramp starts (:mod:`policies.crawl.overlap`;
-    0 is the thesis)."""
-
-    target: planner.MovePlan
-    move: Transition
-    unload_lead: float
-
-
-@dataclass(frozen=True)
 class UnloadRamp:
     """Unload's ramp of ``a`` (§4.4.5) from ``a_start`` (Move CoG's own ramp at its end) to -1,
     of which ``ran`` s ran in Move CoG already (an overlapped unload; 0 without one)."""
 
     a_start: float
     ran: float
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """One step, made in Next leg and dropped at Load (§4.4.3-4.4.7). Next leg plans Move
+    CoG's ``target`` (body pose, margin, Alg. 3's band, the swing's landing x), the ``move``
+    there (the CoG by a quintic, ``a`` of the selected leg to its most even share at the
+    target) and ``unload_lead``, the s before the move's end at which the overlapped unload
+    ramp starts (:mod:`policies.crawl.overlap`; 0 is the thesis). Move CoG's end adds the
+    ``unload`` ramp, Step the ``swing`` (Fig. 4.21) and each of its ``swing_retries``."""
+
+    target: planner.MovePlan
+    move: Transition
+    unload_lead: float
+    unload: UnloadRamp | None = None
+    swing: SwingPlan | None = None
+    swing_retries: int = 0
 
 
 @dataclass(frozen=True)
