@@ -83,8 +83,7 @@ class CrawlController:
 
     def __init__(self, params: GaitParams | None = None, pinned: Collection[str] = ()) -> None:
         self.base_params = GaitParams() if params is None else params
-        PaceFollower(self.base_params, pinned)  # checks pinned (ValueError)
-        self.pinned = frozenset(pinned)
+        self.pinned = frozenset(pinned)  # reset()'s PaceFollower checks them (ValueError)
         self.dt = 1.0 / self.base_params.control_frequency
         self._handlers: dict[Phase, Callable[[float, _Sensors], str | None]] = {
             Phase.INIT: self._init_tick,
