@@ -292,7 +292,14 @@ class CrawlController:
     def _step_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Step (§4.4.6): the swing of Fig. 4.21; contact from eq. 4.5 ends it. A swing that
         finds no ground is retried shorter (``retry_scales``, the last back to the lift-off
-        point, where there was ground) before error code 2."""
+        point, where there was ground) before error code 2.
+
+        Contact is the force rising above what the leg read in the air: eq. 4.5's ``f_z`` less
+        the least ``f_z`` since the foot began to lower, where that is positive. Coulomb
+        friction in the joints makes a leg in the air read 0.3-0.6 N (0.02 Nm per shaft), the
+        thesis' threshold: without this every landing was detected 17-27 mm above the ground
+        (docs/thesis-notes.md). A frictionless leg reads at most 0 N in the air, and nothing
+        changes."""
         step = self._step
         assert step is not None and step.swing is not None
         leg = self._selected
@@ -301,9 +308,13 @@ class CrawlController:
         f_x, force = self._leg_force(s, leg)
         self.telemetry.contact_force = force
         p = self.params
-        edge = math.hypot(f_x, force) > p.edge_threshold  # a corner pushes the foot sideways
-        if point.may_land and (force > p.contact_threshold or edge):
-            return "contact"
+        if point.may_land:
+            if step.air_force is None or force < step.air_force:
+                self._step = step = replace(step, air_force=force)
+            force -= max(step.air_force, 0.0)
+            edge = math.hypot(f_x, force) > p.edge_threshold  # a corner pushes it sideways
+            if force > p.contact_threshold or edge:
+                return "contact"
         if point.exhausted:
             retries = step.swing_retries
             if retries < len(p.retry_scales):
@@ -311,7 +322,7 @@ class CrawlController:
                 # and blend the map in during the retry, which is planned on it
                 self._blend_map(self._reestimated(s, self._stance), p.step_time)
                 swing = retry_plan(step.swing, point.foot, p.retry_scales[retries])
-                self._step = replace(step, swing=swing, swing_retries=retries + 1)
+                self._step = replace(step, swing=swing, swing_retries=retries + 1, air_force=None)
                 self.telemetry.swing_retries += 1
                 return "retry"
             return "no_ground"

@@ -67,6 +67,9 @@ class StepPlan:
     unload: UnloadRamp | None = None
     swing: SwingPlan | None = None
     swing_retries: int = 0
+    # the least f_z of eq. 4.5 the swing leg read since its foot began to lower, N: what the
+    # leg reads in the air (friction in its joints biases it), the zero of the contact check
+    air_force: float | None = None
 
 
 @dataclass(frozen=True)
