@@ -101,10 +101,63 @@ def resolve_policy(policy: str) -> PolicySpec:
         load_policy(spec)
     except ImportError as err:
         raise UsageError(f"cannot load policy {policy!r}: {err}") from None
+    except AttributeError as err:  # SAC.load of a PPO zip: no attribute 'actor', and the like
+        raise UsageError(
+            f"cannot load policy {policy!r} as {meta['algo']!r}, the algo its sidecar names: "
+            f"the .zip holds another algorithm's model ({_first_line(err)})"
+        ) from None
     except Exception as err:  # a corrupt zip raises anything from zipfile to torch
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise UsageError(f"cannot load policy {policy!r}: {reason}") from None
+        raise UsageError(f"cannot load policy {policy!r}: {_first_line(err)}") from None
     return spec
+
+
+def _first_line(err: BaseException) -> str:
+    return str(err).splitlines()[0] if str(err) else type(err).__name__
+
+
+def check_policy_env(spec: PolicySpec, terrain: dict[str, Any], time_limit: float) -> None:
+    """Build the env ``spec`` runs in (its sidecar's ``env_id`` and ``env_kwargs``, with
+    ``terrain`` and ``time_limit`` s) and hold a saved model's spaces against the env's:
+    :class:`UsageError` naming the difference, before any episode runs."""
+    import gymnasium
+
+    import bert_gym  # noqa: F401  (registers the envs)
+
+    kwargs = {**spec.env_kwargs, "terrain": terrain, "time_limit": time_limit}
+    where = "" if spec.is_expert else f" (policy {spec.name!r}: its sidecar's env_kwargs)"
+    try:
+        env = gymnasium.make(spec.env_id, **kwargs)
+    except (TypeError, ValueError) as err:
+        raise UsageError(f"cannot make {spec.env_id}{where}: {_first_line(err)}") from None
+    try:
+        if not spec.is_expert:
+            model = load_policy(spec)
+            for name in ("observation_space", "action_space"):
+                problem = _space_mismatch(getattr(model, name), getattr(env, name))
+                if problem is not None:
+                    raise UsageError(
+                        f"policy {spec.name!r} does not fit {spec.env_id}: its {name} is "
+                        f"{problem}; was it trained on another env?"
+                    )
+    finally:
+        env.close()
+
+
+def _space_mismatch(model_space: Any, env_space: Any) -> str | None:
+    """How a model's space differs from the env's (None if it fits)."""
+    import numpy as np
+
+    if type(model_space) is not type(env_space):
+        return f"a {type(model_space).__name__}, the env's a {type(env_space).__name__}"
+    shape, env_shape = getattr(model_space, "shape", None), getattr(env_space, "shape", None)
+    if shape != env_shape:
+        return f"of shape {shape}, the env's {env_shape}"
+    for bound in ("low", "high"):
+        if hasattr(env_space, bound):
+            ours, theirs = getattr(model_space, bound), getattr(env_space, bound)
+            if not np.allclose(ours, theirs, equal_nan=True):
+                return f"bounded otherwise ({bound} differs from the env's)"
+    return None
 
 
 def load_policy(spec: PolicySpec) -> Any:

@@ -33,6 +33,7 @@ the feet's tracks, y = +-0.09 m, both cross blocks), and short enough for a few-
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from types import MappingProxyType
 from typing import Any, Final
@@ -40,6 +41,27 @@ from typing import Any, Final
 from terrains.generators import KINDS
 
 _Spec = dict[str, Any]
+
+# an entry's name becomes file names (evaluation: plots/<name>_joints.png, trajectories/
+# <name>_ep0.npz): letters, digits, "_", "-" and "." (not first), at most NAME_MAX_LENGTH long
+NAME_MAX_LENGTH: Final[int] = 100
+_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
+
+
+def check_name(name: Any) -> str:
+    """``name`` if it can be a suite entry's name, safe as part of a file name on every system
+    (no ``/``, no ``..``, no leading ``.``, at most :data:`NAME_MAX_LENGTH` characters); else
+    ValueError saying what is allowed."""
+    if not isinstance(name, str):
+        raise ValueError(f"name must be a string, got {name!r}")
+    if len(name) > NAME_MAX_LENGTH or _NAME.fullmatch(name) is None:
+        shown = name if len(name) <= 40 else name[:37] + "..."
+        raise ValueError(
+            f"name must be 1-{NAME_MAX_LENGTH} letters, digits, '_', '-' or '.' (not first), "
+            f"got {shown!r} ({len(name)} characters)"
+        )
+    return name
+
 
 _THESIS: Final[tuple[_Spec, ...]] = (
     {"name": "thesis_sim3_flat", "kind": "flat", "seed": 3, "length": 0.4},

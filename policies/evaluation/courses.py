@@ -24,6 +24,7 @@ from typing import Any, Final
 import terrains
 from bert_gym import robot
 from policies.usage import UsageError, check_positive
+from terrains.suites import check_name
 
 CROSSING_MARGIN: Final[float] = 0.05  # m past course_end for the rear feet: one 5 cm gait step
 HALF_BODY: Final[float] = robot.L_HS / 2  # m, trunk centre to the rear shoulders (thesis §1.3)
@@ -56,19 +57,38 @@ def load_suite(suite: str) -> tuple[str, list[dict[str, Any]]]:
             f"unknown terrain suite {suite!r}: give one of {', '.join(terrains.SUITES)} "
             "or a JSON file of terrain specs"
         )
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise UsageError(f"suite file {suite}: cannot read it ({err.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise UsageError(f"suite file {suite}: not JSON ({err.msg} at line {err.lineno})") from None
+    data = _parse_json(_read_suite_file(path, suite), f"suite file {suite}")
     if not isinstance(data, list) or not data:
         kinds = {dict: "object", str: "string", int: "number", float: "number", bool: "boolean"}
         got = "an empty list" if data == [] else f"a JSON {kinds.get(type(data), 'null')}"
         raise UsageError(f"suite file {suite}: must be a non-empty JSON list of specs, got {got}")
     return suite, check_specs(data, f"suite file {suite}")
+
+
+def _read_suite_file(path: Path, suite: str) -> str:
+    """The text of suite file ``path``: a regular file (a FIFO or a device would block the
+    read), in UTF-8; else UsageError."""
+    if path.exists() and not path.is_file():
+        what = "a directory" if path.is_dir() else "not a regular file"
+        raise UsageError(f"suite file {suite}: {what}; give a JSON file of terrain specs")
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise UsageError(f"suite file {suite}: cannot read it ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise UsageError(
+            f"suite file {suite}: not UTF-8 text (byte {err.start}: {err.reason})"
+        ) from None
+
+
+def _parse_json(text: str, where: str) -> Any:
+    """``text`` as JSON; UsageError naming ``where`` for invalid or too deeply nested JSON."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as err:
+        raise UsageError(f"{where}: not JSON ({err.msg} at line {err.lineno})") from None
+    except RecursionError:
+        raise UsageError(f"{where}: JSON nested too deeply to be a terrain spec") from None
 
 
 def resolve_suite(suite: str | list[dict[str, Any]]) -> tuple[str, list[dict[str, Any]]]:
@@ -84,10 +104,7 @@ def resolve_suite(suite: str | list[dict[str, Any]]) -> tuple[str, list[dict[str
 def parse_terrain(text: str) -> list[dict[str, Any]]:
     """The one-spec suite of ``--terrain '{"kind": ...}'`` (a JSON object, defaults as in a
     suite file, the name defaulting to the kind)."""
-    try:
-        spec = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise UsageError(f"--terrain: not JSON ({err.msg}): {text!r}") from None
+    spec = _parse_json(text, "--terrain")
     if not isinstance(spec, dict):
         raise UsageError(f"--terrain: must be a JSON object with a 'kind', got {text!r}")
     spec.setdefault("name", spec.get("kind") if isinstance(spec.get("kind"), str) else "terrain")
@@ -109,6 +126,8 @@ def check_specs(specs: list[Any], where: str) -> list[dict[str, Any]]:
         entry.setdefault("seed", 0)
         try:
             goal = crossing_goal(entry)
+            if "name" in entry:  # a default name, <kind>_<index>, is safe
+                check_name(entry["name"])
         except ValueError as err:
             raise UsageError(f"{label}: {err}") from None
         if entry.setdefault("name", f"{entry['kind']}_{index}") in names:
@@ -125,9 +144,17 @@ def check_specs(specs: list[Any], where: str) -> list[dict[str, Any]]:
     return out
 
 
-def goals(specs: list[Mapping[str, Any]], override: float | None) -> list[float]:
+def goals(
+    specs: list[Mapping[str, Any]], override: float | None, name: str = "goal"
+) -> list[float]:
     """The goal of every spec, m of trunk travel: ``override`` for all if given (a number > 0),
     else each spec's :func:`crossing_goal`."""
     if override is not None:
-        return [check_positive("goal", override)] * len(specs)
+        goal = check_positive(name, override)
+        if goal > MAX_GOAL:  # as a suite file's goal: the front feet must stay on the map
+            raise UsageError(
+                f"{name} must be at most {MAX_GOAL:g} m of trunk travel (the map ends at "
+                f"x = {terrains.GRID_X_MAX:g} m), got {override!r}"
+            )
+        return [goal] * len(specs)
     return [crossing_goal(spec) for spec in specs]

@@ -28,14 +28,18 @@ Python API: :func:`evaluate` (what the CLI calls), :func:`replay`, :func:`episod
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
 import os
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import terrains
+from policies.evaluation import outdir
 from policies.evaluation.backends import Runner, connect_ray, processes, ray_backend, serial
 from policies.evaluation.courses import goals as course_goals
 from policies.evaluation.courses import parse_terrain, resolve_suite
@@ -47,17 +51,22 @@ from policies.evaluation.records import (
     load_trajectory,
     save_trajectory,
 )
-from policies.evaluation.report import build_summary, format_table, write_json, write_outputs
+from policies.evaluation.report import format_table, output_paths, write_outputs
 from policies.evaluation.resume import (
     EPISODES_FILE,
+    SUMMARY_FILE,
     Earlier,
     check_out,
+    check_writable,
     prepare_out,
     read_earlier,
 )
-from policies.evaluation.schema import STATUSES, SUMMARY_SCHEMA, WALL_TIME_FIELDS
-from policies.saved import resolve_policy
-from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
+from policies.evaluation.running import RunningSummary
+from policies.evaluation.schema import FAILED_STATUSES, STATUSES, SUMMARY_SCHEMA, WALL_TIME_FIELDS
+from policies.saved import PolicySpec, check_policy_env, resolve_policy
+from policies.usage import EXIT_OK, EXIT_USAGE, UsageError, check_int, check_positive
+
+EXIT_FAILED = 1  # the run is incomplete, or every episode of it failed
 
 DEFAULT_SUITE = "thesis"  # the thesis' flat, uneven, rough and step cases (5 courses)
 DEFAULT_EPISODES = 1  # per terrain
@@ -67,6 +76,8 @@ DEFAULT_EPISODES = 1  # per terrain
 DEFAULT_TIME_LIMIT = 420.0
 DEFAULT_WORKERS = 2  # parallel episode processes (1: in this process)
 DEFAULT_OUT = "evaluation"  # output folder
+# episodes of one run at most (courses x --episodes): its task list and records stay in memory
+MAX_RUN_EPISODES = 100_000
 
 EvaluationError = UsageError  # bad input to evaluate(): the CLI prints it as one line
 
@@ -98,6 +109,7 @@ def evaluate(
     plots: bool = True,
     max_episodes: int | None = None,
     runner: Runner = run_task,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Evaluate ``policy`` over terrain suite ``suite``; returns the ``summary.json`` document.
 
@@ -106,30 +118,69 @@ def evaluate(
     time. ``goal`` (m of trunk travel) overrides every course's own goal (its ``"goal"`` or
     :func:`~policies.evaluation.courses.crossing_goal`); None keeps them. ``workers`` 1 runs in
     this process, more use a process pool; ``ray_address`` (``"local"``, ``"auto"`` or a cluster
-    address) uses Ray instead. ``resume`` keeps the episodes already in ``out/episodes.jsonl``.
-    ``max_episodes`` stops after that many new episodes (the run stays incomplete, for
-    ``resume``). ``runner`` runs one :class:`EpisodeTask` (default :func:`run_task`); it must be
-    a picklable module-level function for the process and Ray backends.
+    address) uses Ray instead. ``resume`` keeps the episodes already in ``out/episodes.jsonl``;
+    without it a folder that holds files is refused unless ``overwrite``, which removes only the
+    files an earlier evaluation wrote (:mod:`policies.evaluation.outdir`). ``max_episodes``
+    stops after that many new episodes (the run stays incomplete, for ``resume``). ``runner``
+    runs one :class:`EpisodeTask` (default :func:`run_task`); it must be a picklable
+    module-level function for the process and Ray backends.
     Raises :class:`EvaluationError` on bad input."""
+    plan = _plan(suite, policy, episodes, seed, workers, ray_address, time_limit, goal)
+    out = Path(out).resolve()
+    check_out(out)
+    if max_episodes is not None:
+        max_episodes = check_int("max_episodes", max_episodes, 0)
+    with _open_out(out, plan, ray_address, workers, resume, overwrite) as earlier:
+        tasks = _tasks(plan, earlier, video)[:max_episodes]
+        backend, results = _backend(tasks, workers, ray_address, out, runner)
+        return _collect(plan, earlier, backend, workers, results, out, progress, plots)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    """A checked run: its ``run.json`` configuration, courses, goals and policy."""
+
+    config: dict[str, Any]
+    specs: list[dict[str, Any]]
+    goals: list[float]
+    policy: PolicySpec
+
+    @property
+    def total(self) -> int:
+        return len(self.specs) * self.config["episodes"]
+
+
+def _plan(
+    suite: str | list[dict[str, Any]],
+    policy: str,
+    episodes: int,
+    seed: int,
+    workers: int,
+    ray_address: str | None,
+    time_limit: float,
+    goal: float | None,
+) -> _Plan:
+    """Check the arguments, the policy and its env (before anything is touched)."""
     label, specs = resolve_suite(suite)
     goals = course_goals(specs, goal)
     episodes = check_int("episodes", episodes, 1)
+    if episodes * len(specs) > MAX_RUN_EPISODES:
+        raise EvaluationError(
+            f"episodes x courses must be at most {MAX_RUN_EPISODES}, got {episodes} x "
+            f"{len(specs)}; split the suite into several runs"
+        )
     seed = check_int("seed", seed, 0)
-    workers = check_int("workers", workers, 1)
+    check_int("workers", workers, 1)
     time_limit = check_positive("time_limit", time_limit)
-    goal = None if goal is None else goals[0]
     if ray_address is not None:
         try:
-            import ray
+            import ray  # noqa: F401
         except ImportError:
             raise EvaluationError(
                 "--ray needs Ray: pip install 'bert-gym[ray]' (or pip install 'ray>=2.60')"
             ) from None
     spec = resolve_policy(policy)
-    out = Path(out).resolve()
-    check_out(out)
-    if max_episodes is not None:
-        max_episodes = check_int("max_episodes", max_episodes, 0)
+    check_policy_env(spec, specs[0], time_limit)  # a mismatch is one line, not N errors
     config = {
         "suite": label,
         "policy": spec.name,
@@ -138,17 +189,59 @@ def evaluate(
         "episodes": episodes,
         "seed": seed,
         "time_limit": time_limit,
-        "goal": goal,  # None: every course its own crossing goal
+        "goal": None if goal is None else goals[0],  # None: every course its own crossing goal
         "specs": specs,
     }
-    # nothing in ``out`` is touched until the run can start (issue 14): read, connect, write
-    earlier: Earlier | None = read_earlier(out, config, specs) if resume else None
-    records: list[dict[str, Any]] = [] if earlier is None else list(earlier.records)
+    return _Plan(config, specs, goals, spec)
 
-    done = {(r["terrain_index"], r["episode"]) for r in records}
+
+@contextlib.contextmanager
+def _open_out(
+    out: Path, plan: _Plan, ray_address: str | None, workers: int, resume: bool, overwrite: bool
+) -> Iterator[Earlier | None]:
+    """Connect to Ray, lock ``out``, read an earlier run (``resume``) or refuse a folder that
+    holds files (unless ``overwrite``), then make it ready; yields what ``resume`` keeps.
+    Nothing in ``out`` is changed until every check has passed (issue 14)."""
+    if ray_address is not None:
+        connect_ray(ray_address, workers)  # UsageError before anything is written
+    try:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise EvaluationError(
+                f"cannot create output folder {str(out)!r}: {err.strerror}"
+            ) from None
+        check_writable(out)
+        with outdir.locked(out):
+            earlier = read_earlier(out, plan.config, plan.specs) if resume else None
+            if earlier is None:
+                outdir.check_fresh(out, overwrite)
+                kept = outdir.clear_earlier(out)
+                if kept:
+                    print(
+                        f"bert-crawl evaluate: kept {len(kept)} files in {out} that it did not "
+                        f"write: {outdir.listing(kept)}",
+                        file=sys.stderr,
+                    )
+            prepare_out(out, plan.config, earlier)
+            yield earlier
+    finally:
+        if ray_address is not None:
+            import ray
+
+            ray.shutdown()
+
+
+def _tasks(plan: _Plan, earlier: Earlier | None, video: bool) -> list[EpisodeTask]:
+    """The episodes still to run, in (terrain, episode) order."""
+    done = (
+        set() if earlier is None else {(r["terrain_index"], r["episode"]) for r in earlier.records}
+    )
+    spec, config = plan.policy, plan.config
     tasks = []
-    for ti, terrain in enumerate(specs):
-        for ep in range(episodes):
+    for ti, terrain in enumerate(plan.specs):
+        kwargs = {**spec.env_kwargs, "terrain": terrain, "time_limit": config["time_limit"]}
+        for ep in range(config["episodes"]):
             if (ti, ep) in done:
                 continue
             tasks.append(
@@ -156,55 +249,58 @@ def evaluate(
                     terrain=terrain["name"],
                     terrain_index=ti,
                     episode=ep,
-                    seed=episode_seed(seed, ti, ep),
+                    seed=episode_seed(config["seed"], ti, ep),
                     env_id=spec.env_id,
-                    env_kwargs={**spec.env_kwargs, "terrain": terrain, "time_limit": time_limit},
+                    env_kwargs=kwargs,
                     policy=spec,
-                    goal=goals[ti],
+                    goal=plan.goals[ti],
                     keep_trajectory=ep == 0,
                     video=video and ti == 0 and ep == 0,
                     course_end=terrains.course_end(terrain),
                 )
             )
-    if max_episodes is not None:
-        tasks = tasks[:max_episodes]
-    total = len(specs) * episodes
-    if ray_address is not None:
-        connect_ray(ray_address, workers)  # UsageError before anything is written
-    try:
-        prepare_out(out, config, earlier)
-    except BaseException:
-        if ray_address is not None:
-            import ray
+    return tasks
 
-            ray.shutdown()
-        raise
-    if ray_address is not None:
-        backend, results = "ray", ray_backend(tasks, runner)
-    elif workers > 1 and len(tasks) > 1:
-        backend, results = "processes", processes(tasks, workers, out, runner)
-    else:
-        backend, results = "serial", serial(tasks, runner)
 
+def _backend(
+    tasks: list[EpisodeTask], workers: int, ray_address: str | None, out: Path, runner: Runner
+) -> tuple[str, Iterator[EpisodeResult]]:
+    """The backend's name and its results as they arrive."""
+    if ray_address is not None:
+        return "ray", ray_backend(tasks, runner)
+    if workers > 1 and len(tasks) > 1:
+        return "processes", processes(tasks, workers, out, runner)
+    return "serial", serial(tasks, runner)
+
+
+def _collect(
+    plan: _Plan,
+    earlier: Earlier | None,
+    backend: str,
+    workers: int,
+    results: Iterator[EpisodeResult],
+    out: Path,
+    progress: bool,
+    plots: bool,
+) -> dict[str, Any]:
+    """Store the results as they arrive, keep ``summary.json`` current; the final summary."""
+    running = RunningSummary(plan.config, plan.specs, [] if earlier is None else earlier.records)
     start = time.perf_counter()
     execution = {"backend": backend, "workers": workers, "wall_time": 0.0}
-    bar = _progress(total, len(records), progress)
+    bar = _progress(plan.total, len(running), progress)
     try:
         for result in results:
-            records.append(_store(result, out))
+            running.add(_store(result, out))
             bar.update(1)
             bar.set_postfix_str(f"{result.record['terrain']}: {result.record['status']}")
             execution["wall_time"] = time.perf_counter() - start
-            write_json(
-                out / "summary.json",
-                build_summary(config, specs, records, execution, complete=False),
-            )
+            running.write_interim(out / SUMMARY_FILE, execution)
     finally:
         bar.close()
-    complete = len(records) == total
-    summary = build_summary(config, specs, records, execution, complete=complete)
-    write_json(out / "summary.json", summary)
+    summary = running.document(execution, complete=len(running) == plan.total)
+    running.write(out / SUMMARY_FILE, execution, summary["complete"])
     if plots:
+        outdir.record(out, *output_paths(summary, out))
         write_outputs(summary, out)
     return summary
 
@@ -229,10 +325,12 @@ def _store(result: EpisodeResult, out: Path) -> dict[str, Any]:
     stem = f"{rec['terrain']}_ep{rec['episode']}"
     if result.trajectory is not None:
         path = out / "trajectories" / f"{stem}.npz"
+        outdir.record(out, path)
         save_trajectory(result.trajectory, path)
         rec["trajectory"] = path.relative_to(out).as_posix()
     if result.video is not None:
         path = out / f"{stem}.mp4"
+        outdir.record(out, path)
         path.write_bytes(result.video)
         rec["video"] = path.name
     with open(out / EPISODES_FILE, "a") as f:
@@ -292,12 +390,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--resume", action="store_true", help="continue a partial run in the same --out"
     )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an --out that holds files: remove an earlier evaluation's files "
+        "(those in its manifest.txt) and keep everything else",
+    )
+
+
+def check_options(args: argparse.Namespace) -> None:
+    """The numeric options by their command-line names (``--seed must be ...``), before any
+    work; :class:`EvaluationError` otherwise."""
+    check_int("--episodes", args.episodes, 1)
+    check_int("--seed", args.seed, 0)
+    check_int("--workers", args.workers, 1)
+    check_positive("--time-limit", args.time_limit)
+    course_goals([], args.goal, "--goal")  # > 0 and on the map
 
 
 def run(args: argparse.Namespace) -> int:
-    """``bert-crawl evaluate``: returns the exit status (2 on bad input)."""
+    """``bert-crawl evaluate``: returns the exit status (2 on bad input; 1 for a run left
+    incomplete or one whose every episode failed)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
+        check_options(args)
         summary = evaluate(
             suite=args.suite if args.terrain is None else parse_terrain(args.terrain),
             policy=args.policy,
@@ -311,6 +427,7 @@ def run(args: argparse.Namespace) -> int:
             video=args.video,
             resume=args.resume,
             progress=True,
+            overwrite=args.overwrite,
         )
     except EvaluationError as err:
         print(f"bert-crawl evaluate: error: {err}", file=sys.stderr)
@@ -324,5 +441,14 @@ def run(args: argparse.Namespace) -> int:
         return 130
     print(format_table(summary))
     out = Path(args.out)
-    print(f"\nsummary: {out / 'summary.json'}  report: {out / 'report.md'}")
-    return 0 if summary["complete"] else 1
+    print(f"\nsummary: {out / SUMMARY_FILE}  report: {out / 'report.md'}")
+    failed = [e for e in summary["episodes"] if e["status"] in FAILED_STATUSES]
+    if failed and len(failed) == len(summary["episodes"]):
+        first = failed[0]
+        print(
+            f"bert-crawl evaluate: error: every episode failed; the first, {first['terrain']} "
+            f"episode {first['episode']}: {first['status']}, {first['reason']}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    return EXIT_OK if summary["complete"] else EXIT_FAILED

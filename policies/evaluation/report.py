@@ -177,62 +177,101 @@ def format_table(summary: dict[str, Any], markdown: bool = False) -> str:
     return "\n".join(lines)
 
 
-def write_outputs(summary: dict[str, Any], out: Path) -> list[Path]:
-    """PNG plots and ``report.md`` from ``summary`` and the saved trajectories; their paths."""
-    from policies.evaluation import plots
+PLOT_KINDS = ("margins", "task", "joints")  # plots/<terrain>_<kind>.png per course
 
-    paths: list[Path] = []
-    plot_dir = out / "plots"
-    plot_dir.mkdir(exist_ok=True)
-    sections = []
+
+def _plotted(summary: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """``(terrain name, record)`` of each course whose episode kept a trajectory."""
+    plotted = []
     for t in summary["terrains"]:
         rec = next(
             (e for e in summary["episodes"] if e["terrain"] == t["name"] and e["trajectory"]),
             None,
         )
-        if rec is None:
-            continue
+        if rec is not None:
+            plotted.append((t["name"], rec))
+    return plotted
+
+
+def output_paths(summary: dict[str, Any], out: Path) -> list[Path]:
+    """The files :func:`write_outputs` writes for ``summary`` (the plots, then ``report.md``)."""
+    plot_dir = out / "plots"
+    paths = [
+        plot_dir / f"{name}_{kind}.png" for name, _ in _plotted(summary) for kind in PLOT_KINDS
+    ]
+    return [*paths, plot_dir / "terrains.png", out / "report.md"]
+
+
+def write_outputs(summary: dict[str, Any], out: Path) -> list[Path]:
+    """PNG plots and ``report.md`` from ``summary`` and the saved trajectories; their paths
+    (:func:`output_paths`)."""
+    from policies.evaluation import plots
+
+    figures = {
+        "margins": plots.plot_margins,
+        "task": plots.plot_task_coordinates,
+        "joints": plots.plot_joint_angles,
+    }
+    plot_dir = out / "plots"
+    plot_dir.mkdir(exist_ok=True)
+    sections = []
+    for name, rec in _plotted(summary):
         traj = load_trajectory(out / rec["trajectory"])
-        title = f"{t['name']} (episode {rec['episode']}, seed {rec['seed']})"
-        figs = {
-            "margins": plots.plot_margins,
-            "task": plots.plot_task_coordinates,
-            "joints": plots.plot_joint_angles,
-        }
-        made = []
-        for kind, fn in figs.items():
-            path = plot_dir / f"{t['name']}_{kind}.png"
-            fn(traj, path, title=title)
-            paths.append(path)
-            made.append(path)
-        sections.append((t["name"], rec, made))
+        title = f"{name} (episode {rec['episode']}, seed {rec['seed']})"
+        made = [plot_dir / f"{name}_{kind}.png" for kind in PLOT_KINDS]
+        for kind, path in zip(PLOT_KINDS, made, strict=True):
+            figures[kind](traj, path, title=title)
+        sections.append((name, rec, made))
     bars = plot_dir / "terrains.png"
     plots.plot_terrain_bars(summary, bars)
-    paths.append(bars)
+    report = out / "report.md"
+    report.write_text("\n".join(report_lines(summary, out, bars, sections)))
+    return output_paths(summary, out)
 
-    cfg = summary["config"]
-    lines = [
-        "# bert-crawl evaluate",
-        "",
+
+def _config_line(summary: dict[str, Any]) -> str:
+    """The report's first paragraph: what ran, how, and whether it finished."""
+    cfg, execution = summary["config"], summary["execution"]
+    goal = (
+        "goal: each course crossed. "
+        if cfg["goal"] is None
+        else f"goal {cfg['goal']:g} m of trunk travel on every terrain. "
+    )
+    return (
         f"Policy `{cfg['policy']}` on `{cfg['env_id']}`, suite `{cfg['suite']}`, "
         f"{cfg['episodes']} episode(s) per terrain, seed {cfg['seed']}, time limit "
         f"{cfg['time_limit']:g} s, "
-        + (
-            "goal: each course crossed. "
-            if cfg["goal"] is None
-            else f"goal {cfg['goal']:g} m of trunk travel on every terrain. "
-        )
-        + f"Backend {summary['execution']['backend']} with {summary['execution']['workers']} "
-        f"worker(s), {summary['execution']['wall_time']:.1f} s wall time"
-        + ("." if summary["complete"] else " (**incomplete run**: use `--resume`)."),
+        + goal
+        + f"Backend {execution['backend']} with {execution['workers']} "
+        f"worker(s), {execution['wall_time']:.1f} s wall time"
+        + ("." if summary["complete"] else " (**incomplete run**: use `--resume`).")
+    )
+
+
+_LEGEND = (
+    "course end: world x where the obstacles end. goal: trunk travel along +x that crosses "
+    f"the course (course end + {HALF_BODY:g} m to the rear shoulders + {CROSSING_MARGIN:g} m, "
+    f"so the rear feet are past the last obstacle; the trunk starts at x = {TRUNK_START_X:g})."
+    " crossed: the goal reached within "
+    "the time limit without a fall or a controller stop. SM: the true stability margin at "
+    "lift-off (thesis Def. 4.3). defl: mean |motor - joint angle| (spring deflection). "
+    "RTF: simulated / wall time."
+)
+
+
+def report_lines(
+    summary: dict[str, Any],
+    out: Path,
+    bars: Path,
+    sections: list[tuple[str, dict[str, Any], list[Path]]],
+) -> list[str]:
+    """The lines of ``report.md``: the run, the table, the failures, each course's plots."""
+    lines = [
+        "# bert-crawl evaluate",
         "",
-        "course end: world x where the obstacles end. goal: trunk travel along +x that crosses "
-        f"the course (course end + {HALF_BODY:g} m to the rear shoulders + {CROSSING_MARGIN:g} m, "
-        f"so the rear feet are past the last obstacle; the trunk starts at x = {TRUNK_START_X:g})."
-        " crossed: the goal reached within "
-        "the time limit without a fall or a controller stop. SM: the true stability margin at "
-        "lift-off (thesis Def. 4.3). defl: mean |motor - joint angle| (spring deflection). "
-        "RTF: simulated / wall time.",
+        _config_line(summary),
+        "",
+        _LEGEND,
         "",
         format_table(summary, markdown=True),
         "",
@@ -260,7 +299,4 @@ def write_outputs(summary: dict[str, Any], out: Path) -> list[Path]:
     videos = [e["video"] for e in summary["episodes"] if e["video"]]
     if videos:
         lines += ["## Video", "", *[f"[{v}]({v})" for v in videos], ""]
-    report = out / "report.md"
-    report.write_text("\n".join(lines))
-    paths.append(report)
-    return paths
+    return lines

@@ -15,10 +15,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
+from policies.evaluation import outdir
 from policies.evaluation.records import episode_seed
 from policies.evaluation.report import write_json
 from policies.evaluation.schema import STATUSES, SUMMARY_SCHEMA
@@ -26,6 +27,7 @@ from policies.usage import UsageError
 
 EPISODES_FILE = "episodes.jsonl"  # one JSON record per finished episode, in arrival order
 RUN_FILE = "run.json"  # the run's configuration, checked by --resume
+SUMMARY_FILE = "summary.json"  # aggregates and records, rewritten as the run goes on
 RECORD_KEYS: tuple[str, ...] = tuple(SUMMARY_SCHEMA["properties"]["episodes"]["items"]["required"])
 _FIX = "repair or delete it, or run without --resume"
 
@@ -42,6 +44,15 @@ def check_out(out: Path) -> None:
     """Refuse an ``--out`` that cannot be a folder, before any work (nothing is created)."""
     if out.exists() and not out.is_dir():
         raise UsageError(f"output folder {str(out)!r} is a file")
+
+
+def check_writable(out: Path) -> None:
+    """Refuse a folder this process cannot create files in, before any work."""
+    try:
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as err:
+        raise UsageError(f"output folder {str(out)!r} is not writable: {err.strerror}") from None
 
 
 def read_earlier(out: Path, config: dict[str, Any], specs: list[dict[str, Any]]) -> Earlier:
@@ -95,18 +106,13 @@ def read_earlier(out: Path, config: dict[str, Any], specs: list[dict[str, Any]])
 
 
 def prepare_out(out: Path, config: dict[str, Any], earlier: Earlier | None) -> None:
-    """Make ``out`` ready for the run, once it can start: a fresh run (``earlier`` None)
-    empties ``episodes.jsonl`` and drops old trajectories and plots; a resumed one rewrites
-    ``episodes.jsonl`` without a torn line (atomically). Writes ``run.json``."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise UsageError(f"cannot create output folder {str(out)!r}: {err.strerror}") from None
+    """Make ``out`` (which exists, locked and checked) ready for the run: a fresh run
+    (``earlier`` None) starts an empty ``episodes.jsonl``, a resumed one rewrites it without a
+    torn line (atomically). Writes ``run.json``; the files are entered in the manifest."""
     jsonl = out / EPISODES_FILE
+    outdir.record(out, out / RUN_FILE, jsonl, out / SUMMARY_FILE)
     if earlier is None:
         jsonl.write_text("")
-        for old in (out / "trajectories", out / "plots"):
-            shutil.rmtree(old, ignore_errors=True)
     elif earlier.rewrite:
         tmp = jsonl.with_suffix(jsonl.suffix + ".tmp")
         with open(tmp, "w") as f:
