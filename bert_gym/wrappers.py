@@ -38,6 +38,11 @@ def _difficulty(entry: dict[str, Any]) -> float:
     return float(entry.get("difficulty", 0.0))
 
 
+def _is_int(value: Any) -> bool:
+    """An integer that is not a bool (``True`` is not index 1)."""
+    return isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
+
+
 class SuiteTerrainWrapper(gym.Wrapper):
     """Draw each episode's terrain from a terrain suite (uniformly among the entries whose
     difficulty is at most ``max_difficulty``), from the wrapper's RNG seeded at ``reset(seed)``.
@@ -73,7 +78,8 @@ class SuiteTerrainWrapper(gym.Wrapper):
 
     def set_max_difficulty(self, max_difficulty: float) -> None:
         """Allow only entries with difficulty <= ``max_difficulty`` (in [0, 1]) from now on."""
-        if not isinstance(max_difficulty, int | float) or not 0.0 <= max_difficulty <= 1.0:
+        real = isinstance(max_difficulty, int | float) and not isinstance(max_difficulty, bool)
+        if not real or not 0.0 <= max_difficulty <= 1.0:  # True is not a difficulty
             raise ValueError(f"max_difficulty must be a number in [0, 1], got {max_difficulty!r}")
         self._max_difficulty = float(max_difficulty)
         self._allowed = [e for e in self._entries if _difficulty(e) <= self._max_difficulty + 1e-12]
@@ -95,7 +101,7 @@ class SuiteTerrainWrapper(gym.Wrapper):
         index = options.pop("terrain_index", None)
         if index is None:
             spec = dict(self._allowed[int(self._rng.integers(len(self._allowed)))])
-        elif isinstance(index, int | np.integer) and 0 <= index < len(self._entries):
+        elif _is_int(index) and 0 <= index < len(self._entries):
             spec = dict(self._entries[int(index)])
         else:
             raise ValueError(

@@ -249,6 +249,9 @@ class ResidualCrawlWrapper(gym.Wrapper):
 
     def applied_action(self, residual: np.ndarray) -> np.ndarray:
         """The motor command (rad, float64) that ``residual`` gives in the current state."""
+        dtype = np.asarray(residual).dtype
+        if dtype.kind not in "fiu":  # as the base env: bools, complex numbers are not cast
+            raise ValueError(f"residual must be real numbers, got dtype {dtype}")
         r = np.asarray(residual, dtype=np.float64)
         if r.shape != self.action_space.shape:
             raise ValueError(f"residual must have shape {self.action_space.shape}, got {r.shape}")
@@ -365,6 +368,8 @@ def make_residual_env(
     ``joint_residual``, ``gait_residual``, ``gait_overlap`` and ``gait_height``; with
     ``per_gait_step`` (gait-only) in a :class:`GaitStepWrapper`, one action per gait step (a
     controller stop costing ``stop_penalty``)."""
+    if any(isinstance(s, bool) for s in np.ravel(np.asarray(residual_scale, dtype=object))):
+        raise ValueError(f"residual_scale must be numbers (rad), not bools, got {residual_scale!r}")
     if isinstance(residual_scale, list | tuple):
         residual_scale = [float(s) for s in residual_scale]
     elif not isinstance(residual_scale, int | float) or not math.isfinite(residual_scale):
