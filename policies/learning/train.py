@@ -30,16 +30,27 @@ episodes last ``--time-limit`` 30 s (1500 control steps at 50 Hz).
 
 **Outputs** in ``--out``: ``model.zip`` + ``model.json`` (sidecar ``{"algo", "env_id",
 "env_kwargs"}``, what ``bert-crawl evaluate --policy`` reads), ``checkpoints/step_N.zip`` (+
-sidecars), ``progress.csv`` (SB3's logger, also on stdout), ``monitor.csv`` (one row per
-episode: reward, length, time, distance), ``eval.json`` / ``eval.md`` (the policy and the
-expert on the held-out suite entries) and ``config.json``.
+sidecars, every ``--checkpoint-every`` env steps and every ``--checkpoint-minutes`` of wall
+time), ``progress.csv`` (SB3's logger, also on stdout), ``monitor.csv`` (one row per episode:
+reward, length, time, distance), ``eval.json`` / ``eval.md`` (the policy and the expert on the
+held-out suite entries) and ``config.json``.
+
+**One run per folder.** A ``--out`` that holds files is refused before anything is written;
+``--overwrite`` removes an earlier run's files (those above) and keeps everything else. Every
+option, ``--hp`` setting and ``--gait-init`` entry is checked first
+(:mod:`policies.learning.train_args`). **Ctrl-C** ends the training: the model as it is is saved
+to ``model.zip`` (+ sidecar), ``config.json`` says ``"interrupted": true``, the path is printed
+and the exit status is 130.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
 import math
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -51,14 +62,30 @@ import numpy as np
 
 import terrains
 from bert_gym import model as bert_model
-from bert_gym.env import DEFAULT_CONTROL_FREQUENCY
 from policies.learning.residual import (
     DEFAULT_MARGIN_WEIGHT,
     DEFAULT_RESIDUAL_SCALE,
     GAIT_RESIDUAL_EXPONENTS,
 )
+from policies.learning.train_args import (
+    CHECKPOINT_DIR,
+    check_gait_init,
+    check_hp,
+    check_options,
+    prepare_out,
+)
+from policies.learning.train_eval import (
+    EVAL_FRACTION,
+    eval_entries,
+    evaluate_on_suite,
+    markdown_table,
+    summarise,
+)
 from policies.saved import ALGOS, save_model
-from policies.usage import EXIT_USAGE
+from policies.usage import EXIT_USAGE, UsageError
+
+EXIT_INTERRUPTED = 130  # Ctrl-C: the model as it was is saved
+DEFAULT_CHECKPOINT_MINUTES = 10.0  # wall-clock minutes between checkpoints
 
 RESIDUAL_ENV = "BertCrawlResidual-v0"
 PLAIN_ENV = "BertCrawl-v0"
@@ -222,134 +249,46 @@ def _callbacks(
     total: int,
     curriculum: bool,
     max_seconds: float = math.inf,
+    every_seconds: float = math.inf,
 ):
+    """The training's one callback: the curriculum, checkpoints every ``every`` env steps and
+    every ``every_seconds`` of wall time, and the wall-clock cap ``max_seconds``."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Checkpoints(BaseCallback):
-        """Save model + sidecar every ``every`` env steps and log the curriculum level."""
+        """Save model + sidecar every ``every`` env steps and every ``every_seconds``, log the
+        curriculum level, stop at ``max_seconds``."""
 
         def __init__(self) -> None:
             super().__init__()
             self._next = every
             self._level = None
-            self._t0 = time.perf_counter()
+            self._t0 = self._saved_at = time.perf_counter()
 
         def _on_step(self) -> bool:
             if curriculum:
-                frac = min(1.0, self.num_timesteps / (CURRICULUM_END_FRACTION * total))
-                level = round(CURRICULUM_START + (1.0 - CURRICULUM_START) * frac, 2)
-                if level != self._level:
-                    self.training_env.env_method("set_max_difficulty", level)
-                    self._level = level
-                self.logger.record("train/max_difficulty", level)
-            if self.num_timesteps >= self._next:
-                name = out / "checkpoints" / f"step_{self.num_timesteps}"
+                self._curriculum()
+            now = time.perf_counter()
+            if self.num_timesteps >= self._next or now - self._saved_at >= every_seconds:
+                name = out / CHECKPOINT_DIR / f"step_{self.num_timesteps}"
                 save_model(self.model, name, algo, env_id, env_kwargs)
-                self._next += every
-            if time.perf_counter() - self._t0 > max_seconds:
+                self._saved_at = now
+                while self._next <= self.num_timesteps:
+                    self._next += every
+            if now - self._t0 > max_seconds:
                 print(f"wall-clock cap reached after {self.num_timesteps} steps")
                 return False
             return True
 
+        def _curriculum(self) -> None:
+            frac = min(1.0, self.num_timesteps / (CURRICULUM_END_FRACTION * total))
+            level = round(CURRICULUM_START + (1.0 - CURRICULUM_START) * frac, 2)
+            if level != self._level:
+                self.training_env.env_method("set_max_difficulty", level)
+                self._level = level
+            self.logger.record("train/max_difficulty", level)
+
     return [Checkpoints()]
-
-
-# --- evaluation -------------------------------------------------------------------------------
-EVAL_FRACTION = 0.25  # the final evaluation simulates at most this fraction of the training
-
-
-def eval_entries(requested: int | None, available: int, timesteps: int, time_limit: float) -> int:
-    """How many suite entries the final evaluation runs: ``requested`` (clamped to the suite),
-    or by default as many as keep its simulated time (expert and policy, ``time_limit`` s each
-    per entry) within :data:`EVAL_FRACTION` of the training's (``timesteps`` at 50 Hz), at
-    least one."""
-    if requested is not None:
-        return min(max(0, requested), available)
-    budget = EVAL_FRACTION * timesteps / DEFAULT_CONTROL_FREQUENCY
-    return min(available, max(1, int(budget // (2.0 * time_limit))))
-
-
-def evaluate_on_suite(
-    policy: Any,
-    env_id: str,
-    env_kwargs: dict[str, Any],
-    entries: list[dict[str, Any]],
-    seed: int = 0,
-) -> list[dict[str, Any]]:
-    """Run ``policy`` (an SB3 model, or None for the expert on plain BertCrawl-v0) once on each
-    suite entry with :func:`policies.harness.run_episode`, until the entry's course is crossed
-    or the episode ends; one row per entry. A quick check for the end of training with the
-    evaluation's one definition of success (:func:`policies.evaluation.records.classify`): the
-    course crossed (:func:`~policies.evaluation.courses.crossing_goal` m of trunk travel) within
-    ``env_kwargs["time_limit"]``, without a fall or a controller stop."""
-    import bert_gym  # noqa: F401
-    from policies.crawl.policy import CrawlPolicy
-    from policies.evaluation.courses import crossing_goal
-    from policies.evaluation.episodes import stop_condition
-    from policies.evaluation.records import classify
-    from policies.harness import run_episode
-
-    rows = []
-    for entry in entries:
-        goal = crossing_goal(entry)
-        actor = CrawlPolicy() if policy is None else policy
-        env = gym.make(env_id, terrain=entry, **env_kwargs)
-        try:
-            traj = run_episode(env, actor, seed=seed, until=stop_condition(actor, goal))
-        finally:
-            env.close()
-        margins = traj.margins
-        rows.append(
-            {
-                "terrain": entry["name"],
-                "goal_m": goal,
-                "success": classify(traj, goal)[0] == "success",
-                "fell": bool(traj.terminated),
-                "distance_m": traj.distance,
-                "speed_mm_s": 1e3 * traj.speed,
-                "min_sm_mm": 1e3 * float(margins.min()) if margins.size else float("nan"),
-                "median_sm_mm": 1e3 * float(np.median(margins)) if margins.size else float("nan"),
-                "liftoffs": int(margins.size),
-            }
-        )
-    return rows
-
-
-def summarise(rows: list[dict[str, Any]]) -> dict[str, float]:
-    """Suite-level columns: success rate (courses crossed, as ``bert-crawl evaluate`` counts
-    them), mean distance (m) and speed (mm/s), min and median stability margin at lift-off over
-    all entries (mm), falls."""
-
-    def finite(key: str) -> np.ndarray:
-        v = np.array([r[key] for r in rows], dtype=float)
-        return v[np.isfinite(v)]
-
-    mins, meds = finite("min_sm_mm"), finite("median_sm_mm")
-    return {
-        "episodes": len(rows),
-        "success": float(np.mean([r["success"] for r in rows])),
-        "distance_m": float(np.mean([r["distance_m"] for r in rows])),
-        "speed_mm_s": float(np.mean([r["speed_mm_s"] for r in rows])),
-        "min_sm_mm": float(mins.min()) if mins.size else float("nan"),
-        "median_sm_mm": float(np.median(meds)) if meds.size else float("nan"),
-        "falls": int(sum(r["fell"] for r in rows)),
-    }
-
-
-def markdown_table(summaries: dict[str, dict[str, float]]) -> str:
-    """A markdown table of :func:`summarise` results, one row per policy."""
-    head = (
-        "| policy | episodes | crossed | distance (m) | speed (mm/s) | min SM (mm) "
-        "| median SM (mm) | falls |"
-    )
-    lines = [head, "|" + "---|" * 8]
-    for name, s in summaries.items():
-        lines.append(
-            f"| {name} | {s['episodes']} | {s['success']:.2f} | {s['distance_m']:.4f} | "
-            f"{s['speed_mm_s']:.2f} | {s['min_sm_mm']:.1f} | {s['median_sm_mm']:.1f} | "
-            f"{s['falls']} |"
-        )
-    return "\n".join(lines) + "\n"
 
 
 # --- command line -----------------------------------------------------------------------------
@@ -392,6 +331,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--max-minutes", type=float, default=None, help="wall-clock cap on training, min"
     )
+    add(
+        "--checkpoint-minutes",
+        type=float,
+        default=DEFAULT_CHECKPOINT_MINUTES,
+        help=f"wall-clock minutes between checkpoints (default {DEFAULT_CHECKPOINT_MINUTES:g})",
+    )
+    add(
+        "--overwrite",
+        action="store_true",
+        help="train into an --out that holds files: replace an earlier run's, keep the others",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--margin-weight",
@@ -418,77 +368,43 @@ def _fail(message: str) -> int:
     return EXIT_USAGE
 
 
-def run(args: argparse.Namespace) -> int:
-    """Train, save, evaluate; returns the exit status."""
-    if args.timesteps <= 0:
-        return _fail(f"--timesteps must be a positive integer, got {args.timesteps}")
-    if args.envs <= 0:
-        return _fail(f"--envs must be a positive integer, got {args.envs}")
-    if not args.residual_scale > 0 or not math.isfinite(args.residual_scale):
-        return _fail(
-            f"--residual-scale must be a positive number of rad, got {args.residual_scale}"
-        )
-    if not args.time_limit > 0:
-        return _fail(f"--time-limit must be positive (s), got {args.time_limit}")
-    if args.max_minutes is not None and not args.max_minutes > 0:
-        return _fail(f"--max-minutes must be positive, got {args.max_minutes}")
-    if args.checkpoint_every <= 0:
-        return _fail(f"--checkpoint-every must be positive, got {args.checkpoint_every}")
+@dataclasses.dataclass
+class _Setup:
+    """A checked training run: its envs' arguments, ``config.json`` and where it goes."""
+
+    out: Path
+    env_id: str
+    env_kwargs: dict[str, Any]  # the sidecar's: what evaluation rebuilds
+    train_kwargs: dict[str, Any]  # the training env's (the gait-only residual: per gait step)
+    overrides: dict[str, Any]
+    gait_init: list[float] | None
+    entries: list[dict[str, Any]]
+    config: dict[str, Any]
+
+
+def _setup(args: argparse.Namespace) -> _Setup:
+    """Check every option and the output folder (UsageError), before anything is written."""
+    check_options(args)
     try:
         entries = terrains.suite(args.suite)
     except ValueError as err:
-        return _fail(str(err))
-    try:
-        overrides = json.loads(args.hp)
-        if not isinstance(overrides, dict):
-            raise ValueError
-    except ValueError:
-        return _fail(f"--hp must be a JSON object, got {args.hp!r}")
-    unknown = set(overrides) - set(DEFAULTS[args.algo])
-    if unknown:
-        return _fail(f"--hp: unknown {args.algo} setting(s) {sorted(unknown)}")
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        return _fail(f"--out {args.out!r}: {err.strerror}")
-
-    import torch
-    from stable_baselines3.common.logger import configure
-
-    torch.set_num_threads(1)  # small networks: threads only fight the simulators for cores
-
+        raise UsageError(str(err)) from None
+    overrides = check_hp(args.hp, DEFAULTS[args.algo], args.algo)
     env_id = RESIDUAL_ENV if args.residual else PLAIN_ENV
     if args.gait != "off" and not args.residual:
-        return _fail("--gait needs the residual (drop --no-residual)")
-    for name in ("margin_weight", "stop_penalty"):
-        if not (math.isfinite(getattr(args, name)) and getattr(args, name) >= 0):
-            flag = "--" + name.replace("_", "-")
-            return _fail(f"{flag} must be a number >= 0, got {getattr(args, name)}")
+        raise UsageError("--gait needs the residual (drop --no-residual)")
     env_kwargs = env_kwargs_for(args.residual, args.time_limit, args.residual_scale, args.gait)
     extra = [name for name in ("gait_overlap", "gait_height") if getattr(args, name)]
     if extra and args.gait == "off":  # one more gait entry each, in this order (residual.py)
-        return _fail(f"--{extra[0].replace('_', '-')} needs --gait with or only")
+        raise UsageError(f"--{extra[0].replace('_', '-')} needs --gait with or only")
     env_kwargs.update(dict.fromkeys(extra, True))
-    gait_init = None
-    if args.gait_init is not None:
-        n_gait = len(GAIT_RESIDUAL_EXPONENTS) + len(extra)
-        try:
-            gait_init = [float(v) for v in json.loads(args.gait_init)]
-        except (ValueError, TypeError):
-            gait_init = []
-        inside = all(-1 <= v <= 1 for v in gait_init)  # False for NaN too
-        if args.gait == "off" or len(gait_init) != n_gait or not inside:
-            n_numbers = f"{n_gait} numbers in [-1, 1] (with --gait)"
-            return _fail(f"--gait-init must be a JSON list of {n_numbers}, got {args.gait_init!r}")
-        if args.algo != "ppo":
-            return _fail("--gait-init is for --algo ppo")
+    n_gait = len(GAIT_RESIDUAL_EXPONENTS) + len(extra)
+    gait_init = check_gait_init(args.gait_init, n_gait, args.gait, args.algo)
     if args.residual and args.margin_weight != DEFAULT_MARGIN_WEIGHT:
         env_kwargs["margin_weight"] = float(args.margin_weight)
     # the gait-only residual trains one decision per gait step (GaitStepWrapper) and is
     # evaluated, like every model, in the tick-rate env its sidecar names
     per_step = {"per_gait_step": True, "stop_penalty": float(args.stop_penalty)}
-    train_kwargs = env_kwargs | (per_step if args.gait == "only" else {})
     config = {
         "algo": args.algo,
         "env_id": env_id,
@@ -501,54 +417,115 @@ def run(args: argparse.Namespace) -> int:
         "gait_init": gait_init,
         "hyperparameters": {**DEFAULTS[args.algo], **overrides},
     }
-    (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
-    start_level = CURRICULUM_START if args.curriculum else 1.0
-    monitor = str(out / "monitor.csv")
-    vec = make_vec_env(env_id, train_kwargs, args.suite, args.envs, args.seed, monitor, start_level)
+    out = Path(args.out)
+    kept = prepare_out(out, args.overwrite)  # the last check: it removes an earlier run's files
+    if kept:
+        print(f"bert-crawl train: kept {len(kept)} files in {out} that it did not write")
+    train_kwargs = env_kwargs | (per_step if args.gait == "only" else {})
+    return _Setup(out, env_id, env_kwargs, train_kwargs, overrides, gait_init, entries, config)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train, save, evaluate; returns the exit status (130 after Ctrl-C, the model saved)."""
     try:
-        model = build_model(args.algo, vec, args.residual, args.seed, overrides, gait_init)
-        model.set_logger(configure(str(out), ["csv", "stdout"]))
+        setup = _setup(args)
+    except UsageError as err:
+        return _fail(str(err))
+    out, config = setup.out, setup.config
+    _write_config(out, config)
+    try:
+        model, wall, interrupted = _learn(args, setup)
+    except KeyboardInterrupt:  # before the first step: there is no model yet
+        sys.stderr.write("bert-crawl train: interrupted before training started; no model\n")
+        return EXIT_INTERRUPTED
+    path = _save(model, out / "model", args.algo, setup.env_id, setup.env_kwargs)
+    config["train_wall_time_s"] = wall
+    config["trained_timesteps"] = int(model.num_timesteps)
+    config["interrupted"] = interrupted
+    _write_config(out, config)
+    if interrupted:
+        sys.stderr.write(
+            f"bert-crawl train: interrupted after {model.num_timesteps} steps; saved {path}\n"
+        )
+        return EXIT_INTERRUPTED
+    print(f"trained {model.num_timesteps} steps in {wall:.0f} s; saved {path}")
+    n_eval = eval_entries(args.eval_entries, len(setup.entries), args.timesteps, args.time_limit)
+    if n_eval > 0:
+        _final_evaluation(args, setup, model, setup.entries[:n_eval])
+    return 0
+
+
+def _write_config(out: Path, config: dict[str, Any]) -> None:
+    (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+
+
+def _learn(args: argparse.Namespace, setup: _Setup) -> tuple[Any, float, bool]:
+    """Train in ``setup.out``: ``(model, wall time s, interrupted)``; Ctrl-C ends the training
+    and keeps the model as it is."""
+    import torch
+    from stable_baselines3.common.logger import configure
+
+    torch.set_num_threads(1)  # small networks: threads only fight the simulators for cores
+    start_level = CURRICULUM_START if args.curriculum else 1.0
+    monitor = str(setup.out / "monitor.csv")
+    vec = make_vec_env(
+        setup.env_id, setup.train_kwargs, args.suite, args.envs, args.seed, monitor, start_level
+    )
+    interrupted = False
+    t0 = time.perf_counter()
+    try:
+        model = build_model(
+            args.algo, vec, args.residual, args.seed, setup.overrides, setup.gait_init
+        )
+        model.set_logger(configure(str(setup.out), ["csv", "stdout"]))
         callbacks = _callbacks(
-            out,
+            setup.out,
             args.checkpoint_every,
             args.algo,
-            env_id,
-            env_kwargs,
+            setup.env_id,
+            setup.env_kwargs,
             args.timesteps,
             args.curriculum,
             60.0 * args.max_minutes if args.max_minutes is not None else math.inf,
+            60.0 * args.checkpoint_minutes,
         )
-        t0 = time.perf_counter()
-        model.learn(args.timesteps, callback=callbacks, progress_bar=not args.no_progress)
-        wall = time.perf_counter() - t0
+        try:
+            model.learn(args.timesteps, callback=callbacks, progress_bar=not args.no_progress)
+        except KeyboardInterrupt:
+            interrupted = True
     finally:
-        vec.close()
-    path = save_model(model, out / "model", args.algo, env_id, env_kwargs)
-    config["train_wall_time_s"] = wall
-    config["trained_timesteps"] = int(model.num_timesteps)
-    (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
-    print(f"trained {model.num_timesteps} steps in {wall:.0f} s; saved {path}")
+        with contextlib.suppress(Exception) if interrupted else contextlib.nullcontext():
+            vec.close()  # after Ctrl-C the subprocess envs may be gone already
+    return model, time.perf_counter() - t0, interrupted
 
-    n_eval = eval_entries(args.eval_entries, len(entries), args.timesteps, args.time_limit)
-    if n_eval == 0:
-        return 0
-    held_out = entries[:n_eval]
+
+def _save(model: Any, path: Path, algo: str, env_id: str, env_kwargs: dict[str, Any]) -> Path:
+    """:func:`policies.saved.save_model`, with a second Ctrl-C held off until it is done."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return save_model(model, path, algo, env_id, env_kwargs)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _final_evaluation(
+    args: argparse.Namespace, setup: _Setup, model: Any, held_out: list[dict[str, Any]]
+) -> None:
+    """The policy and the expert on the held-out entries: ``eval.json``, ``eval.md``."""
     t0 = time.perf_counter()
     base_kwargs = {"time_limit": float(args.time_limit)}
+    name = args.algo + (" residual" if args.residual else " scratch")
     rows = {
         "expert": evaluate_on_suite(None, PLAIN_ENV, base_kwargs, held_out),
-        args.algo + (" residual" if args.residual else " scratch"): evaluate_on_suite(
-            model, env_id, env_kwargs, held_out
-        ),
+        name: evaluate_on_suite(model, setup.env_id, setup.env_kwargs, held_out),
     }
-    summaries = {name: summarise(r) for name, r in rows.items()}
-    (out / "eval.json").write_text(
+    summaries = {n: summarise(r) for n, r in rows.items()}
+    (setup.out / "eval.json").write_text(
         json.dumps({"rows": rows, "summary": summaries}, indent=2) + "\n"
     )
     table = markdown_table(summaries)
-    (out / "eval.md").write_text(table)
+    (setup.out / "eval.md").write_text(table)
     print(table + f"(evaluated in {time.perf_counter() - t0:.0f} s)")
-    return 0
 
 
 # --- learning curves ----------------------------------------------------------------------------

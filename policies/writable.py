@@ -1,0 +1,24 @@
+"""Output folders are checked before the work that fills them: one helper for every command."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from policies.usage import UsageError
+
+
+def check_folder(path: Path, what: str) -> None:
+    """Create folder ``path`` if needed and make sure this process can create files in it;
+    else :class:`~policies.usage.UsageError` naming ``what`` (an option, or "output folder")."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{what} {str(path)!r} is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UsageError(f"{what} {str(path)!r}: cannot create it ({err.strerror})") from None
+    try:
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as err:
+        raise UsageError(f"{what} {str(path)!r} is not writable ({err.strerror})") from None
