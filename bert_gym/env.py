@@ -15,6 +15,7 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 import terrains
 from bert_gym import model, observation, robot, terrain_boxes
 from bert_gym.arguments import check_command, check_constructor, check_options, check_seed
+from bert_gym.lifecycle import check_open, check_render_mode
 from bert_gym.readings import Readings, squared_change
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
@@ -105,7 +106,8 @@ class BertCrawlEnv(MujocoEnv):
     commands (under ``"sea"`` on the rotor angles too). The terrain is drawn from the episode's
     RNG unless its spec fixes a ``seed`` or ``fixed_terrain`` is set. ``reset`` takes ``seed``
     None or an int >= 0 and no ``options`` (else ``ValueError``); ``step`` before ``reset``
-    raises ``gymnasium.error.ResetNeeded``.
+    raises ``gymnasium.error.ResetNeeded``; ``step``, ``reset`` and ``render`` after ``close``
+    raise ``gymnasium.error.ClosedEnvironmentError``.
 
     **Info** (same keys at reset and every step, arrays in leg order, every value finite):
     ``trunk_position`` (m, world), ``trunk_rpy`` (rad), ``contact`` (4 bools, the simulator's
@@ -336,6 +338,7 @@ class BertCrawlEnv(MujocoEnv):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        check_open(self, "reset")
         check_options(options)  # none allowed; seed None or an int >= 0 (Starting State)
         return super().reset(seed=check_seed(seed), options=options)
 
@@ -363,6 +366,7 @@ class BertCrawlEnv(MujocoEnv):
         return self._info(position, readings, self._terrain_under_trunk(), False)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        check_open(self, "step")
         if self._warning_counts is None:
             raise error.ResetNeeded("BertCrawlEnv: call reset() before step()")
         a = np.asarray(action)
@@ -529,7 +533,10 @@ class BertCrawlEnv(MujocoEnv):
 
     def render(self) -> np.ndarray | None:
         """Render in ``render_mode``; this env's GL context is made current first, so that
-        several environments in one process each show their own terrain."""
+        several environments in one process each show their own terrain (after ``close``, or
+        without a render mode: :mod:`bert_gym.lifecycle`)."""
+        check_open(self, "render")
+        check_render_mode(self.render_mode, self.metadata["render_modes"])
         viewer = self.mujoco_renderer._get_viewer(self.render_mode)
         if hasattr(viewer, "make_context_current"):
             viewer.make_context_current()
