@@ -1,7 +1,9 @@
-"""Output folders are checked before the work that fills them: one helper for every command."""
+"""Output folders are checked before the work that fills them, and their owners' processes
+looked up: one helper for every command."""
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 
@@ -22,3 +24,14 @@ def check_folder(path: Path, what: str) -> None:
             pass
     except OSError as err:
         raise UsageError(f"{what} {str(path)!r} is not writable ({err.strerror})") from None
+
+
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a lock's or a temporary folder's owner)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True

@@ -375,3 +375,40 @@ def test_only_crossed_retries_a_slot_on_further_seeds(tmp_path, monkeypatch, cap
     assert m["seed"] == 2 and m["attempt"] == 1 and m["options"]["terrain_index"] == 0
     meta = dataset.storage.metadata["bert_gym"]
     assert meta["seeds"] == [2] and meta["runs"] == 5 and meta["crossed_runs"] == 1
+
+
+# --- issue 24, items 4 and 10: the root checked before the work, a race's loser keeps its data
+def test_an_unusable_root_is_one_line_before_any_episode(tmp_path, capsys, monkeypatch) -> None:
+    (tmp_path / "file").write_text("")
+    ran = []
+    monkeypatch.setattr(collect, "run_jobs", lambda *a: ran.append(a))
+    argv = ["collect", "--suite", "smoke", "--episodes", "1", "--no-progress"]
+    assert cli.main([*argv, "--out", str(tmp_path / "file" / "root")]) == cli.EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "Minari root" in err and len(err.strip().splitlines()) == 1 and not ran
+
+
+def test_the_loser_of_a_race_for_one_id_keeps_its_episodes(tmp_path, monkeypatch) -> None:
+    """Another collect writes the same id while this one writes: this one's dataset is kept."""
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "root"))
+    episode = collect.collect_episode(EpisodeJob("smoke", 0.2, 0, 0))
+    real = minari.create_dataset_from_buffers
+
+    def the_other_collect_wins(*args, **kwargs):
+        dataset = real(*args, **kwargs)
+        (tmp_path / "root" / "bert" / "crawl-smoke" / "race-v0").mkdir(parents=True)
+        return dataset
+
+    monkeypatch.setattr(minari, "create_dataset_from_buffers", the_other_collect_wins)
+    with pytest.raises(FileExistsError, match="kept in") as caught:
+        collect.write_dataset("bert/crawl-smoke/race-v0", [episode], "smoke", 0.2)
+    kept = caught.value.kept
+    assert kept.parent == tmp_path / "root" and kept.name.startswith(".collect-kept-")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(kept))
+    assert minari.load_dataset("bert/crawl-smoke/race-v0").total_episodes == 1
+
+
+def test_a_dataset_id_without_a_version_says_so(tmp_path, capsys) -> None:
+    argv = ["collect", "--suite", "smoke", "--no-progress", "--out", str(tmp_path)]
+    assert cli.main([*argv, "--dataset-id", "bert/crawl-x"]) == cli.EXIT_USAGE
+    assert "must end in a version, e.g. 'bert/crawl-x-v0'" in capsys.readouterr().err

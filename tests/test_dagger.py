@@ -172,3 +172,20 @@ def test_dagger_with_motor_delta_saves_a_sidecar_that_rebuilds_its_env(tmp_path:
     action, _ = policy.predict(obs, deterministic=True)
     assert action.shape == (8,) and env.action_space.contains(np.clip(action, -1, 1))
     env.close()
+
+
+@pytest.mark.parametrize("where", ["file", "file/run"])
+def test_imitate_checks_its_out_before_the_roll_outs(
+    where: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """Issue 24, item 4: an --out that is a file, or under one, failed after all the work."""
+    from policies import cli
+    from policies.learning import dagger
+
+    (tmp_path / "file").write_text("mine")
+    monkeypatch.setattr(dagger, "train_dagger", lambda **kw: pytest.fail("rolled out first"))
+    argv = ["imitate", "--suite", "smoke", "--out", str(tmp_path / where)]
+    assert cli.main(argv) == cli.EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "--out" in err and len(err.strip().splitlines()) == 1
+    assert (tmp_path / "file").read_text() == "mine"

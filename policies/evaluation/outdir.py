@@ -22,6 +22,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from policies.usage import UsageError
+from policies.writable import process_alive
 
 MANIFEST_FILE = "manifest.txt"  # the files this tool wrote in --out, one relative path a line
 LOCK_FILE = ".evaluate.lock"  # the pid of the run that writes --out
@@ -109,16 +110,6 @@ def _inside(rel: str) -> bool:
     return bool(rel) and not Path(rel).is_absolute() and ".." not in parts
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's live process
-        return True
-    return True
-
-
 def _lock_holder(lock: Path) -> int | None:
     """The pid in ``lock`` (None if it cannot be read as one)."""
     try:
@@ -138,7 +129,7 @@ def locked(out: Path) -> Iterator[None]:
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
         except FileExistsError:
             pid = _lock_holder(lock)
-            if pid is not None and pid != os.getpid() and _pid_alive(pid):
+            if pid is not None and pid != os.getpid() and process_alive(pid):
                 raise UsageError(
                     f"output folder {str(out)!r} is in use by another bert-crawl evaluate "
                     f"(pid {pid}, lock {LOCK_FILE}); wait for it or use another --out"

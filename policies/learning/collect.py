@@ -71,26 +71,27 @@ written under a temporary Minari root *inside* the real one (a hidden folder
 destination) and moved into place with one ``os.rename``, so an interrupted collection leaves
 either no dataset or a complete one. A hard kill (SIGKILL, power loss) during the write can
 leave that hidden folder behind; the next ``collect`` into the same root removes every such
-folder whose process is gone (a live collector's is left alone). The Minari root is ``--out``
-if given, else ``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``; a relative root is taken
-relative to the current directory.
+folder whose process is gone (a live collector's is left alone). The root is checked for
+writing before any episode runs. If another ``collect`` wrote the same dataset id while this
+one ran, this one's dataset is kept whole under ``.collect-kept-<uuid>`` in the root (a Minari
+root of its own, named in the message; exit status 1) rather than lost
+(:mod:`policies.learning.minari_write`). The Minari root is ``--out`` if given, else
+``MINARI_DATASETS_PATH``, else ``~/.minari/datasets``; a relative root is taken relative to the
+current directory.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import multiprocessing as mp
 import os
 import queue
 import re
-import shutil
 import signal
 import sys
 import time
-import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -98,16 +99,34 @@ from typing import Any
 import terrains
 from policies.evaluation.courses import crossing_goal, load_suite
 from policies.learning.collect_env import (
-    SUITE_ENV_ID,
     EpisodeJob,
     collect_episode,
     env_spec_for,
 )
+from policies.learning.minari_write import (
+    ALGORITHM_NAME,
+    TMP_PREFIX,
+    DatasetTaken,
+    _minari_root,
+    minari_root,
+    remove_stale_temporaries,
+    write_dataset,
+)
 from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
+from policies.writable import check_folder
 
-__all__ = ["EpisodeJob", "collect", "collect_episode", "env_spec_for", "write_dataset"]
+__all__ = [
+    "ALGORITHM_NAME",
+    "TMP_PREFIX",
+    "EpisodeJob",
+    "collect",
+    "collect_episode",
+    "env_spec_for",
+    "minari_root",
+    "remove_stale_temporaries",
+    "write_dataset",
+]
 
-ALGORITHM_NAME = "CrawlPolicy (thesis controller, Federigi 2017)"
 TIERS = ("expert", "medium")  # D4RL-style: the expert as it is; under Gaussian action noise
 DEFAULT_NOISE = {"expert": 0.0, "medium": 0.03}  # rad, std of the medium tier's action noise
 DEFAULT_SUITE = "rough"
@@ -125,165 +144,6 @@ def default_dataset_id(suite_label: str, tier: str) -> str:
 def _ignore_sigint() -> None:
     """Workers leave Ctrl-C to the parent, which stops the pool and writes nothing."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-@contextlib.contextmanager
-def _minari_root(path: Path) -> Iterator[None]:
-    """Point Minari (which reads ``MINARI_DATASETS_PATH`` at every call) at ``path``, made
-    absolute: Minari joins a relative root onto paths that already hold it."""
-    old = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(Path(path).expanduser().resolve())
-    try:
-        yield
-    finally:
-        if old is None:
-            del os.environ["MINARI_DATASETS_PATH"]
-        else:
-            os.environ["MINARI_DATASETS_PATH"] = old
-
-
-def minari_root() -> Path:
-    """The Minari datasets root now in use (``MINARI_DATASETS_PATH`` or ``~/.minari/datasets``)."""
-    from minari.storage.datasets_root_dir import get_dataset_path
-
-    return Path(get_dataset_path()).expanduser().resolve()
-
-
-TMP_PREFIX = ".collect-tmp-"  # hidden temporary roots inside the Minari root: PREFIX<pid>-<uuid>
-
-
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's live process
-        return True
-    return True
-
-
-def remove_stale_temporaries(root: Path) -> list[Path]:
-    """Delete the temporary roots in ``root`` that a killed ``collect`` left behind (those whose
-    process no longer runs); returns what was removed."""
-    removed = []
-    if not root.is_dir():
-        return removed
-    for path in root.iterdir():
-        if not (path.is_dir() and path.name.startswith(TMP_PREFIX)):
-            continue
-        pid = path.name[len(TMP_PREFIX) :].split("-", 1)[0]
-        if pid.isdigit() and not _process_alive(int(pid)):
-            shutil.rmtree(path, ignore_errors=True)
-            removed.append(path)
-    return removed
-
-
-def _episode_metadata(ep: dict[str, Any]) -> dict[str, Any]:
-    """What an episode's HDF5 attributes hold beyond Minari's seed and options (scalars and
-    strings only: the terrain spec as JSON)."""
-    return {
-        "crossed": bool(ep["crossed"]),
-        "status": ep["status"],
-        "distance": float(ep["distance"]),
-        "goal": float(ep["goal"]),
-        "sim_time": float(ep["sim_time"]),
-        "attempt": int(ep["attempt"]),
-        "action_noise": float(ep["action_noise"]),
-        "terrain": json.dumps(ep["terrain"]),
-    }
-
-
-def write_dataset(
-    dataset_id: str,
-    episodes: list[dict[str, Any]],
-    suite: str | list[dict[str, Any]],
-    time_limit: float,
-    tier: str = "expert",
-    only_crossed: bool = False,
-    runs: list[dict[str, Any]] | None = None,
-    label: str | None = None,
-) -> Path:
-    """Write ``episodes`` as Minari dataset ``dataset_id`` in the current root, atomically:
-    built under a temporary root beside it, then moved into place by one rename. ``suite`` is
-    a suite name or a suite file's specs (``label`` its name); ``runs`` the outcomes
-    (``crossed``) of every episode run (default ``episodes``), retries included."""
-    from minari import create_dataset_from_buffers
-    from minari.data_collector import EpisodeBuffer
-    from minari.dataset.minari_dataset import parse_dataset_id
-    from minari.namespace import create_namespace, list_local_namespaces
-
-    root = minari_root()
-    final = root / dataset_id
-    if final.exists():
-        raise FileExistsError(f"dataset {dataset_id!r} already exists in {root}")
-    runs = episodes if runs is None else runs
-    label = suite if isinstance(suite, str) else (label or "custom")
-    noise = float(episodes[0]["action_noise"])
-    spec = env_spec_for(suite, time_limit)
-    buffers = [
-        EpisodeBuffer(
-            id=i,
-            seed=ep["seed"],
-            options=ep["options"],
-            observations=ep["observations"],
-            actions=ep["actions"],
-            rewards=ep["rewards"],
-            terminations=ep["terminations"],
-            truncations=ep["truncations"],
-            infos=ep["infos"],
-        )
-        for i, ep in enumerate(episodes)
-    ]
-    what = "the expert" if tier == "expert" else f"the expert under {noise:g} rad action noise"
-    tmp_root = root / f"{TMP_PREFIX}{os.getpid()}-{uuid.uuid4().hex}"
-    try:
-        with _minari_root(tmp_root):
-            dataset = create_dataset_from_buffers(
-                dataset_id,
-                buffers,
-                env=spec,
-                eval_env=spec,
-                algorithm_name=ALGORITHM_NAME,
-                data_format="hdf5",
-                author="bert-gym",
-                author_email="bert-gym@users.noreply.github.com",
-                code_permalink="https://github.com/bert-gym/bert-gym/blob/main/policies/learning/collect.py",
-                description=(
-                    f"{tier} tier: {what} crossing the courses of the {label!r} suite"
-                    + (" (crossings only)." if only_crossed else ".")
-                ),
-            )
-            dataset.storage.update_episode_metadata(
-                [_episode_metadata(ep) for ep in episodes], range(len(episodes))
-            )
-            dataset.storage.update_metadata(
-                {
-                    "bert_gym": {
-                        "env_id": SUITE_ENV_ID,
-                        "entry_point": spec.entry_point,
-                        "env_kwargs": dict(spec.kwargs),
-                        "base_env_id": "BertCrawl-v0",
-                        "suite": label,
-                        "tier": tier,
-                        "action_noise": noise,
-                        "only_crossed": bool(only_crossed),
-                        "seeds": [ep["seed"] for ep in episodes],
-                        "terrains": [ep["terrain"] for ep in episodes],
-                        "goals": [ep["goal"] for ep in episodes],
-                        "crossed": [bool(ep["crossed"]) for ep in episodes],
-                        "runs": len(runs),
-                        "crossed_runs": sum(bool(ep["crossed"]) for ep in runs),
-                    }
-                }
-            )
-        namespace = parse_dataset_id(dataset_id)[0]
-        if namespace is not None and namespace not in list_local_namespaces():
-            create_namespace(namespace)
-        final.parent.mkdir(parents=True, exist_ok=True)
-        os.rename(tmp_root / dataset_id, final)  # atomic on one file system
-    finally:
-        shutil.rmtree(tmp_root, ignore_errors=True)
-    return final
 
 
 def run_jobs(
@@ -368,7 +228,6 @@ def collect(
     name or a JSON suite file) and write the dataset into the current Minari root.
     ``action_noise`` (rad) and ``only_crossed`` default to the tier's. Raises
     ``ValueError``/``FileExistsError`` on bad input before any work."""
-    from minari.dataset.minari_dataset import parse_dataset_id
     from minari.storage.datasets_root_dir import get_dataset_path
     from tqdm import tqdm
 
@@ -382,10 +241,8 @@ def collect(
     seed = check_int("seed", seed, 0)
     time_limit = check_positive("time_limit", time_limit)
     dataset_id = default_dataset_id(label, tier) if dataset_id is None else dataset_id
-    try:
-        parse_dataset_id(dataset_id)
-    except Exception as err:  # minari raises assorted errors on malformed ids
-        raise ValueError(f"bad dataset id {dataset_id!r}: {err}") from None
+    check_dataset_id(dataset_id)
+    check_folder(minari_root(), "Minari root")  # before the episodes, not after them
     if Path(get_dataset_path(dataset_id)).exists():
         raise FileExistsError(f"dataset {dataset_id!r} already exists in {minari_root()}")
     remove_stale_temporaries(minari_root())
@@ -442,6 +299,21 @@ def collect(
     return Collection(
         dataset_id, path, episodes, episodes_kept, len(runs), crossed_runs, sorted(missing)
     )
+
+
+def check_dataset_id(dataset_id: str) -> None:
+    """A Minari dataset id, ``[namespace/]name-v<version>``; else ValueError saying so."""
+    from minari.dataset.minari_dataset import parse_dataset_id
+
+    if not isinstance(dataset_id, str) or re.fullmatch(r".+-v\d+", dataset_id) is None:
+        raise ValueError(
+            f"bad dataset id {dataset_id!r}: it must end in a version, e.g. "
+            f"'{dataset_id}-v0' (the form is [namespace/]name-v<version>)"
+        )
+    try:
+        parse_dataset_id(dataset_id)
+    except Exception as err:  # minari raises assorted errors on malformed ids
+        raise ValueError(f"bad dataset id {dataset_id!r}: {err}") from None
 
 
 def check_noise(name: str, tier: str, value: float | None) -> float:
@@ -534,6 +406,9 @@ def run(args: argparse.Namespace) -> int:
                 action_noise=args.action_noise,
                 only_crossed=args.only_crossed,
             )
+    except DatasetTaken as err:  # the episodes are kept, under another name
+        sys.stderr.write(f"bert-crawl collect: error: {err}\n")
+        return 1
     except (ValueError, FileExistsError) as err:
         sys.stderr.write(f"bert-crawl collect: error: {err}\n")
         return EXIT_USAGE

@@ -40,6 +40,7 @@ from bert_gym.wrappers import MotorDeltaAction
 from policies.crawl.policy import CrawlPolicy
 from policies.learning import bc
 from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
+from policies.writable import check_folder
 
 DEFAULT_SUITE = "rough"  # terrains of the roll-outs (fresh terrain seeds, the suite held out)
 DEFAULT_ITERATIONS = 4  # DAgger iterations (the first is behavioural cloning)
@@ -245,8 +246,10 @@ def run(args: argparse.Namespace) -> int:
     # small networks, one sample per predict: threads only fight the simulator for the cores
     # (as in ``bert-crawl train``); with two they made a roll-out step and a refit >10x slower
     torch.set_num_threads(1)
+    out = Path(args.out)
     try:
         check_int("--epochs", args.epochs, 1)
+        check_folder(out, "--out")  # before the roll-outs, not after them
         model, stats = train_dagger(
             suite=args.suite,
             iterations=args.iterations,
@@ -262,8 +265,6 @@ def run(args: argparse.Namespace) -> int:
     except (UsageError, ValueError) as err:
         sys.stderr.write(f"bert-crawl imitate: error: {err}\n")
         return EXIT_USAGE
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     path = bc.save_bc(model, out / "model")
     rows = [dataclasses.asdict(s) for s in stats]
     (out / "dagger.json").write_text(
