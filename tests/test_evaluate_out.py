@@ -59,10 +59,10 @@ def earlier(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-# --- 1: --out deleted plots/ and trajectories/ whoever made them -----------------------------------
+# --- 1: --out deleted plots/ and trajectories/ whoever made them ----------------------------------
 def test_a_folder_with_the_users_files_is_refused_and_left_alone(tmp_path: Path) -> None:
     _user_folder(tmp_path)
-    with pytest.raises(ev.EvaluationError, match="did not write.*figure1_final.png"):
+    with pytest.raises(ev.EvaluationError, match=r"did not write.*figure1_final\.png"):
         _run(tmp_path)
     assert _user_files_intact(tmp_path)
     assert sorted(outdir.contents(tmp_path)) == sorted(USER_FILES)  # nothing added
@@ -84,7 +84,7 @@ def test_a_rerun_without_resume_does_not_discard_the_earlier_run(
 ) -> None:
     run = Path(shutil.copytree(earlier, tmp_path / "run"))
     before = (run / "episodes.jsonl").read_bytes()
-    with pytest.raises(ev.EvaluationError, match="earlier evaluation.*--resume"):
+    with pytest.raises(ev.EvaluationError, match=r"earlier evaluation.*--resume"):
         _run(run)
     assert (run / "episodes.jsonl").read_bytes() == before
 
@@ -105,7 +105,7 @@ def test_overwrite_removes_the_earlier_runs_files_only_and_says_what_it_kept(
     assert not set(USER_FILES) & outdir.read_manifest(run)
 
 
-# --- 2: terrain names became file paths unchecked --------------------------------------------------
+# --- 2: terrain names became file paths unchecked -------------------------------------------------
 @pytest.mark.parametrize("name", ["../../../escaped", "a/b", "x" * 300, ".hidden", ""])
 def test_unsafe_terrain_names_are_refused_before_any_episode(tmp_path: Path, name: str) -> None:
     out = tmp_path / "a" / "b" / "c"
@@ -123,10 +123,10 @@ def test_every_suite_entry_name_is_a_safe_file_name() -> None:
             assert check_name(entry["name"]) == entry["name"]
 
 
-# --- 5: no lock on --out ----------------------------------------------------------------------------
+# --- 5: no lock on --out --------------------------------------------------------------------------
 def test_a_folder_another_live_run_holds_is_refused(tmp_path: Path) -> None:
     (tmp_path / outdir.LOCK_FILE).write_text(f"{os.getppid()}\n")  # a live process
-    with pytest.raises(ev.EvaluationError, match=f"in use by another.*pid {os.getppid()}"):
+    with pytest.raises(ev.EvaluationError, match=rf"in use by another.*pid {os.getppid()}"):
         _run(tmp_path)
     assert not (tmp_path / "episodes.jsonl").exists()
 

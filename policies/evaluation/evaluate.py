@@ -57,7 +57,6 @@ from policies.evaluation.resume import (
     SUMMARY_FILE,
     Earlier,
     check_out,
-    check_writable,
     prepare_out,
     read_earlier,
 )
@@ -65,6 +64,7 @@ from policies.evaluation.running import RunningSummary
 from policies.evaluation.schema import FAILED_STATUSES, STATUSES, SUMMARY_SCHEMA, WALL_TIME_FIELDS
 from policies.saved import PolicySpec, check_policy_env, resolve_policy
 from policies.usage import EXIT_OK, EXIT_USAGE, UsageError, check_int, check_positive
+from policies.writable import check_folder
 
 EXIT_FAILED = 1  # the run is incomplete, or every episode of it failed
 
@@ -205,13 +205,7 @@ def _open_out(
     if ray_address is not None:
         connect_ray(ray_address, workers)  # UsageError before anything is written
     try:
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise EvaluationError(
-                f"cannot create output folder {str(out)!r}: {err.strerror}"
-            ) from None
-        check_writable(out)
+        check_folder(out, "output folder")
         with outdir.locked(out):
             earlier = read_earlier(out, plan.config, plan.specs) if resume else None
             if earlier is None:

@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -44,15 +43,6 @@ def check_out(out: Path) -> None:
     """Refuse an ``--out`` that cannot be a folder, before any work (nothing is created)."""
     if out.exists() and not out.is_dir():
         raise UsageError(f"output folder {str(out)!r} is a file")
-
-
-def check_writable(out: Path) -> None:
-    """Refuse a folder this process cannot create files in, before any work."""
-    try:
-        with tempfile.TemporaryFile(dir=out):
-            pass
-    except OSError as err:
-        raise UsageError(f"output folder {str(out)!r} is not writable: {err.strerror}") from None
 
 
 def read_earlier(out: Path, config: dict[str, Any], specs: list[dict[str, Any]]) -> Earlier:

@@ -123,10 +123,12 @@ def check_options(args: argparse.Namespace) -> None:
     try:
         check_number("--residual-scale", args.residual_scale, 0.0, lo_open=True, unit="rad")
         check_number("--time-limit", args.time_limit, 0.0, MAX_TIME_LIMIT, lo_open=True, unit="s")
-        for name in ("margin_weight", "stop_penalty"):
-            check_number("--" + name.replace("_", "-"), getattr(args, name), 0.0)
     except ValueError as err:
         raise UsageError(str(err)) from None
+    for name in ("margin_weight", "stop_penalty"):
+        if not (math.isfinite(getattr(args, name)) and getattr(args, name) >= 0):
+            flag = "--" + name.replace("_", "-")
+            raise UsageError(f"{flag} must be a number >= 0, got {getattr(args, name)}")
     if args.eval_entries is not None:
         check_int("--eval-entries", args.eval_entries, 0)
     for name in ("max_minutes", "checkpoint_minutes"):
