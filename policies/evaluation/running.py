@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -29,14 +30,22 @@ class RunningSummary:
     """The records of a run so far and their aggregates, written as ``summary.json``."""
 
     def __init__(
-        self, config: dict[str, Any], specs: list[dict[str, Any]], records: list[dict[str, Any]]
+        self,
+        config: dict[str, Any],
+        specs: list[dict[str, Any]],
+        records: list[dict[str, Any]],
+        clock: Callable[[], float] = time.perf_counter,
     ) -> None:
+        """``records`` the run's so far; ``clock`` (s) times the rewrites."""
+        self._clock = clock
         self._config = config
         self._specs = specs
         self._goals = course_goals(specs, config["goal"])
         self._records: list[dict[int, dict[str, Any]]] = [{} for _ in specs]
         self._texts: dict[tuple[int, int], str] = {}  # each record as compact JSON
         self._terrains: list[dict[str, Any] | None] = [None] * len(specs)  # None: stale
+        self._terrain_texts: list[str] = [""] * len(specs)
+        self._config_text = json.dumps(config, allow_nan=False)
         self._written_at = -float("inf")
         self._write_cost = 0.0
         for rec in records:
@@ -62,6 +71,7 @@ class RunningSummary:
             if cached is None:
                 episodes = [self._records[i][ep] for ep in sorted(self._records[i])]
                 self._terrains[i] = terrain_summary(i, self._specs[i], episodes, self._goals[i])
+                self._terrain_texts[i] = json.dumps(self._terrains[i], allow_nan=False)
         return list(self._terrains)  # type: ignore[arg-type]
 
     def document(self, execution: dict[str, Any], complete: bool) -> dict[str, Any]:
@@ -76,28 +86,28 @@ class RunningSummary:
         }
 
     def write(self, path: Path, execution: dict[str, Any], complete: bool) -> None:
-        """Write ``summary.json`` atomically, the records from their kept JSON texts."""
-        start = time.perf_counter()
-        head = {
-            "schema_version": SCHEMA_VERSION,
-            "config": self._config,
-            "execution": execution,
-            "complete": complete,
-            "terrains": self.terrains(),
-        }
+        """Write ``summary.json`` atomically from the kept JSON texts of the configuration, the
+        terrains and the records (one a line)."""
+        start = self._clock()
+        self.terrains()
         keys = [(ti, ep) for ti, by_ep in enumerate(self._records) for ep in sorted(by_ep)]
-        body = ",\n".join(self._texts[k] for k in keys)
-        text = json.dumps(head, indent=1, allow_nan=False)[:-2] + ',\n "episodes": [\n'
+        parts = [
+            f'{{\n "schema_version": {SCHEMA_VERSION},\n "config": {self._config_text},\n',
+            f' "execution": {json.dumps(execution, allow_nan=False)},\n',
+            f' "complete": {json.dumps(bool(complete))},\n',
+            ' "terrains": [\n' + ",\n".join(self._terrain_texts) + "\n ],\n",
+            ' "episodes": [\n' + ",\n".join(self._texts[k] for k in keys) + "\n ]\n}\n",
+        ]
         tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(text + body + "\n ]\n}")
+        tmp.write_text("".join(parts))
         os.replace(tmp, path)
-        self._written_at = time.perf_counter()
+        self._written_at = self._clock()
         self._write_cost = self._written_at - start
 
     def write_interim(self, path: Path, execution: dict[str, Any]) -> bool:
         """Rewrite ``summary.json`` (``"complete": false``) if the last rewrite is old enough;
         whether it did."""
-        since = time.perf_counter() - self._written_at
+        since = self._clock() - self._written_at
         if since < max(MIN_INTERVAL, self._write_cost / MAX_SHARE):
             return False
         self.write(path, execution, complete=False)
