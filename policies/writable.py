@@ -35,3 +35,9 @@ def process_alive(pid: int) -> bool:
     except PermissionError:  # another user's live process
         return True
     return True
+
+
+def listing(files: list[str], shown: int = 3) -> str:
+    """The first ``shown`` of ``files``, and how many more: what a refusal names."""
+    more = len(files) - shown
+    return ", ".join(files[:shown]) + (f" and {more} more" if more > 0 else "")

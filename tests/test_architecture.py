@@ -18,7 +18,7 @@ LAYERS = (
     ("terrains",),
     ("bert_gym",),
     ("policies.crawl",),
-    ("policies.harness", "policies.saved", "policies.usage"),
+    ("policies.harness", "policies.saved", "policies.usage", "policies.writable"),
     ("policies.evaluation",),
     ("policies.learning",),
     ("policies.cli", "policies.terrain_cli", "policies"),

@@ -64,7 +64,7 @@ from policies.evaluation.running import RunningSummary
 from policies.evaluation.schema import FAILED_STATUSES, STATUSES, SUMMARY_SCHEMA, WALL_TIME_FIELDS
 from policies.saved import PolicySpec, check_policy_env, resolve_policy
 from policies.usage import EXIT_OK, EXIT_USAGE, UsageError, check_int, check_positive
-from policies.writable import check_folder
+from policies.writable import check_folder, listing
 
 EXIT_FAILED = 1  # the run is incomplete, or every episode of it failed
 
@@ -214,7 +214,7 @@ def _open_out(
                 if kept:
                     print(
                         f"bert-crawl evaluate: kept {len(kept)} files in {out} that it did not "
-                        f"write: {outdir.listing(kept)}",
+                        f"write: {listing(kept)}",
                         file=sys.stderr,
                     )
             prepare_out(out, plan.config, earlier)
@@ -381,10 +381,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "crossing, its end + 0.2 m)",
     )
     parser.add_argument("--video", action="store_true", help="save an MP4 of the first episode")
-    parser.add_argument(
+    folder = parser.add_mutually_exclusive_group()
+    folder.add_argument(
         "--resume", action="store_true", help="continue a partial run in the same --out"
     )
-    parser.add_argument(
+    folder.add_argument(
         "--overwrite",
         action="store_true",
         help="write into an --out that holds files: remove an earlier evaluation's files "

@@ -22,13 +22,12 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from policies.usage import UsageError
-from policies.writable import process_alive
+from policies.writable import listing, process_alive
 
 MANIFEST_FILE = "manifest.txt"  # the files this tool wrote in --out, one relative path a line
 LOCK_FILE = ".evaluate.lock"  # the pid of the run that writes --out
 RUNNING_DIR = ".running"  # the process pool's markers of running episodes (backends.processes)
 _OWN = (MANIFEST_FILE, LOCK_FILE)  # never listed in the manifest, never foreign
-_SHOWN = 3  # files named in a refusal
 
 
 def contents(out: Path) -> list[str]:
@@ -96,12 +95,6 @@ def clear_earlier(out: Path) -> list[str]:
             (out / rel).rmdir()
     (out / MANIFEST_FILE).unlink(missing_ok=True)
     return contents(out)
-
-
-def listing(files: list[str]) -> str:
-    """The first few of ``files``, and how many more."""
-    more = len(files) - _SHOWN
-    return ", ".join(files[:_SHOWN]) + (f" and {more} more" if more > 0 else "")
 
 
 def _inside(rel: str) -> bool:

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from policies.usage import UsageError, check_int, check_positive
-from policies.writable import check_folder
+from policies.writable import check_folder, listing
 from terrains.params import check_number
 
 MAX_TIME_LIMIT = 1e6  # s, the env's own bound on time_limit (bert_gym.arguments)
@@ -143,10 +143,9 @@ def prepare_out(out: Path, overwrite: bool) -> list[str]:
     check_folder(out, "--out")
     found = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
     if found and not overwrite:
-        shown = ", ".join(found[:3]) + (f" and {len(found) - 3} more" if len(found) > 3 else "")
         raise UsageError(
-            f"--out {str(out)!r} holds files ({shown}); one folder holds one run: use another "
-            "--out, or --overwrite to replace an earlier run's files (others are kept)"
+            f"--out {str(out)!r} holds files ({listing(found)}); one folder holds one run: use "
+            "another --out, or --overwrite to replace an earlier run's files (others are kept)"
         )
     for name in RUN_FILES:
         (out / name).unlink(missing_ok=True)
