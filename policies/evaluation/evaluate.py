@@ -15,9 +15,11 @@ spec's goal, by default :func:`policies.evaluation.courses.crossing_goal`: the r
 last obstacle), or a fall, a controller stop, the time limit, and records the outcome. Episode
 seeds derive from ``--seed``, the terrain index and the episode index (:func:`episode_seed`), so
 every record in ``summary.json`` holds what it takes to replay it (:func:`replay`). Results are
-appended to ``episodes.jsonl`` as they arrive and ``summary.json`` is rewritten after each one,
-so an interrupted run loses nothing and ``--resume`` finishes it. The schema of ``summary.json``
-is :data:`SUMMARY_SCHEMA`, documented in ``docs/evaluate.md``.
+appended to ``episodes.jsonl`` as they arrive and ``summary.json`` is kept current
+(:mod:`~policies.evaluation.running`), so an interrupted run loses nothing and ``--resume``
+finishes it. Only files an evaluation wrote are ever removed from ``--out``, and one run at a
+time writes there (:mod:`~policies.evaluation.outdir`). The schema of ``summary.json`` is
+:data:`SUMMARY_SCHEMA`, documented in ``docs/evaluate.md``.
 
 Python API: :func:`evaluate` (what the CLI calls), :func:`replay`, :func:`episode_seed`,
 :func:`load_trajectory`. The parts: :mod:`~policies.evaluation.schema`,
