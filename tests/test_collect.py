@@ -302,6 +302,7 @@ def test_leftover_of_a_killed_write_is_removed_by_the_next_collect(tmp_path, mon
     [
         (["--seed", "-1"], "--seed"),
         (["--episodes", "-3"], "--episodes"),
+        (["--episodes", "100000000"], "--episodes must be"),  # it hung building the jobs
         (["--time-limit", "nan"], "--time-limit"),
         (["--time-limit", "inf"], "--time-limit"),
         (["--tier", "hard"], "--tier must be one of expert, medium"),

@@ -114,6 +114,7 @@ from policies.learning.minari_write import (
 )
 from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
 from policies.writable import check_folder
+from terrains.params import check_number
 
 __all__ = [
     "ALGORITHM_NAME",
@@ -132,6 +133,7 @@ DEFAULT_NOISE = {"expert": 0.0, "medium": 0.03}  # rad, std of the medium tier's
 DEFAULT_SUITE = "rough"
 DEFAULT_TIME_LIMIT = 420.0  # s, as bert-crawl evaluate: room for the slowest crossing
 MAX_TRIES = 3  # runs of an episode slot with --only-crossed: at most 3x --episodes episodes
+MAX_EPISODES = 100_000  # per dataset: the episodes are kept in memory until it is written
 
 
 def default_dataset_id(suite_label: str, tier: str) -> str:
@@ -236,7 +238,7 @@ def collect(
     label, entries = load_suite(suite)
     noise = check_noise("action_noise", tier, action_noise)
     only_crossed = tier == "expert" if only_crossed is None else bool(only_crossed)
-    episodes = check_int("episodes", episodes, 1)
+    episodes = check_episodes("episodes", episodes)
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
     time_limit = check_positive("time_limit", time_limit)
@@ -299,6 +301,15 @@ def collect(
     return Collection(
         dataset_id, path, episodes, episodes_kept, len(runs), crossed_runs, sorted(missing)
     )
+
+
+def check_episodes(name: str, value: Any) -> int:
+    """An episode count in [1, :data:`MAX_EPISODES`] (a larger one would only hang building its
+    jobs); else UsageError naming ``name``."""
+    try:
+        return int(check_number(name, value, 1, MAX_EPISODES, integer=True))
+    except ValueError as err:
+        raise UsageError(str(err)) from None
 
 
 def check_dataset_id(dataset_id: str) -> None:
@@ -382,7 +393,7 @@ def run(args: argparse.Namespace) -> int:
         if args.tier not in TIERS:
             raise UsageError(f"--tier must be one of {', '.join(TIERS)}, got {args.tier!r}")
         check_noise("--action-noise", args.tier, args.action_noise)
-        check_int("--episodes", args.episodes, 1)
+        check_episodes("--episodes", args.episodes)
         check_int("--workers", args.workers, 1)
         check_int("--seed", args.seed, 0)
         check_positive("--time-limit", args.time_limit)
