@@ -15,10 +15,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
 from pathlib import Path
 from typing import Any
 
+from policies.evaluation import outdir
 from policies.evaluation.records import episode_seed
 from policies.evaluation.report import write_json
 from policies.evaluation.schema import STATUSES, SUMMARY_SCHEMA
@@ -26,6 +26,7 @@ from policies.usage import UsageError
 
 EPISODES_FILE = "episodes.jsonl"  # one JSON record per finished episode, in arrival order
 RUN_FILE = "run.json"  # the run's configuration, checked by --resume
+SUMMARY_FILE = "summary.json"  # aggregates and records, rewritten as the run goes on
 RECORD_KEYS: tuple[str, ...] = tuple(SUMMARY_SCHEMA["properties"]["episodes"]["items"]["required"])
 _FIX = "repair or delete it, or run without --resume"
 
@@ -95,18 +96,13 @@ def read_earlier(out: Path, config: dict[str, Any], specs: list[dict[str, Any]])
 
 
 def prepare_out(out: Path, config: dict[str, Any], earlier: Earlier | None) -> None:
-    """Make ``out`` ready for the run, once it can start: a fresh run (``earlier`` None)
-    empties ``episodes.jsonl`` and drops old trajectories and plots; a resumed one rewrites
-    ``episodes.jsonl`` without a torn line (atomically). Writes ``run.json``."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise UsageError(f"cannot create output folder {str(out)!r}: {err.strerror}") from None
+    """Make ``out`` (which exists, locked and checked) ready for the run: a fresh run
+    (``earlier`` None) starts an empty ``episodes.jsonl``, a resumed one rewrites it without a
+    torn line (atomically). Writes ``run.json``; the files are entered in the manifest."""
     jsonl = out / EPISODES_FILE
+    outdir.record(out, out / RUN_FILE, jsonl, out / SUMMARY_FILE)
     if earlier is None:
         jsonl.write_text("")
-        for old in (out / "trajectories", out / "plots"):
-            shutil.rmtree(old, ignore_errors=True)
     elif earlier.rewrite:
         tmp = jsonl.with_suffix(jsonl.suffix + ".tmp")
         with open(tmp, "w") as f:
