@@ -98,6 +98,10 @@ def check_constructor(
     check_number("reset_noise_scale", args["reset_noise_scale"], 0.0, 0.5)
     check_number("time_limit", args["time_limit"], 0.0, 1e6, lo_open=True, unit="s")
     check_number("max_tilt", args["max_tilt"], 0.0, math.pi)
+    if not isinstance(args["terminate_on_success"], bool):
+        raise ValueError(
+            f"terminate_on_success must be a bool, got {args['terminate_on_success']!r}"
+        )
     mode = args["render_mode"]
     if mode is not None and mode not in render_modes:
         raise ValueError(f"render_mode must be None or one of {render_modes}, got {mode!r}")

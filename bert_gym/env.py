@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import operator
 from typing import Any, ClassVar
@@ -11,10 +12,12 @@ import mujoco
 import numpy as np
 from gymnasium import error, spaces
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+from gymnasium.envs.registration import EnvSpec
 
 import terrains
 from bert_gym import model, observation, robot, terrain_boxes
 from bert_gym.arguments import check_command, check_constructor, check_options, check_seed
+from bert_gym.crossing import crossing_goal
 from bert_gym.readings import Readings, squared_change
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
@@ -36,6 +39,14 @@ _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 _NOT_FORWARDED = (b"", b"")  # BertCrawlEnv._forwarded when no qpos, qvel bytes can match
 _CALLBACK_NAMES = ("control", "passive", "contactfilter", "sensor")  # global MuJoCo callbacks
 _CALLBACKS = tuple(getattr(mujoco, f"get_mjcb_{name}") for name in _CALLBACK_NAMES)  # _simulate
+
+
+def _course_goal(spec: dict[str, Any] | None) -> float | None:
+    """The crossing goal (m of trunk travel) of a terrain spec that is a course, else None (a
+    height map the user set without a spec of a known kind)."""
+    if spec is None or spec.get("kind") not in terrains.KINDS:
+        return None
+    return crossing_goal(spec)
 
 
 class BertCrawlEnv(MujocoEnv):
@@ -97,7 +108,11 @@ class BertCrawlEnv(MujocoEnv):
     underside within 5 mm of the terrain height under its centre), when ``|roll|`` or
     ``|pitch|`` exceeds ``max_tilt``, or when the physics diverges (then
     ``info["physics_warning"]`` is True and the observation is the last valid one; MuJoCo's
-    own silent reset is never passed on). *Truncated* after ``time_limit`` s of simulated time.
+    own silent reset is never passed on); with ``terminate_on_success`` also when the trunk has
+    crossed the course (``info["is_success"]``, no fall). *Truncated* after ``time_limit`` s of
+    simulated time: ``env.spec.max_episode_steps`` is that limit in steps
+    (``time_limit * control_frequency``), so that tools reading the spec (Minari's
+    ``recover_environment``, d3rlpy, RL Zoo) truncate where the env does.
 
     **Starting State**: the model's ``home`` keyframe (:func:`bert_gym.model.standing_pose`):
     trunk level over the origin, feet under the shoulders, springs pre-loaded for M g / 4 per
@@ -116,38 +131,44 @@ class BertCrawlEnv(MujocoEnv):
     distance to their hull; with no foot down, minus the horizontal distance to the nearest
     foot), ``terrain_height`` (m, under the trunk),
     ``height_above_terrain`` (m), ``distance`` (m along +x since reset), ``reward_<term>``,
-    ``physics_warning`` (bool), ``terrain`` (the spec used). At a divergence the readings are
-    the last valid step's (as the observation) and the reward terms 0.
+    ``physics_warning`` (bool), ``terrain`` (the spec used), ``is_success`` (bool: the trunk
+    has travelled the course's crossing goal, :func:`bert_gym.crossing.crossing_goal`, at some
+    step of this episode; never on a terrain given by :meth:`set_heightfield` without a spec,
+    which has no course). At a divergence the readings are the last valid step's (as the
+    observation) and the reward terms 0.
 
     **Arguments** (plain JSON values; a bad one raises ``ValueError`` naming it, before any build):
 
-    ====================== ============ =============== =========================================
-    argument               type         default         range / meaning
-    ====================== ============ =============== =========================================
-    ``terrain``            str | dict   ``"flat"``      a kind of :data:`terrains.KINDS`, a dict
-                                                        ``{"kind", **params}`` or a suite entry
-    ``fixed_terrain``      bool         False           keep the first episode's terrain
-    ``command_velocity``   float        0.01            m/s in [-0.2, 0.2] (observed command)
-    ``control_frequency``  float        50              Hz, must divide the physics rate
-                                                        (1000 Hz under ``"fast"``)
-    ``actuation``          str          ``"sea"``       ``"sea"`` rotor + spring; ``"ideal"``
-                                                        position source behind each spring
-    ``physics``            str          ``"fast"``      :data:`bert_gym.model.PHYSICS`: ``"fast"``
-                                                        (1 ms steps) or ``"thesis"`` (0.5 ms)
-    ``reward_weights``     dict | None  None            terms overriding the defaults, [0, 1e6]
-    ``reset_noise_scale``  float        0.01            rad in [0, 0.5] (Starting State)
-    ``time_limit``         float        120             s of simulated time in (0, 1e6]
-    ``max_tilt``           float        0.611 (35°)     rad in [0, π]
-    ``render_mode``        str | None   None            human, rgb_array or depth_array
-    ``width``              int          640             pixels in [1, 8192]
-    ``height``             int          480             pixels in [1, 8192]
-    ``camera_name``        str          ``"track"``     ``"track"`` (follows) or ``"side"``
-    ====================== ============ =============== =========================================
+    ========================== ============ =============== =====================================
+    argument                   type         default         range / meaning
+    ========================== ============ =============== =====================================
+    ``terrain``                str | dict   ``"flat"``      a kind of :data:`terrains.KINDS`, a dict
+                                                            ``{"kind", **params}`` or a suite entry
+    ``fixed_terrain``          bool         False           keep the first episode's terrain
+    ``command_velocity``       float        0.01            m/s in [-0.2, 0.2] (observed command)
+    ``control_frequency``      float        50              Hz, must divide the physics rate
+                                                            (1000 Hz under ``"fast"``)
+    ``actuation``              str          ``"sea"``       ``"sea"`` rotor + spring; ``"ideal"``
+                                                            position source behind each spring
+    ``physics``                str          ``"fast"``      :data:`bert_gym.model.PHYSICS`:
+                                                            ``"fast"`` (1 ms steps) or
+                                                            ``"thesis"`` (0.5 ms)
+    ``reward_weights``         dict | None  None            terms overriding the defaults, [0, 1e6]
+    ``reset_noise_scale``      float        0.01            rad in [0, 0.5] (Starting State)
+    ``time_limit``             float        120             s of simulated time in (0, 1e6]
+    ``max_tilt``               float        0.611 (35°)     rad in [0, π]
+    ``terminate_on_success``   bool         False           end the episode (terminated) on crossing
+    ``render_mode``            str | None   None            human, rgb_array or depth_array
+    ``width``                  int          640             pixels in [1, 8192]
+    ``height``                 int          480             pixels in [1, 8192]
+    ``camera_name``            str          ``"track"``     ``"track"`` (follows) or ``"side"``
+    ========================== ============ =============== =====================================
 
     **Version history**: v0, initial release.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array", "depth_array"]}
+    _spec: EnvSpec | None = None  # set by gym.make (the spec property)
 
     def __init__(
         self,
@@ -161,6 +182,7 @@ class BertCrawlEnv(MujocoEnv):
         reset_noise_scale: float = 0.01,
         time_limit: float = DEFAULT_TIME_LIMIT,
         max_tilt: float = DEFAULT_MAX_TILT,
+        terminate_on_success: bool = False,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -182,6 +204,9 @@ class BertCrawlEnv(MujocoEnv):
         self._noise = float(reset_noise_scale)
         self._time_limit = float(time_limit)
         self._max_tilt = float(max_tilt)
+        self._terminate_on_success = terminate_on_success
+        # the step at which data.time first reaches time_limit (truncation in step)
+        self._max_episode_steps = math.ceil(self._time_limit * float(control_frequency) - 1e-6)
         self._grid = model.HeightfieldGrid(
             nx=probe_map.nx,
             ny=probe_map.ny,
@@ -209,6 +234,8 @@ class BertCrawlEnv(MujocoEnv):
         self._pose = model.standing_pose()
         self._heightmap = None
         self._terrain_used: dict[str, Any] = {}
+        self._goal: float | None = None  # m of trunk travel that cross the terrain's course
+        self._crossed = False  # info["is_success"]: the goal reached in this episode
         self._prev_action = np.zeros(robot.N_JOINTS)
         self._last_obs = np.zeros(observation.SIZE, dtype=np.float32)
         self._warning_counts: list[int] | None = None  # None until the first reset
@@ -311,6 +338,7 @@ class BertCrawlEnv(MujocoEnv):
         self._forwarded = _NOT_FORWARDED  # the state's collision no longer holds (_simulate)
         self._heightmap = heightmap
         self._terrain_used = dict(spec) if spec is not None else {"kind": "custom"}
+        self._goal = _course_goal(spec)
         renderer = getattr(self, "mujoco_renderer", None)
         for viewer in getattr(renderer, "_viewers", {}).values():
             viewer.make_context_current()
@@ -354,6 +382,7 @@ class BertCrawlEnv(MujocoEnv):
         self._warning_counts = self._warning_number.tolist()  # MuJoCo's, by mjtWarning
         self._prev_action = ctrl
         self._x0 = self._x_prev = float(self.data.qpos[self._root_qpos])
+        self._crossed = False
         self._last_obs = self._get_obs()
         return self._last_obs.copy()
 
@@ -402,11 +431,14 @@ class BertCrawlEnv(MujocoEnv):
         position = x, y, z = qpos[self._root_qpos : self._root_qpos + 3]
         roll, pitch, _ = rpy
         ground = self._heightmap.height_at(x, y)  # finite: the state is
-        terminated = (
+        fallen = (
             trunk
             or max(abs(roll), abs(pitch)) > self._max_tilt
             or z - ground - _TRUNK_HALF_HEIGHT < _MIN_TRUNK_CLEARANCE
         )
+        if not (self._crossed or fallen or self._goal is None):
+            self._crossed = x - self._x0 >= self._goal
+        terminated = fallen or (self._terminate_on_success and self._crossed)
         w = self._weights
         terms = (
             w["forward"] * (x - self._x_prev) / (self._opt.timestep * self.frame_skip),
@@ -492,6 +524,19 @@ class BertCrawlEnv(MujocoEnv):
         and continuous with the one-foot case (minus the distance to that foot's contact)."""
         return self._readings.stability_margin(self.data, points[in_contact, :2].tolist())
 
+    @property
+    def spec(self) -> EnvSpec | None:
+        """The spec ``gym.make`` gave, with ``max_episode_steps`` this env's own step limit
+        (``time_limit * control_frequency``) where the registry left it None: the env truncates
+        there itself, and so do tools that wrap it from its spec (Minari, d3rlpy)."""
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self._max_episode_steps)
+        self._spec = value
+
     def _info(
         self,
         position: list[float],
@@ -520,6 +565,7 @@ class BertCrawlEnv(MujocoEnv):
             "distance": x - self._x0,
             "physics_warning": physics_warning,
             "terrain": dict(self._terrain_used),
+            "is_success": self._crossed,
             "reward_forward": forward,  # the keys of _REWARD_KEYS
             "reward_healthy": healthy,
             "reward_orientation": orientation,
@@ -561,6 +607,8 @@ class BertCrawlEnv(MujocoEnv):
             "last_obs": self._last_obs,
             "x0": self._x0,
             "x_prev": self._x_prev,
+            "crossed": self._crossed,
+            "spec": self._spec,
             "warnings": self._warning_counts,
             "last_info": self._last_info,
         }
@@ -580,6 +628,8 @@ class BertCrawlEnv(MujocoEnv):
         self._last_obs = state["last_obs"]
         self._x0 = state["x0"]
         self._x_prev = state["x_prev"]
+        self._crossed = state.get("crossed", False)
+        self._spec = state.get("spec")
         counts = state["warnings"]
         self._warning_counts = None if counts is None else np.asarray(counts).tolist()
         self._last_info = state.get("last_info", {})

@@ -1,13 +1,9 @@
 """Which courses an evaluation walks and what crossing one means.
 
-A terrain spec is a *course* (:func:`terrains.course_end`): level ground, obstacles up to world
-x = ``course_end``, level ground again. A course is **crossed** when the trunk has travelled
-:func:`crossing_goal` metres along +x within the time limit, without a fall or a controller stop
-(the one definition of success, :func:`policies.evaluation.records.classify`). The goal puts the
-rear feet past the last obstacle: the trunk starts at x = 0 (the model's home pose), the rear
-shoulders are half the hip-to-shoulder distance behind it (``robot.L_HS / 2`` = 0.15 m) and the
-rear feet stand under them, so the trunk must reach ``course_end + L_HS / 2`` plus a margin of
-one gait step (CROSSING_MARGIN), which keeps a rear foot that lags its shoulder past the end too.
+A course is **crossed** when the trunk has travelled :func:`crossing_goal` metres along +x
+(:mod:`bert_gym.crossing`, where the goal is defined and why; the env's ``info["is_success"]``)
+within the time limit, without a fall or a controller stop (the one definition of success,
+:func:`policies.evaluation.records.classify`).
 
 Suites come from :func:`terrains.suite` by name, or from a JSON file of the user's own
 (:func:`load_suite`), or as one spec (:func:`parse_terrain`). Bad input raises
@@ -22,24 +18,11 @@ from pathlib import Path
 from typing import Any, Final
 
 import terrains
-from bert_gym import robot
+from bert_gym.crossing import CROSSING_MARGIN, HALF_BODY, TRUNK_START_X, crossing_goal
 from policies.usage import UsageError, check_positive
 
-CROSSING_MARGIN: Final[float] = 0.05  # m past course_end for the rear feet: one 5 cm gait step
-HALF_BODY: Final[float] = robot.L_HS / 2  # m, trunk centre to the rear shoulders (thesis §1.3)
-TRUNK_START_X: Final[float] = 0.0  # m, world x of the trunk at reset (home pose over the pad)
 # the front feet are HALF_BODY ahead of the trunk: at the largest goal they still stand on the map
 MAX_GOAL: Final[float] = terrains.GRID_X_MAX - HALF_BODY - CROSSING_MARGIN - TRUNK_START_X
-
-
-def crossing_goal(spec: Mapping[str, Any]) -> float:
-    """Metres of trunk travel along +x that cross course ``spec``: its ``"goal"`` if it has one,
-    else ``course_end - TRUNK_START_X + HALF_BODY + CROSSING_MARGIN`` (0.95 m for a default
-    0.4 m course, 0.9 m for the thesis' Exp. 1 step). ValueError for an invalid spec."""
-    end = terrains.course_end(spec)  # validates the spec, its goal included
-    if spec.get("goal") is not None:
-        return float(spec["goal"])
-    return round(end - TRUNK_START_X + HALF_BODY + CROSSING_MARGIN, 9)  # m, to the nanometre
 
 
 def load_suite(suite: str) -> tuple[str, list[dict[str, Any]]]:
