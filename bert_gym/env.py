@@ -20,8 +20,9 @@ from bert_gym.arguments import check_command, check_constructor, check_options, 
 from bert_gym.crossing import crossing_goal
 from bert_gym.lifecycle import check_open, check_render_mode
 from bert_gym.readings import Readings, squared_change
+from bert_gym.registration import CONTROL_FREQUENCY, max_episode_steps
 
-DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
+DEFAULT_CONTROL_FREQUENCY = CONTROL_FREQUENCY  # Hz, policy steps per second of simulated time
 DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
 DEFAULT_MAX_TILT = math.radians(35.0)  # rad, |roll| or |pitch| beyond this terminates
 DEFAULT_REWARD_WEIGHTS: dict[str, float] = {
@@ -207,8 +208,7 @@ class BertCrawlEnv(MujocoEnv):
         self._time_limit = float(time_limit)
         self._max_tilt = float(max_tilt)
         self._terminate_on_success = terminate_on_success
-        # the step at which data.time first reaches time_limit (truncation in step)
-        self._max_episode_steps = math.ceil(self._time_limit * float(control_frequency) - 1e-6)
+        self._max_episode_steps = max_episode_steps(self._time_limit, control_frequency)
         self._grid = model.HeightfieldGrid(
             nx=probe_map.nx,
             ny=probe_map.ny,

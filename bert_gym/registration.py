@@ -2,7 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 import gymnasium
+
+CONTROL_FREQUENCY = 50.0  # Hz, the env's default control steps per second of simulated time
+
+
+def max_episode_steps(time_limit: float, control_frequency: float = CONTROL_FREQUENCY) -> int:
+    """The control step at which an episode of ``time_limit`` s truncates: what
+    ``env.spec.max_episode_steps`` reports (Minari's ``recover_environment``, d3rlpy and RL Zoo
+    read it)."""
+    return math.ceil(float(time_limit) * float(control_frequency) - 1e-6)
 
 
 def register_envs() -> None:

@@ -79,6 +79,7 @@ class Trajectory:
     distance: float = 0.0
     terminated: bool = False
     truncated: bool = False
+    is_success: bool = False  # the env's info["is_success"] at the end: the course crossed
     physics_warning: bool = False
     error: int = 0
     steps: int = 0
@@ -160,6 +161,7 @@ def run_episode(
         distance=float(info["distance"]),
         terminated=bool(terminated),
         truncated=bool(truncated),
+        is_success=bool(info.get("is_success", False)),
         physics_warning=bool(info["physics_warning"]),
         error=int(info.get("expert_error", 0)) if last is None else int(last.error),
         steps=0 if last is None else int(last.step_count),

@@ -63,8 +63,9 @@ def test_dataset_loads_with_declared_size(root: Path) -> None:
         for key, values in ep.infos.items():  # a dataset never holds an infinity or a NaN
             if np.asarray(values).dtype.kind == "f":
                 assert np.all(np.isfinite(values)), key
-        assert ep.truncations[-1] and not ep.truncations[:-1].any()  # cut at the crossing
-        assert not ep.terminations.any()
+        assert ep.terminations[-1] and not ep.terminations[:-1].any()  # ends on the crossing
+        assert not ep.truncations.any() and ep.infos["is_success"][-1]
+        assert not ep.infos["is_success"][:-1].any()
     assert sorted(p.name for p in root.iterdir()) == ["bert"]  # no temporary leftovers
 
 
@@ -136,15 +137,22 @@ def test_replay_in_recovered_env_reproduces_observations(root: Path) -> None:
         obs, _ = env.reset(seed=int(m["seed"]), options=m["options"])
         np.testing.assert_array_equal(obs, ep.observations[0])
         for t, action in enumerate(ep.actions):
-            obs, reward, *_ = env.step(action)
+            obs, reward, terminated, truncated, _ = env.step(action)
             np.testing.assert_array_equal(obs, ep.observations[t + 1])
             assert reward == ep.rewards[t]
+            assert (terminated, truncated) == (ep.terminations[t], ep.truncations[t])
+    assert env.spec.max_episode_steps == round(TIME_LIMIT * 50)  # what d3rlpy's get_minari reads
 
 
 def test_metadata_names_env_kwargs_and_seeds(root: Path) -> None:
     dataset = minari.load_dataset(DATASET)
     meta = dataset.storage.metadata
-    kwargs = {"terrain_suite": "smoke", "resample_terrain_seed": True, "time_limit": TIME_LIMIT}
+    kwargs = {
+        "terrain_suite": "smoke",
+        "resample_terrain_seed": True,
+        "time_limit": TIME_LIMIT,
+        "terminate_on_success": True,
+    }
     assert meta["bert_gym"]["env_kwargs"] == kwargs
     assert meta["bert_gym"]["seeds"] == list(range(EPISODES))
     assert dataset.env_spec.kwargs == kwargs

@@ -169,3 +169,34 @@ def test_minari_dataset_recovers_an_env_with_max_episode_steps_and_the_same_end(
     ends = [recovered.step(a)[2] for a in episode.actions]
     assert ends[-1] and not any(ends[:-1])  # terminated at the recorded step, not before
     recovered.close()
+
+
+def _ended(terminated: bool, is_success: bool, distance: float):
+    from policies.harness import Trajectory
+
+    empty = np.empty((0,))
+    arrays = dict.fromkeys(
+        ("time", "phase", "task", "pose_des", "task_des", "trunk_position", "joint_angles",
+         "motor_angles", "contact_forces"), empty,
+    )  # fmt: skip
+    return Trajectory(
+        **arrays, terminated=terminated, is_success=is_success, distance=distance, sim_time=9.0
+    )
+
+
+def test_an_episode_the_env_ended_on_its_crossing_is_a_success() -> None:
+    from policies.evaluation.records import classify
+
+    assert classify(_ended(True, True, 0.61), goal=0.6)[0] == "success"
+    assert classify(_ended(True, False, 0.61), goal=0.6)[0] == "fall"  # terminated otherwise
+    assert classify(_ended(True, True, 0.61), goal=0.8)[0] == "fall"  # short of a --goal
+    assert classify(_ended(False, True, 0.61), goal=0.6)[0] == "success"
+
+
+def test_the_harness_reads_is_success_at_the_end() -> None:
+    from policies.harness import run_episode
+
+    env = gym.make("BertCrawl-v0", terrain=SHORT, time_limit=200.0, terminate_on_success=True)
+    traj = run_episode(env, CrawlPolicy(), seed=0)
+    env.close()
+    assert traj.terminated and traj.is_success and traj.distance >= 0.6

@@ -110,12 +110,14 @@ def classify(traj: Trajectory, goal: float) -> tuple[str, str]:
     ``success`` is a crossing: the trunk travelled ``goal`` m along +x (for a course,
     :func:`policies.evaluation.courses.crossing_goal`) within the episode's time limit, without a
     fall (the env terminated), a physics divergence or a controller stop. Every success rate in
-    the project (``bert-crawl evaluate``, ``bert-crawl train``'s end-of-training check) is this
-    one."""
+    the project (``bert-crawl evaluate``, ``bert-crawl train``'s end-of-training check, the
+    collector's crossings) is this one; an env made with ``terminate_on_success`` ends the
+    episode there itself (terminated, ``info["is_success"]``), which is a success too."""
     stopped = traj.error != 0 or (traj.phase.size > 0 and traj.phase[-1] == Phase.STOP)
     if traj.physics_warning and traj.terminated:
         return "diverged", f"physics diverged at t = {traj.sim_time:.2f} s"
-    if traj.terminated:
+    crossed_here = traj.is_success and traj.distance >= goal  # the env ended it on the goal
+    if traj.terminated and not crossed_here:
         return "fall", f"terminated (trunk down or tilted) at t = {traj.sim_time:.2f} s"
     if stopped:
         name = Error(traj.error).name if traj.error in Error._value2member_map_ else "?"

@@ -46,12 +46,24 @@ def env_spec_for(suite: str | list[dict[str, Any]], time_limit: float):
     :func:`make_specs_env`; each episode on a fresh terrain seed of its entry."""
     from gymnasium.envs.registration import EnvSpec
 
-    common = {"resample_terrain_seed": True, "time_limit": float(time_limit)}
+    from bert_gym.registration import max_episode_steps
+
+    # an episode ends (terminated) where the trunk crosses, as its recorded end replays
+    common = {
+        "resample_terrain_seed": True,
+        "time_limit": float(time_limit),
+        "terminate_on_success": True,
+    }
+    steps = max_episode_steps(time_limit)
     if isinstance(suite, str):
         kwargs = {"terrain_suite": suite, **common}
-        return EnvSpec(id=SUITE_ENV_ID, entry_point=SUITE_ENTRY_POINT, kwargs=kwargs)
+        return EnvSpec(
+            id=SUITE_ENV_ID, entry_point=SUITE_ENTRY_POINT, kwargs=kwargs, max_episode_steps=steps
+        )
     kwargs = {"terrain_specs": [dict(spec) for spec in suite], **common}
-    return EnvSpec(id=SUITE_ENV_ID, entry_point=SPECS_ENTRY_POINT, kwargs=kwargs)
+    return EnvSpec(
+        id=SUITE_ENV_ID, entry_point=SPECS_ENTRY_POINT, kwargs=kwargs, max_episode_steps=steps
+    )
 
 
 @dataclass(frozen=True)
