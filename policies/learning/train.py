@@ -362,6 +362,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add("--gait-height", action="store_true", help="a gait entry after those: body height")
     add("--stop-penalty", type=float, default=0.0, help="--gait only: cost of a controller stop")
     add("--gait-init", help="JSON list: the gait entries' initial mean, e.g. '[0, 0, 0, 0.5]'")
+    add(
+        "--tensorboard",
+        metavar="DIR",
+        default=None,
+        help="also log to TensorBoard, in DIR/PPO_1, DIR/PPO_2, ... (tensorboard --logdir DIR)",
+    )
+
+
+def _logger(out: Path, tensorboard: str | None, algo: str) -> Any:
+    """SB3's logger: ``progress.csv`` in ``out`` and stdout, and with ``tensorboard`` a
+    TensorBoard run ``<tensorboard>/<ALGO>_<n>`` as SB3's ``tensorboard_log`` names them."""
+    from stable_baselines3.common.logger import configure, make_output_format
+    from stable_baselines3.common.utils import get_latest_run_id
+
+    logger = configure(str(out), ["csv", "stdout"])
+    if tensorboard is not None:
+        name = algo.upper()
+        run = Path(tensorboard) / f"{name}_{get_latest_run_id(tensorboard, name) + 1}"
+        logger.output_formats.append(make_output_format("tensorboard", str(run)))
+    return logger
 
 
 def _fail(message: str) -> int:
@@ -464,7 +484,6 @@ def _learn(args: argparse.Namespace, setup: _Setup) -> tuple[Any, float, bool]:
     """Train in ``setup.out``: ``(model, wall time s, interrupted)``; Ctrl-C ends the training
     and keeps the model as it is."""
     import torch
-    from stable_baselines3.common.logger import configure
 
     torch.set_num_threads(1)  # small networks: threads only fight the simulators for cores
     start_level = CURRICULUM_START if args.curriculum else 1.0
@@ -478,7 +497,7 @@ def _learn(args: argparse.Namespace, setup: _Setup) -> tuple[Any, float, bool]:
         model = build_model(
             args.algo, vec, args.residual, args.seed, setup.overrides, setup.gait_init
         )
-        model.set_logger(configure(str(setup.out), ["csv", "stdout"]))
+        model.set_logger(_logger(setup.out, args.tensorboard, args.algo))
         callbacks = _callbacks(
             setup.out,
             args.checkpoint_every,
