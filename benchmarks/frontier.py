@@ -421,6 +421,47 @@ def plot(doc: Mapping[str, Any], out: Path) -> None:
     plt.close(fig)
 
 
+def render_end(record: Mapping[str, Any], out: Path, camera: str = "side") -> list[Path]:
+    """Replay episode ``record`` (its env id, kwargs, seed and goal, as
+    :func:`policies.evaluation.evaluate.replay` does, rendering with ``camera``) and write the
+    frame where it ended, its trunk task coordinates and its lift-off margins to ``out``."""
+    import imageio.v3 as iio
+
+    from policies.crawl.policy import CrawlPolicy
+    from policies.evaluation import plots
+    from policies.evaluation.episodes import make_env, stop_condition
+    from policies.harness import run_episode
+
+    env = make_env(
+        record["env_id"],
+        record["env_kwargs"],
+        render_mode="rgb_array",
+        width=800,
+        height=450,
+        camera_name=camera,
+    )
+    policy = CrawlPolicy()
+    try:
+        traj = run_episode(
+            env, policy, seed=record["seed"], until=stop_condition(policy, record["goal"])
+        )
+        frame = env.render()
+    finally:
+        env.close()
+    if traj.distance != record["distance"]:
+        raise RuntimeError(
+            f"{record['terrain']}: the replay walked {traj.distance} m, the "
+            f"record says {record['distance']} m"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    name = record["terrain"]
+    paths = [out / f"{name}_end.png", out / f"{name}_task.png", out / f"{name}_margins.png"]
+    iio.imwrite(paths[0], frame)
+    plots.plot_task_coordinates(traj, paths[1], title=f"{name}: task coordinates")
+    plots.plot_margins(traj, paths[2], title=f"{name}: SM at lift-off")
+    return paths
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", choices=("ci", "full"), default="full")
@@ -431,7 +472,18 @@ def main(argv: list[str] | None = None) -> int:
         "--from-records", action="store_true", help="only aggregate and plot --out's records"
     )
     parser.add_argument("--figure", type=Path, default=None, help="also save the heat map here")
+    parser.add_argument(
+        "--render",
+        metavar="COURSE",
+        default=None,
+        help="replay the episode of this course name from --out's records and render its end",
+    )
     args = parser.parse_args(argv)
+    if args.render is not None:
+        (record,) = [r for r in read_records(args.out) if r["terrain"] == args.render]
+        for path in render_end(record, args.out / "render"):
+            print(f"wrote {path}")
+        return 0
     rows = rows_of(args.size)
     seeds = args.seeds if args.seeds is not None else (1 if args.size == "ci" else DEFAULT_SEEDS)
     if args.from_records:
