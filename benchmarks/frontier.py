@@ -478,10 +478,11 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="replay the episode of this course name from --out's records and render its end",
     )
+    parser.add_argument("--camera", choices=("side", "track"), default="side", help="for --render")
     args = parser.parse_args(argv)
     if args.render is not None:
         (record,) = [r for r in read_records(args.out) if r["terrain"] == args.render]
-        for path in render_end(record, args.out / "render"):
+        for path in render_end(record, args.out / "render", camera=args.camera):
             print(f"wrote {path}")
         return 0
     rows = rows_of(args.size)
