@@ -347,8 +347,9 @@ def plot(doc: Mapping[str, Any], out: Path) -> None:
     """The heat map of a ``frontier.json`` document to ``out`` (PNG).
 
     Rows are kinds, columns their sizes from small to large (each cell names its size);
-    colour is the crossing rate, each cell reads crossed k/n and the least lift-off SM (cm) of
-    the crossed episodes, red when under SM_BAR. The black line is the frontier: the right edge
+    colour is the crossing rate, each cell reads crossed k/n, how many of them with every
+    lift-off SM >= SM_BAR, and the least lift-off SM (cm) of the crossed episodes, red when
+    under SM_BAR. The black line is the frontier: the right edge
     of the largest size that it and every smaller one pass; a dashed box is the issue's target.
     """
     import matplotlib
@@ -359,12 +360,13 @@ def plot(doc: Mapping[str, Any], out: Path) -> None:
     from matplotlib.patches import Rectangle
 
     rows = doc["rows"]
+    bar_cm = doc["bar"]["sm"] * 100
     width = max(len(row["cells"]) for row in rows)
     rate = np.full((len(rows), width), np.nan)
     for i, row in enumerate(rows):
         for j, c in enumerate(row["cells"]):
             rate[i, j] = np.nan if c["crossing_rate"] is None else c["crossing_rate"]
-    fig, ax = plt.subplots(figsize=(2.0 + 1.9 * width, 1.0 + 0.85 * len(rows)))
+    fig, ax = plt.subplots(figsize=(2.0 + 1.9 * width, 1.0 + 1.0 * len(rows)))
     cmap = plt.get_cmap("RdYlGn").copy()
     cmap.set_bad("#eeeeee")
     image = ax.imshow(np.ma.masked_invalid(rate), cmap=cmap, vmin=0.0, vmax=1.0, aspect="auto")
@@ -373,18 +375,18 @@ def plot(doc: Mapping[str, Any], out: Path) -> None:
             low = c["sm_min"] is not None and c["sm_min"] < doc["bar"]["sm"]
             sm = "no crossing" if c["sm_min"] is None else f"SM {c['sm_min'] * 100:.2f} cm"
             sm = "not run" if c["n"] == 0 else sm
-            ax.text(j, i - 0.22, c["size"], ha="center", va="center", fontsize=9, fontweight="bold")
+            ax.text(j, i - 0.3, c["size"], ha="center", va="center", fontsize=9, fontweight="bold")
             ax.text(
                 j,
-                i + 0.04,
-                f"{c['crossed']}/{c['n']} crossed",
+                i - 0.02,
+                f"{c['crossed']}/{c['n']} crossed\n{c['clean']}/{c['n']} at SM >= {bar_cm:g} cm",
                 ha="center",
                 va="center",
                 fontsize=8.5,
             )
             ax.text(
                 j,
-                i + 0.28,
+                i + 0.3,
                 sm,
                 ha="center",
                 va="center",
@@ -405,8 +407,8 @@ def plot(doc: Mapping[str, Any], out: Path) -> None:
         ys += [i - 0.5, i + 0.5]
     ax.plot(xs, ys, color="black", lw=3, solid_capstyle="butt", label="frontier")
     ax.set_yticks(range(len(rows)), [row["title"] for row in rows])
-    ax.set_xticks(range(width), [f"size {j + 1}" for j in range(width)])
-    ax.tick_params(axis="x", labelsize=8, colors="#666666")
+    ax.set_xticks([])
+    ax.set_xlabel("obstacle size, small to large (each cell names its own)")
     bar = doc["bar"]
     ax.set_title(
         f"Expert crossing frontier: a cell passes when >= {bar['rate']:.0%} of seeds cross with "
