@@ -321,12 +321,13 @@ def table(doc: Mapping[str, Any]) -> str:
     for row in doc["rows"]:
         for c in row["cells"]:
             stops = ", ".join(f"{k}: {v}" for k, v in c["stops"].items()) or "0"
-            ends = ", ".join(f"{e['distance']:.2f}" for e in c["ends"]) or "-"
+            ended = Counter(f"{e['distance']:.2f}" for e in c["ends"])
+            ends = ", ".join(f"{x} (x{k})" if k > 1 else x for x, k in sorted(ended.items()))
             speed = "-" if c["speed_median"] is None else f"{c['speed_median'] * 1e3:.2f}"
             lines.append(
                 f"| {row['title']} | {c['size']} | {c['crossed']}/{c['n']} | "
                 f"{c['clean']}/{c['n']} | {_cm(c['sm_min'])} | {_cm(c['sm_median'])} | {speed} | "
-                f"{stops} | {c['falls']} | {c['timeouts']} | {ends} | "
+                f"{stops} | {c['falls']} | {c['timeouts']} | {ends or '-'} | "
                 f"{'yes' if c['passes'] else '**no**'} |"
             )
     return "\n".join(lines)
