@@ -1,7 +1,9 @@
 """Benchmark: the crossing frontier of the expert, kind x obstacle size -> crossing rate.
 
     python benchmarks/frontier.py [--size ci|full] [--seeds 10] [--out runs/frontier] [--resume]
-    python benchmarks/frontier.py --from-records runs/frontier   # re-aggregate, re-plot
+                                  [--figure docs/img/frontier.png]
+    python benchmarks/frontier.py --out runs/frontier --from-records   # aggregate, plot again
+    python benchmarks/frontier.py --out runs/frontier --render stairs_12mm_s9000 [--camera track]
 
 Issue 25, goal 1: does *any* seed cross? Every kind of the ``crossing`` suite (``terrains.
 suite("crossing")``: tiles, 5-20 mm tiles, sparse blocks, a step up and down, stairs, a slope up
@@ -9,7 +11,8 @@ and down, noise) is walked at several obstacle sizes (:data:`ROWS`), each on ``-
 seeds from :data:`SEED0` on (9000+, a range no suite, held-out file or test uses), by the default
 expert (``CrawlPolicy()``, the env's default command of 10 mm/s) through
 :func:`policies.evaluation.evaluate.evaluate` (420 s limit, 2 workers). The benchmark reads the
-records that run writes (``episodes.jsonl``) and walks nothing itself.
+records that run writes (``episodes.jsonl``) and walks nothing itself, except ``--render``, which
+replays one recorded episode (:func:`render_end`) to draw where it ended.
 
 Step, stairs and slope have no random part: on them the seed index changes only the reset (the
 evaluation's reset seed depends on the course's index in the run, :func:`episode_seed`), tiles,
@@ -368,8 +371,7 @@ def plot(doc: Mapping[str, Any], out: Path) -> None:
         for j, c in enumerate(row["cells"]):
             rate[i, j] = np.nan if c["crossing_rate"] is None else c["crossing_rate"]
     fig, ax = plt.subplots(figsize=(2.0 + 1.9 * width, 1.0 + 1.0 * len(rows)))
-    cmap = plt.get_cmap("RdYlGn").copy()
-    cmap.set_bad("#eeeeee")
+    cmap = plt.get_cmap("RdYlGn").with_extremes(bad="#eeeeee")  # grey: cells not run
     image = ax.imshow(np.ma.masked_invalid(rate), cmap=cmap, vmin=0.0, vmax=1.0, aspect="auto")
     for i, row in enumerate(rows):
         for j, c in enumerate(row["cells"]):
