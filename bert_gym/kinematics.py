@@ -31,30 +31,48 @@ from typing import NamedTuple, TypeVar
 
 import numpy as np
 
-from bert_gym import robot
+from bert_gym import robot as bert
+from bert_gym.robot import THESIS, Robot
 from bert_gym.support import cross as cross  # re-exported (the planner's eqs. 4.4, Alg. 2)
 from bert_gym.support import length
 from bert_gym.support import stability_margin as stability_margin  # re-exported (Def. 4.3)
 
-_L1 = robot.L_THIGH
-_L2 = robot.L_SHANK
-_L1_SQ, _L2_SQ, _2_L1_L2 = _L1**2, _L2**2, 2.0 * _L1 * _L2
-_SHOULDERS = robot.SHOULDER_POSITIONS
-_KNEE_SIGN = np.asarray(robot.KNEE_INSIDE_SIGN, dtype=float)
+_SHOULDERS = bert.SHOULDER_POSITIONS
+_KNEE_SIGN = np.asarray(bert.KNEE_INSIDE_SIGN, dtype=float)
 _SHOULDERS_XYZ: tuple[tuple[float, float, float], ...] = tuple(map(tuple, _SHOULDERS.tolist()))
-_SHOULDERS_Q1 = tuple((*xyz, 2 * i) for i, xyz in enumerate(_SHOULDERS_XYZ))  # q1's index
-_LEGS_Y_MOMENT = sum((robot.M_THIGH + robot.M_SHANK) * y for _, y, _ in _SHOULDERS_XYZ)  # kg m
+_Q1_INDEX = tuple(range(0, bert.N_JOINTS, 2))  # each leg's q1 in a vector of eight angles
+_LEGS_Y_MOMENT = sum((bert.M_THIGH + bert.M_SHANK) * y for _, y, _ in _SHOULDERS_XYZ)  # kg m
 _Num = TypeVar("_Num", float, np.ndarray)  # a formula written once for floats and for arrays
 _Rows = tuple[tuple[float, float, float], ...]  # a rotation matrix as rows of floats
 _Jac = tuple[_Num, _Num, _Num, _Num]  # a leg's 2x2 Jacobian [[j0, j1], [j2, j3]]
 
 
+class LegLengths(NamedTuple):
+    """A robot's leg lengths (m) and the products eqs. 2.8-2.9 use, computed once per robot."""
+
+    l1: float  # thigh, shoulder to knee
+    l2: float  # shank, knee to foot centre
+    l1_sq: float
+    l2_sq: float
+    two_l1_l2: float
+
+    @classmethod
+    def of(cls, robot: Robot) -> LegLengths:
+        """The leg lengths of ``robot``."""
+        l1, l2 = robot.thigh_length, robot.shank_length
+        return cls(l1, l2, l1**2, l2**2, 2.0 * l1 * l2)
+
+
+_LEGS = LegLengths.of(THESIS)  # the nominal robot's: every function's default
+_L1, _L2 = _LEGS.l1, _LEGS.l2
+
+
 def _as_legs(q: np.ndarray) -> np.ndarray:
     """Reshape ``(..., 8)`` joint angles to ``(..., 4, 2)``; pass ``(..., 4, 2)`` through."""
     q = np.asarray(q, dtype=float)
-    if q.shape[-1] == robot.N_JOINTS:
-        return q.reshape(q.shape[:-1] + (robot.N_LEGS, 2))
-    if q.shape[-2:] == (robot.N_LEGS, 2):
+    if q.shape[-1] == bert.N_JOINTS:
+        return q.reshape(q.shape[:-1] + (bert.N_LEGS, 2))
+    if q.shape[-2:] == (bert.N_LEGS, 2):
         return q
     raise ValueError(f"joint angles must have shape (..., 8) or (..., 4, 2), got {q.shape}")
 
@@ -115,9 +133,12 @@ _ARRAYS = _Ops(np.sin, np.cos, np.arccos, np.arctan2, np.clip)
 _FLOATS = _Ops(math.sin, math.cos, math.acos, math.atan2, lambda v, a, b: a if v < a else min(v, b))
 
 
-def _foot_xz(s1: _Num, c1: _Num, s2: _Num, c2: _Num) -> tuple[_Num, _Num]:
-    """Tab. 2.2 from ``sin, cos`` of ``q1``, ``q2``: foot centre ``(x, z)`` to the shoulder, m."""
-    return -_L1 * s1 - _L2 * s2, -_L1 * c1 - _L2 * c2
+def _foot_xz(
+    s1: _Num, c1: _Num, s2: _Num, c2: _Num, l1: float = _L1, l2: float = _L2
+) -> tuple[_Num, _Num]:
+    """Tab. 2.2 from ``sin, cos`` of ``q1``, ``q2``: foot centre ``(x, z)`` to the shoulder, m,
+    for the leg lengths ``l1``, ``l2`` (m)."""
+    return -l1 * s1 - l2 * s2, -l1 * c1 - l2 * c2
 
 
 def _knee_xz(s1: _Num, c1: _Num) -> tuple[_Num, _Num]:
@@ -125,15 +146,15 @@ def _knee_xz(s1: _Num, c1: _Num) -> tuple[_Num, _Num]:
     return -_L1 * s1, -_L1 * c1
 
 
-def _jacobian(s1: _Num, c1: _Num, s2: _Num, c2: _Num) -> _Jac:
+def _jacobian(s1: _Num, c1: _Num, s2: _Num, c2: _Num, l1: float = _L1, l2: float = _L2) -> _Jac:
     """``d[x, z]/d[q1, q2]`` of :func:`_foot_xz` as ``(dx/dq1, dx/dq2, dz/dq1, dz/dq2)``."""
-    return -_L1 * c1, -_L2 * c2, _L1 * s1, _L2 * s2
+    return -l1 * c1, -l2 * c2, l1 * s1, l2 * s2
 
 
-def _sole_jacobian(j: _Jac, rows: _Rows) -> _Jac:
+def _sole_jacobian(j: _Jac, rows: _Rows, r: float = bert.FOOT_RADIUS) -> _Jac:
     """The sole's Jacobian from the foot centre's ``j`` (:func:`sole_jacobians`): ``r (d_z,
-    -d_x)`` added to the ``q2`` column, ``d = R^T (0, 0, -1)`` the downward unit vector in B."""
-    r = robot.FOOT_RADIUS
+    -d_x)`` added to the ``q2`` column, ``d = R^T (0, 0, -1)`` the downward unit vector in B,
+    ``r`` the foot radius (m)."""
     return j[0], j[1] - r * rows[2][2], j[2], j[3] + r * rows[2][0]
 
 
@@ -142,29 +163,35 @@ def _joint_torques(j: _Jac, fx: _Num, fz: _Num) -> tuple[_Num, _Num]:
     return -(j[0] * fx + j[2] * fz), -(j[1] * fx + j[3] * fz)
 
 
-def _gravity_torques(j: _Jac, rows: _Rows) -> tuple[_Num, _Num]:
+def _gravity_torques(
+    j: _Jac, rows: _Rows, m1: float = bert.M_THIGH, m2: float = bert.M_SHANK
+) -> tuple[_Num, _Num]:
     """``dU_g/dq`` of one leg (Nm, :func:`leg_gravity_torques`) from the foot centre's Jacobian
-    ``j`` (its columns: d knee/d q1, d (foot - knee)/d q2), gravity ``R^T (0, 0, -g)`` in B."""
-    gx, gz = -robot.GRAVITY * rows[2][0], -robot.GRAVITY * rows[2][2]
+    ``j`` (its columns: d knee/d q1, d (foot - knee)/d q2), gravity ``R^T (0, 0, -g)`` in B,
+    thigh and shank masses ``m1``, ``m2`` (kg)."""
+    gx, gz = -bert.GRAVITY * rows[2][0], -bert.GRAVITY * rows[2][2]
     dq1x, dq2x, dq1z, dq2z = j
-    tau1 = -(0.5 * robot.M_THIGH + robot.M_SHANK) * (dq1x * gx + dq1z * gz)
-    return tau1, -(0.5 * robot.M_SHANK) * (dq2x * gx + dq2z * gz)
+    tau1 = -(0.5 * m1 + m2) * (dq1x * gx + dq1z * gz)
+    return tau1, -(0.5 * m2) * (dq2x * gx + dq2z * gz)
 
 
 def _moments(sx: _Num, sz: _Num, s1: _Num, c1: _Num, s2: _Num, c2: _Num) -> tuple[_Num, _Num]:
     """Thigh and shank masses times their midpoints (§1.3), x and z in B, kg m; shoulder sx, sz."""
     kx, kz = _knee_xz(s1, c1)
     fx, fz = _foot_xz(s1, c1, s2, c2)
-    mx = robot.M_THIGH * (sx + 0.5 * kx) + robot.M_SHANK * (sx + 0.5 * (kx + fx))
-    return mx, robot.M_THIGH * (sz + 0.5 * kz) + robot.M_SHANK * (sz + 0.5 * (kz + fz))
+    mx = bert.M_THIGH * (sx + 0.5 * kx) + bert.M_SHANK * (sx + 0.5 * (kx + fx))
+    return mx, bert.M_THIGH * (sz + 0.5 * kz) + bert.M_SHANK * (sz + 0.5 * (kz + fz))
 
 
-def _leg_ik(x: _Num, z: _Num, knee_sign: _Num, m: _Ops) -> tuple[_Num, _Num]:
+def _leg_ik(
+    x: _Num, z: _Num, knee_sign: _Num, m: _Ops, legs: LegLengths = _LEGS
+) -> tuple[_Num, _Num]:
     """Eqs. 2.8-2.15 (:func:`leg_ik`) with the functions ``m``: ``(q1, q2)``, rad."""
-    cos_knee = m.clip((x * x + z * z - _L1_SQ - _L2_SQ) / _2_L1_L2, -1.0, 1.0)  # eqs. 2.8-2.9
-    knee = knee_sign * m.acos(cos_knee)
+    l1, l2 = legs.l1, legs.l2
+    cos_knee = m.clip((x * x + z * z - legs.l1_sq - legs.l2_sq) / legs.two_l1_l2, -1.0, 1.0)
+    knee = knee_sign * m.acos(cos_knee)  # eqs. 2.8-2.9
     psi = m.atan2(-x, -z)  # direction of the shoulder->foot vector from -z (eq. 2.12)
-    q1 = psi - m.atan2(_L2 * m.sin(knee), _L1 + _L2 * m.cos(knee))  # eq. 2.11
+    q1 = psi - m.atan2(l2 * m.sin(knee), l1 + l2 * m.cos(knee))  # eq. 2.11
     return q1, q1 + knee
 
 
@@ -253,7 +280,7 @@ def center_of_mass_body(q: np.ndarray) -> np.ndarray:
     """
     mx, mz = _moments(_SHOULDERS[:, 0], _SHOULDERS[:, 2], *_trig(q))
     my = np.full(mx.shape[:-1], _LEGS_Y_MOMENT)
-    return np.stack([mx.sum(axis=-1), my, mz.sum(axis=-1)], axis=-1) / robot.M_TOTAL
+    return np.stack([mx.sum(axis=-1), my, mz.sum(axis=-1)], axis=-1) / bert.M_TOTAL
 
 
 def center_of_mass_values(trig: Sequence[tuple[float, ...]]) -> tuple[float, float, float]:
@@ -262,18 +289,22 @@ def center_of_mass_values(trig: Sequence[tuple[float, ...]]) -> tuple[float, flo
     for (sx, _, sz), (s1, c1, s2, c2) in zip(_SHOULDERS_XYZ, trig, strict=True):
         x, z = _moments(sx, sz, s1, c1, s2, c2)
         mx, mz = mx + x, mz + z
-    return mx / robot.M_TOTAL, _LEGS_Y_MOMENT / robot.M_TOTAL, mz / robot.M_TOTAL
+    return mx / bert.M_TOTAL, _LEGS_Y_MOMENT / bert.M_TOTAL, mz / bert.M_TOTAL
 
 
-def leg_gravity_torques(q: np.ndarray, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+def leg_gravity_torques(
+    q: np.ndarray, roll: float = 0.0, pitch: float = 0.0, robot: Robot = THESIS
+) -> np.ndarray:
     """Shaft torques ``(8,)`` (Nm) that hold the legs' own weight: ``dU_g/dq`` (eq. 3.7's
-    ``(dU_g/dq)^T``) with thigh and shank masses at their midpoints (thesis §1.3).
+    ``(dU_g/dq)^T``) with thigh and shank masses at their midpoints (thesis §1.3) of ``robot``.
 
     Gravity is expressed in B through the trunk attitude (roll, pitch, rad): only its x and z
     components act in the leg plane.
     """
-    tau = _gravity_torques(_jacobian(*_trig(q)), trunk_rotation_rows(roll, pitch))
-    return np.stack(tau, axis=-1).reshape(tau[0].shape[:-1] + (robot.N_JOINTS,))
+    j = _jacobian(*_trig(q), robot.thigh_length, robot.shank_length)
+    rows = trunk_rotation_rows(roll, pitch)
+    tau = _gravity_torques(j, rows, robot.thigh_mass, robot.shank_mass)
+    return np.stack(tau, axis=-1).reshape(tau[0].shape[:-1] + (bert.N_JOINTS,))
 
 
 # --- inverse kinematics (thesis eqs. 2.7-2.15, Tab. 2.3) -----------------------------------
@@ -283,13 +314,16 @@ def leg_reach(x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
 
 
 def leg_ik(
-    x: np.ndarray | float, z: np.ndarray | float, knee_sign: np.ndarray | float
+    x: np.ndarray | float,
+    z: np.ndarray | float,
+    knee_sign: np.ndarray | float,
+    robot: Robot = THESIS,
 ) -> np.ndarray:
     """Closed-form leg IK: ``[q1, q2]`` (rad, ``(..., 2)``) that put the foot at ``(x, z)``.
 
     ``(x, z)`` is the foot centre relative to the shoulder in B, m. ``knee_sign`` selects the
     branch of eq. 2.9: the sign of the knee angle ``q2 - q1``; knee-inside is ``-1`` for front
-    legs and ``+1`` for rear legs (:data:`bert_gym.robot.KNEE_INSIDE_SIGN`; Tab. 2.3 prints the
+    legs and ``+1`` for rear legs (:data:`bert_gym.bert.KNEE_INSIDE_SIGN`; Tab. 2.3 prints the
     opposite sign, see ``docs/thesis-notes.md``). This is eqs. 2.9-2.15 written in the body
     frame, which equals the thesis' world-frame form at zero roll.
 
@@ -297,7 +331,8 @@ def leg_ik(
     stretches straight towards them); check :func:`leg_reach` beforehand where that matters.
     """
     x, z, sign = (np.asarray(v, dtype=float) for v in (x, z, knee_sign))
-    return np.stack(_leg_ik(x, z, sign, _ARRAYS), axis=-1)
+    legs = _LEGS if robot is THESIS else LegLengths.of(robot)
+    return np.stack(_leg_ik(x, z, sign, _ARRAYS, legs), axis=-1)
 
 
 def leg_ik_value(x: float, z: float, knee_sign: float) -> tuple[float, float]:
@@ -305,31 +340,37 @@ def leg_ik_value(x: float, z: float, knee_sign: float) -> tuple[float, float]:
     return _leg_ik(x, z, knee_sign, _FLOATS)
 
 
-def feet_ik(feet_rel_body: np.ndarray, knee_signs: np.ndarray | None = None) -> np.ndarray:
-    """Joint angles ``(8,)`` that put the four foot centres at ``feet_rel_body`` (``(4, 3)``, B).
+def feet_ik(
+    feet_rel_body: np.ndarray, knee_signs: np.ndarray | None = None, robot: Robot = THESIS
+) -> np.ndarray:
+    """Joint angles ``(8,)`` that put the four foot centres at ``feet_rel_body`` (``(4, 3)``, B)
+    on ``robot``'s legs and shoulders.
 
     Only the x and z components relative to each shoulder are used: the legs are planar (§2.1).
     """
     signs = _KNEE_SIGN if knee_signs is None else np.asarray(knee_signs, dtype=float)
-    rel = np.asarray(feet_rel_body, dtype=float) - _SHOULDERS
-    return leg_ik(rel[..., 0], rel[..., 2], signs).reshape(rel.shape[:-2] + (robot.N_JOINTS,))
+    shoulders = _SHOULDERS if robot is THESIS else np.array(robot.shoulder_positions)
+    rel = np.asarray(feet_rel_body, dtype=float) - shoulders
+    q = leg_ik(rel[..., 0], rel[..., 2], signs, robot)
+    return q.reshape(rel.shape[:-2] + (bert.N_JOINTS,))
 
 
 # --- statics (thesis eqs. 3.11, 4.5) -------------------------------------------------------
 def spring_torques(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Spring torques ``K (theta - q)`` on the output shafts, Nm (eq. 3.11; ``K = k I``)."""
-    return robot.SPRING_STIFFNESS * (np.asarray(theta, dtype=float) - np.asarray(q, dtype=float))
+    return bert.SPRING_STIFFNESS * (np.asarray(theta, dtype=float) - np.asarray(q, dtype=float))
 
 
 def motor_angles(
-    q: np.ndarray, tau: np.ndarray, servo_kp: float | None = robot.SERVO_KP
+    q: np.ndarray, tau: np.ndarray, servo_kp: float | None = bert.SERVO_KP, robot: Robot = THESIS
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 3.9: the motor angles ``theta = q + K^-1 tau`` that hold the joints at ``q`` against
-    the shaft torques ``tau`` (Nm), and the servo set-points ``theta + tau / kp`` that reach them
-    through the servo's own compliance (``servo_kp`` Nm/rad; None: ideal motors). Both rad."""
+    the shaft torques ``tau`` (Nm) through ``robot``'s springs, and the servo set-points
+    ``theta + tau / kp`` that reach them through the servo's own compliance (``servo_kp``
+    Nm/rad; None: ideal motors). Both rad."""
     q = np.asarray(q, dtype=float)
     tau = np.asarray(tau, dtype=float)
-    theta = q + tau / robot.SPRING_STIFFNESS
+    theta = q + tau / robot.spring_stiffness
     return theta, (theta + tau / servo_kp if servo_kp else theta.copy())
 
 
@@ -364,18 +405,24 @@ def ground_forces(theta: np.ndarray, q: np.ndarray, roll: float, pitch: float) -
         g1, g2 = _gravity_torques(j, rows)
         fx, fz = _transposed_solve(_sole_jacobian(j, rows), g1 - k1, g2 - k2)
         out += (r00 * fx + r02 * fz, r10 * fx + r12 * fz, r20 * fx + r22 * fz)  # to heading
-    return np.array(out).reshape(robot.N_LEGS, 3)
+    return np.array(out).reshape(bert.N_LEGS, 3)
 
 
 def torques_from_foot_forces(
-    q: np.ndarray, forces_body: np.ndarray, roll: float = 0.0, pitch: float = 0.0
+    q: np.ndarray,
+    forces_body: np.ndarray,
+    roll: float = 0.0,
+    pitch: float = 0.0,
+    robot: Robot = THESIS,
 ) -> np.ndarray:
     """Shaft torques ``(8,)`` that hold ground forces ``[f_x, f_z]`` (``(4, 2)``, B) acting at the
-    soles: ``-J^T f`` with the contact-point Jacobians of :func:`sole_jacobians`."""
-    j = _sole_jacobian(_jacobian(*_trig(q)), trunk_rotation_rows(roll, pitch))
+    soles: ``-J^T f`` with the contact-point Jacobians of :func:`sole_jacobians` on ``robot``'s
+    legs and feet."""
+    j = _jacobian(*_trig(q), robot.thigh_length, robot.shank_length)
+    j = _sole_jacobian(j, trunk_rotation_rows(roll, pitch), robot.foot_radius)
     f = np.asarray(forces_body, dtype=float)
     tau = _joint_torques(j, f[..., 0], f[..., 1])
-    return np.stack(tau, axis=-1).reshape(f.shape[:-2] + (robot.N_JOINTS,))
+    return np.stack(tau, axis=-1).reshape(f.shape[:-2] + (bert.N_JOINTS,))
 
 
 def equilibrium_torque_values(
@@ -482,37 +529,42 @@ TASK_COORDINATE_NAMES: tuple[str, ...] = ("x_b", "z_b", "roll", "pitch", "d1", "
 def soles(feet: np.ndarray) -> np.ndarray:
     """Lowest points of the spherical feet, ``(..., 4, 3)``: foot centres minus r along z."""
     out = np.array(feet, dtype=float)
-    out[..., 2] -= robot.FOOT_RADIUS
+    out[..., 2] -= bert.FOOT_RADIUS
     return out
 
 
-def task_coordinates(q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
+def task_coordinates(q: np.ndarray, roll: float, pitch: float, robot: Robot = THESIS) -> np.ndarray:
     """Task coordinates ``[x_b, z_b, roll, pitch, d1, d2, d3, d4]`` from sensors (thesis §3.1).
 
     Uses only joint angles and the IMU's roll and pitch (§4.4.2, Fig. 4.14): the feet are placed
     in the heading frame, the world frame W is the intersection of the diagonals of their
     projections (§2.1), ``x_b`` is B's distance from W along x, ``z_b`` the height of B above the
     mean height of the four soles (the reference plane of §4.4.1 when all four feet touch level
-    ground), ``d`` the side lengths of the feet quadrilateral (eq. 2.1). Units m and rad.
+    ground), ``d`` the side lengths of the feet quadrilateral (eq. 2.1). Units m and rad;
+    ``robot``'s legs, feet and shoulders.
     """
     q = np.asarray(q, dtype=float)
-    if q.shape != (robot.N_JOINTS,):
+    if q.shape != (bert.N_JOINTS,):
         q = _as_legs(q)  # (4, 2) passes, any other shape raises
-    return np.array(task_coordinate_values(q.ravel().tolist(), float(roll), float(pitch)))
+    values = task_coordinate_values(q.ravel().tolist(), float(roll), float(pitch), robot)
+    return np.array(values)
 
 
-def task_coordinate_values(q: list[float], roll: float, pitch: float) -> list[float]:
+def task_coordinate_values(
+    q: list[float], roll: float, pitch: float, robot: Robot = THESIS
+) -> list[float]:
     """:func:`task_coordinates` of eight joint angles (rad, thesis order) as Python floats, in
     Python floats throughout: a few us, for the env's every step. The formulas are the
     vectorised functions' own (_foot_xz of leg_fk, trunk_rotation_rows, soles' FOOT_RADIUS,
     diagonal_intersection_values, length of side_lengths); tests/test_env_speed_paths.py holds the
     result to those functions within 1e-12."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = trunk_rotation_rows(roll, pitch)
-    sin, cos, r = math.sin, math.cos, robot.FOOT_RADIUS
+    sin, cos, r = math.sin, math.cos, robot.foot_radius
+    l1, l2 = robot.thigh_length, robot.shank_length
     xs, ys, zs = [], [], []  # soles in the heading frame: feet_heading, then soles
-    for sx, sy, sz, i in _SHOULDERS_Q1:
+    for i, (sx, sy, sz) in zip(_Q1_INDEX, robot.shoulder_positions, strict=True):
         q1, q2 = q[i], q[i + 1]
-        x, z = _foot_xz(sin(q1), cos(q1), sin(q2), cos(q2))
+        x, z = _foot_xz(sin(q1), cos(q1), sin(q2), cos(q2), l1, l2)
         bx, bz = sx + x, sz + z  # _planar_to_body (by = sy)
         xs.append(r00 * bx + r01 * sy + r02 * bz)
         ys.append(r10 * bx + r11 * sy + r12 * bz)

@@ -32,7 +32,9 @@ from typing import Final, Literal
 import mujoco
 import numpy as np
 
+import terrains
 from bert_gym import kinematics, robot, terrain_boxes
+from bert_gym.robot import GRAVITY, N_LEGS, THESIS, Robot
 
 Actuation = Literal["sea", "ideal"]
 ACTUATIONS: tuple[str, ...] = ("sea", "ideal")
@@ -66,6 +68,34 @@ class HeightfieldGrid:
         hx, hy = self.half_size
         return (self.x_min + hx, self.y_min + hy)
 
+    def write(
+        self, model: mujoco.MjModel, hfield: int, geom: int, heightmap: terrains.HeightMap
+    ) -> np.ndarray:
+        """Write ``heightmap`` (on this grid, else ``ValueError``) into the heightfield
+        ``hfield`` of ``model`` (no recompile): heights relative to the map's lowest point,
+        which becomes the z of the hfield's geom ``geom``. Returns the heights (m, float64)."""
+        same_grid = (heightmap.nx, heightmap.ny) == (self.nx, self.ny) and np.allclose(
+            [heightmap.resolution, heightmap.x_min, heightmap.y_min],
+            [self.resolution, self.x_min, self.y_min],
+            rtol=0.0,
+            atol=1e-12,
+        )
+        if not same_grid:
+            raise ValueError(
+                f"heightmap: grid {heightmap.ny}x{heightmap.nx} at {heightmap.resolution} m from "
+                f"({heightmap.x_min}, {heightmap.y_min}) does not match the model's "
+                f"{self.ny}x{self.nx} at {self.resolution} m from ({self.x_min}, {self.y_min})"
+            )
+        h = np.asarray(heightmap.heights, dtype=np.float64)
+        low = float(h.min())
+        span = self.height_span
+        if float(h.max()) - low > span + 1e-12:
+            raise ValueError(f"terrain height range exceeds the heightfield's {span} m")
+        adr = model.hfield_adr[hfield]
+        model.hfield_data[adr : adr + h.size] = ((h - low) / span).ravel()
+        model.geom_pos[geom, 2] = low
+        return h
+
 
 @dataclass(frozen=True)
 class StandingPose:
@@ -75,7 +105,7 @@ class StandingPose:
     ``theta`` motor angles that make it an equilibrium with equal loads M g / 4 per foot
     (eq. 3.9, ``theta = q + K^-1 tau``); ``servo_command`` the servo set-points that hold those
     motor angles against the spring torque (``theta + tau / kp``); ``trunk_height`` the height
-    of B above the ground (m; the feet overlap the ground by ``robot.SPAWN_PENETRATION`` so
+    of B above the ground (m; the feet overlap the ground by ``Robot.spawn_penetration`` so
     that their contacts exist from the start); ``spring_torque`` the torques ``K (theta - q)``, Nm.
     """
 
@@ -87,25 +117,42 @@ class StandingPose:
     spring_torque: np.ndarray
 
 
-def standing_pose(shoulder_height: float = robot.NOMINAL_SHOULDER_HEIGHT) -> StandingPose:
-    """Knee-inside stance with the feet under the shoulders, ``shoulder_height`` m above the
-    foot centres (must be in (0.02, 0.155) m), springs pre-loaded for M g / 4 per foot and the legs' own weight."""
-    if not 0.02 < shoulder_height < 0.155:
-        raise ValueError(f"shoulder_height must be in (0.02, 0.155) m, got {shoulder_height}")
-    feet = robot.SHOULDER_POSITIONS + np.array([0.0, 0.0, -shoulder_height])
-    q = kinematics.feet_ik(feet)
-    force = np.tile([0.0, robot.M_TOTAL * robot.GRAVITY / robot.N_LEGS], (robot.N_LEGS, 1))
-    tau = kinematics.torques_from_foot_forces(q, force) + kinematics.leg_gravity_torques(q)
-    theta, command = kinematics.motor_angles(q, tau)
+def standing_pose(
+    shoulder_height: float = robot.NOMINAL_SHOULDER_HEIGHT, robot: Robot = THESIS
+) -> StandingPose:
+    """Knee-inside stance of ``robot`` with the feet under the shoulders, ``shoulder_height`` m
+    above the foot centres (in (0.02, 0.97 (l1 + l2)) m: 0.155 m for the thesis' legs), springs
+    pre-loaded for the weight on each foot (:func:`foot_loads`) and the legs' own weight."""
+    top = 0.97 * (robot.thigh_length + robot.shank_length)
+    if not 0.02 < shoulder_height < top:
+        raise ValueError(f"shoulder_height must be in (0.02, {top:.4g}) m, got {shoulder_height}")
+    feet = np.array(robot.shoulder_positions) + np.array([0.0, 0.0, -shoulder_height])
+    q = kinematics.feet_ik(feet, robot=robot)
+    force = np.zeros((N_LEGS, 2))
+    force[:, 1] = foot_loads(robot)
+    tau = kinematics.torques_from_foot_forces(q, force, robot=robot)
+    tau = tau + kinematics.leg_gravity_torques(q, robot=robot)
+    theta, command = kinematics.motor_angles(q, tau, robot.servo_kp, robot=robot)
     ql = q.reshape(4, 2)
     return StandingPose(
         q=q,
         knee=ql[:, 1] - ql[:, 0],
         theta=theta,
         servo_command=command,
-        trunk_height=shoulder_height + robot.FOOT_RADIUS - robot.SPAWN_PENETRATION,
+        trunk_height=shoulder_height + robot.foot_radius - robot.spawn_penetration,
         spring_torque=tau,
     )
+
+
+def foot_loads(robot: Robot = THESIS) -> np.ndarray:
+    """Normal forces (4, N) on feet under the shoulders that carry ``robot``'s weight ``W`` with
+    its centre of mass ``c`` (the trunk's ``com_offset``; the legs are symmetric) in force and
+    moment balance: ``W / 4 (1 + c_x / a + c_y / b)`` with the signs of each shoulder's
+    ``(x, y) = (+-a, +-b)``. The diagonal pattern a rectangle leaves free is taken as zero (the
+    smallest loads' spread). ``W / 4`` on each foot for the thesis' Bert."""
+    weight = robot.total_mass * GRAVITY / N_LEGS
+    cx, cy, _ = (robot.trunk_mass / robot.total_mass * c for c in robot.com_offset)
+    return np.array([weight * (1.0 + cx / x + cy / y) for x, y, _ in robot.shoulder_positions])
 
 
 def _fmt(values: object) -> str:
@@ -172,7 +219,12 @@ def physics(name: str) -> Physics:
     return PHYSICS[name]
 
 
-def contact_parameters(inverse_mass: float, contact_mass: float) -> tuple[list[float], list[float]]:
+def contact_parameters(
+    inverse_mass: float,
+    contact_mass: float,
+    stiffness: float = THESIS.contact_stiffness,
+    damping: float = THESIS.contact_damping,
+) -> tuple[list[float], list[float]]:
     """MuJoCo ``solref`` (direct form) and ``solimp`` that make a contact the thesis' ground.
 
     MuJoCo's soft contact with a constant impedance ``d`` obeys, along the normal (penetration
@@ -184,30 +236,38 @@ def contact_parameters(inverse_mass: float, contact_mass: float) -> tuple[list[f
     with ``solref = (-s, -c)`` and ``A`` (1/kg) MuJoCo's approximate inverse inertia of the
     contact, ``inverse_mass`` (``body_invweight0`` of the colliding body). So ``d`` is chosen
     for the numerical contact mass ``M = contact_mass`` kg, then ``s`` and ``c`` for the
-    thesis' ``K = 1e6 N/m`` and ``C = 2000 N s/m`` (``robot.CONTACT_STIFFNESS``, ``_DAMPING``).
+    ground's ``K = stiffness`` (N/m) and ``C = damping`` (N s/m), the thesis' 1e6 N/m and
+    2000 N s/m by default (``Robot.contact_stiffness``, ``contact_damping``).
     """
     ma = contact_mass * inverse_mass
     d = ma / (1.0 + ma)
     scale = (1.0 - d) * inverse_mass
-    solref = [-robot.CONTACT_STIFFNESS * scale, -robot.CONTACT_DAMPING * scale]
+    solref = [-stiffness * scale, -damping * scale]
     solimp = [d, d, 0.001, 0.5, 2.0]
     return solref, solimp
 
 
+COLLIDING_BODIES: Final[tuple[str, ...]] = ("trunk",) + tuple(
+    f"{part}_{leg}" for leg in robot.LEG_NAMES for part in ("thigh", "shank")
+)  # the bodies whose geoms touch the terrain (each geom's contact is its body's)
+
+
 @cache
-def _inverse_masses(actuation: Actuation, fixed_base: bool) -> dict[str, float]:
+def _inverse_masses(actuation: Actuation, fixed_base: bool, bot: Robot) -> dict[str, float]:
     """MuJoCo's translational ``body_invweight0`` (1/kg) of every colliding body, by name."""
     m = mujoco.MjModel.from_xml_string(
-        f"<mujoco>{_robot_xml(actuation, fixed_base, DEFAULT_PHYSICS, None)}</mujoco>"
+        f"<mujoco>{_robot_xml(actuation, fixed_base, DEFAULT_PHYSICS, None, bot)}</mujoco>"
     )
-    names = ["trunk"] + [f"{part}_{leg}" for leg in robot.LEG_NAMES for part in ("thigh", "shank")]
-    return {name: float(m.body_invweight0[m.body(name).id, 0]) for name in names}
+    return {name: float(m.body_invweight0[m.body(name).id, 0]) for name in COLLIDING_BODIES}
 
 
 def robot_xml(
-    actuation: Actuation = "sea", fixed_base: bool = False, physics_name: str = DEFAULT_PHYSICS
+    actuation: Actuation = "sea",
+    fixed_base: bool = False,
+    physics_name: str = DEFAULT_PHYSICS,
+    robot: Robot = THESIS,
 ) -> str:
-    """The ``<mujoco>`` body of Bert (options, defaults, trunk, legs, tendons, actuators,
+    """The ``<mujoco>`` body of ``robot`` (options, defaults, trunk, legs, tendons, actuators,
     sensors) under the physics preset ``physics_name``.
 
     ``fixed_base=True`` welds the trunk to the world at its home height (for servo tests).
@@ -216,7 +276,37 @@ def robot_xml(
     if actuation not in ACTUATIONS:
         raise ValueError(f"actuation must be one of {ACTUATIONS}, got {actuation!r}")
     physics(physics_name)
-    return _robot_xml(actuation, fixed_base, physics_name, _inverse_masses(actuation, fixed_base))
+    masses = _inverse_masses(actuation, fixed_base, robot)
+    return _robot_xml(actuation, fixed_base, physics_name, masses, robot)
+
+
+def trunk_inertial(bot: Robot, actuation: Actuation) -> tuple[float, list[float]]:
+    """The trunk body's mass (kg: ``trunk_mass`` less the rotors' token masses under ``"sea"``)
+    and its diagonal inertia (kg m^2, a solid box of ``trunk_size``)."""
+    sx, sy, sz = bot.trunk_size
+    m_trunk = bot.trunk_mass - (8 * bot.servo_rotor_mass if actuation == "sea" else 0.0)
+    inertia = [
+        m_trunk / 12.0 * (sy**2 + sz**2),
+        m_trunk / 12.0 * (sx**2 + sz**2),
+        m_trunk / 12.0 * (sx**2 + sy**2),
+    ]
+    return m_trunk, inertia
+
+
+def home_state(
+    pose: StandingPose, actuation: Actuation, fixed_base: bool = False
+) -> tuple[list[float], np.ndarray]:
+    """The ``home`` keyframe of ``pose``: ``qpos`` (the free joint at the trunk height, level;
+    then per leg the rotor angles under ``"sea"``, hip and knee) and ``ctrl`` (servo set-points
+    under ``"sea"``, motor angles under ``"ideal"``)."""
+    sea = actuation == "sea"
+    qpos = [] if fixed_base else [0.0, 0.0, pose.trunk_height, 1.0, 0.0, 0.0, 0.0]
+    theta, q, knee = pose.theta.tolist(), pose.q.tolist(), pose.knee.tolist()
+    for i in range(N_LEGS):
+        if sea:
+            qpos += [theta[2 * i], theta[2 * i + 1]]
+        qpos += [q[2 * i], knee[i]]
+    return qpos, pose.servo_command if sea else pose.theta
 
 
 def _robot_xml(
@@ -224,6 +314,7 @@ def _robot_xml(
     fixed_base: bool,
     physics_name: str,
     inverse_masses: dict[str, float] | None,
+    bot: Robot,
 ) -> str:
     """:func:`robot_xml`; without ``inverse_masses`` (the first pass) no contact parameters."""
     preset = PHYSICS[physics_name]
@@ -231,20 +322,17 @@ def _robot_xml(
     def contact(body: str) -> str:
         if inverse_masses is None:
             return ""
-        solref, solimp = contact_parameters(inverse_masses[body], preset.contact_mass)
+        solref, solimp = contact_parameters(
+            inverse_masses[body], preset.contact_mass, bot.contact_stiffness, bot.contact_damping
+        )
         return f' solref="{_fmt(solref)}" solimp="{_fmt(solimp)}"'
 
     sea = actuation == "sea"
-    pose = standing_pose()
-    sx, sy, sz = robot.TRUNK_SIZE
-    m_trunk = robot.M_TRUNK - (8 * robot.SERVO_ROTOR_MASS if sea else 0.0)
-    inertia = [
-        m_trunk / 12.0 * (sy**2 + sz**2),
-        m_trunk / 12.0 * (sx**2 + sz**2),
-        m_trunk / 12.0 * (sx**2 + sy**2),
-    ]
-    r_leg = robot.LEG_RADIUS  # m, thigh and shank capsules (visual and collision)
-    l1, l2 = robot.L_THIGH, robot.L_SHANK
+    pose = standing_pose(robot=bot)
+    sx, sy, sz = bot.trunk_size
+    m_trunk, inertia = trunk_inertial(bot, actuation)
+    r_leg = bot.leg_radius  # m, thigh and shank capsules (visual and collision)
+    l1, l2 = bot.thigh_length, bot.shank_length
 
     def seg_inertia(m: float, length: float) -> str:
         ixx = m * (3 * r_leg**2 + length**2) / 12.0
@@ -257,30 +345,30 @@ def _robot_xml(
     for i, leg in enumerate(robot.LEG_NAMES):
         lo, hi = robot.hip_range(i)
         kmin, kmax = robot.KNEE_RANGE
-        shoulder = _fmt(robot.SHOULDER_POSITIONS[i])
+        shoulder = _fmt(bot.shoulder_positions[i])
         rotors = ""
         if sea:
             for s in (1, 2):
                 rotors += (
                     f'      <body name="rotor{s}_{leg}" pos="{shoulder}">\n'
                     f'        <joint name="motor{s}_{leg}" class="rotor"/>\n'
-                    f'        <inertial pos="0 0 0" mass="{robot.SERVO_ROTOR_MASS}" diaginertia="1e-8 1e-8 1e-8"/>\n'
+                    f'        <inertial pos="0 0 0" mass="{bot.servo_rotor_mass}" diaginertia="1e-8 1e-8 1e-8"/>\n'
                     f"      </body>\n"
                 )
         legs.append(
             rotors + f'      <body name="thigh_{leg}" pos="{shoulder}">\n'
             f'        <joint name="hip_{leg}" class="output" range="{_fmt([lo, hi])}"/>\n'
-            f'        <inertial pos="0 0 {-l1 / 2}" mass="{robot.M_THIGH}" '
-            f'diaginertia="{seg_inertia(robot.M_THIGH, l1)}"/>\n'
+            f'        <inertial pos="0 0 {-l1 / 2}" mass="{bot.thigh_mass}" '
+            f'diaginertia="{seg_inertia(bot.thigh_mass, l1)}"/>\n'
             f'        <geom name="thigh_{leg}" class="leg" fromto="0 0 0 0 0 {-l1}" size="{r_leg}"'
             f"{contact(f'thigh_{leg}')}/>\n"
             f'        <body name="shank_{leg}" pos="0 0 {-l1}">\n'
             f'          <joint name="knee_{leg}" class="output" range="{_fmt([kmin, kmax])}"/>\n'
-            f'          <inertial pos="0 0 {-l2 / 2}" mass="{robot.M_SHANK}" '
-            f'diaginertia="{seg_inertia(robot.M_SHANK, l2)}"/>\n'
-            f'          <geom name="shank_{leg}" class="leg" fromto="0 0 0 0 0 {-l2 + robot.FOOT_RADIUS}" '
+            f'          <inertial pos="0 0 {-l2 / 2}" mass="{bot.shank_mass}" '
+            f'diaginertia="{seg_inertia(bot.shank_mass, l2)}"/>\n'
+            f'          <geom name="shank_{leg}" class="leg" fromto="0 0 0 0 0 {-l2 + bot.foot_radius}" '
             f'size="{r_leg * 0.8}"{contact(f"shank_{leg}")}/>\n'
-            f'          <geom name="foot_{leg}" class="foot" pos="0 0 {-l2}" size="{robot.FOOT_RADIUS}"'
+            f'          <geom name="foot_{leg}" class="foot" pos="0 0 {-l2}" size="{bot.foot_radius}"'
             f"{contact(f'shank_{leg}')}/>\n"
             f'          <site name="foot_{leg}" pos="0 0 {-l2}" size="0.004"/>\n'
             f"        </body>\n"
@@ -323,22 +411,17 @@ def _robot_xml(
 
     if sea:
         position_default = (
-            f'      <position kp="{robot.SERVO_KP}" forcerange="{_fmt([-robot.SERVO_STALL_TORQUE, robot.SERVO_STALL_TORQUE])}" '
+            f'      <position kp="{bot.servo_kp}" forcerange="{_fmt([-bot.servo_stall_torque, bot.servo_stall_torque])}" '
             f'ctrlrange="{_fmt([-2 * math.pi, 2 * math.pi])}"/>\n'
         )
     else:
         position_default = (
-            f'      <position kp="{robot.SPRING_STIFFNESS}" kv="{robot.SPRING_DAMPING}" '
+            f'      <position kp="{bot.spring_stiffness}" kv="{bot.spring_damping}" '
             f'ctrlrange="{_fmt([-2 * math.pi, 2 * math.pi])}"/>\n'
         )
     root = "" if fixed_base else '      <freejoint name="root"/>\n'
     body_z = pose.trunk_height
-    home_qpos = [] if fixed_base else [0.0, 0.0, body_z, 1.0, 0.0, 0.0, 0.0]
-    for i in range(robot.N_LEGS):
-        if sea:
-            home_qpos += [pose.theta[2 * i], pose.theta[2 * i + 1]]
-        home_qpos += [pose.q[2 * i], pose.knee[i]]
-    home_ctrl = pose.servo_command if sea else pose.theta
+    home_qpos, home_ctrl = home_state(pose, actuation, fixed_base)
     return f"""  <compiler angle="radian" autolimits="true"/>
   <option timestep="{preset.timestep}" integrator="implicitfast" cone="{preset.cone}"
           impratio="{preset.impratio}" iterations="{preset.iterations}"
@@ -346,14 +429,14 @@ def _robot_xml(
   <default>
     <default class="bert">
       <joint type="hinge" axis="0 1 0"/>
-      <geom contype="1" conaffinity="0" condim="3" friction="{robot.FRICTION} 0.005 0.0001"
+      <geom contype="1" conaffinity="0" condim="3" friction="{bot.friction} 0.005 0.0001"
             priority="1" group="3"/>
       <site group="4" rgba="1 0.3 0.1 1"/>
 {position_default}      <default class="rotor">
-        <joint damping="{robot.SERVO_DAMPING:.10g}" armature="{robot.SERVO_ROTOR_INERTIA}"/>
+        <joint damping="{bot.servo_damping:.10g}" armature="{bot.servo_rotor_inertia}"/>
       </default>
       <default class="output">
-        <joint damping="{robot.JOINT_DAMPING}" armature="{robot.JOINT_ARMATURE}"/>
+        <joint damping="{bot.joint_damping}" armature="{bot.joint_armature}" frictionloss="{bot.joint_friction}"/>
       </default>
       <default class="leg">
         <geom type="capsule" rgba="0.25 0.27 0.30 1" group="2"/>
@@ -363,12 +446,12 @@ def _robot_xml(
       </default>
     </default>
     <default class="spring">
-      <tendon stiffness="{robot.SPRING_STIFFNESS}" springlength="0" damping="{robot.SPRING_DAMPING}"/>
+      <tendon stiffness="{bot.spring_stiffness}" springlength="0" damping="{bot.spring_damping}"/>
     </default>
   </default>
   <worldbody>
     <body name="trunk" pos="0 0 {body_z:.10g}" childclass="bert">
-{root}      <inertial pos="0 0 0" mass="{m_trunk:.10g}" diaginertia="{_fmt(inertia)}"/>
+{root}      <inertial pos="{_fmt(bot.com_offset)}" mass="{m_trunk:.10g}" diaginertia="{_fmt(inertia)}"/>
       <geom name="trunk" type="box" size="{_fmt([sx / 2, sy / 2, sz / 2])}" rgba="0.80 0.82 0.85 1" group="2"{contact("trunk")}/>
       <site name="imu" pos="0 0 0" size="0.01"/>
       <camera name="track" mode="trackcom" pos="0.55 -0.75 0.25" xyaxes="{_camera_xyaxes(np.array([0.55, -0.75, 0.25]), np.array([0.0, 0.0, -0.05]))}"/>
@@ -396,8 +479,9 @@ def scene_xml(
     grid: HeightfieldGrid | None = None,
     fixed_base: bool = False,
     physics_name: str = DEFAULT_PHYSICS,
+    robot: Robot = THESIS,
 ) -> str:
-    """Complete MJCF of Bert on the terrain heightfield (flat: every sample at height 0)."""
+    """Complete MJCF of ``robot`` on the terrain heightfield (flat: every sample at height 0)."""
     grid = HeightfieldGrid() if grid is None else grid
     hx, hy = grid.half_size
     cx, cy = grid.center
@@ -405,7 +489,7 @@ def scene_xml(
     if physics(physics_name).terrain_boxes:  # a pool the environment places at reset
         boxes = terrain_boxes.pool_xml(grid.x_min, grid.y_min, grid.resolution, grid.nx, grid.ny)
     return f"""<mujoco model="bert_scene">
-{robot_xml(actuation, fixed_base, physics_name)}  <visual>
+{robot_xml(actuation, fixed_base, physics_name, robot)}  <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.35 0.35 0.35" specular="0 0 0"/>
     <global offwidth="1280" offheight="960" azimuth="120" elevation="-20"/>
     <map znear="0.01" zfar="20"/>
@@ -431,10 +515,13 @@ def build_model(
     grid: HeightfieldGrid | None = None,
     fixed_base: bool = False,
     physics_name: str = DEFAULT_PHYSICS,
+    robot: Robot = THESIS,
 ) -> mujoco.MjModel:
-    """Compile the scene under the physics preset ``physics_name`` (:data:`PHYSICS`); the
-    heightfield starts flat at height 0 (all samples 0)."""
-    return mujoco.MjModel.from_xml_string(scene_xml(actuation, grid, fixed_base, physics_name))
+    """Compile the scene of ``robot`` (:class:`bert_gym.robot.Robot`, the thesis' Bert by
+    default) under the physics preset ``physics_name`` (:data:`PHYSICS`); the heightfield
+    starts flat at height 0 (all samples 0)."""
+    xml = scene_xml(actuation, grid, fixed_base, physics_name, robot)
+    return mujoco.MjModel.from_xml_string(xml)
 
 
 def export_assets(directory: Path | str = ASSETS_DIR) -> tuple[Path, Path]:

@@ -16,7 +16,7 @@
         <joint damping="0.3602949602" armature="0.0002"/>
       </default>
       <default class="output">
-        <joint damping="0.002" armature="1e-05"/>
+        <joint damping="0.002" armature="1e-05" frictionloss="0.0"/>
       </default>
       <default class="leg">
         <geom type="capsule" rgba="0.25 0.27 0.30 1" group="2"/>
