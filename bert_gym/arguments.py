@@ -14,11 +14,19 @@ from typing import Any
 import numpy as np
 
 import terrains
-from bert_gym import model, observation
+from bert_gym import model, observation, randomize
+from bert_gym import robot as bert_robot
+from bert_gym.disturbances import PushSpec
+from bert_gym.randomize import Randomizer
+from bert_gym.sensors import SensorNoise
 from terrains.params import check_number
 
 RESET_OPTIONS: tuple[str, ...] = ()  # keys BertCrawl-v0's reset(options=...) accepts: none
 CAMERAS: tuple[str, ...] = ("track", "side")
+MAX_SENSOR_NOISE = 0.2  # rad (rad/s on rates), std: beyond it a reading says nothing
+MAX_ACTION_DELAY = 50  # control steps (1 s at 50 Hz)
+MAX_PUSH_FORCE = 100.0  # N: 4 times Bert's weight
+PUSH_KEYS: tuple[str, ...] = ("force", "duration", "interval")
 
 
 def normalize_terrain(terrain: str | dict[str, Any] | None) -> dict[str, Any]:
@@ -47,6 +55,11 @@ class Checked:
     probe_map: terrains.HeightMap  # the terrain drawn with seed 0: the heightfield's grid
     frame_skip: int  # physics steps per control step
     weights: dict[str, float]  # reward weights, defaults overridden
+    robot: bert_robot.Robot  # the nominal robot (robot=)
+    randomizer: Randomizer | None  # randomize=
+    noise: SensorNoise  # encoder_noise=, imu_noise=
+    action_delay: int  # control steps
+    push: PushSpec | None
 
 
 def check_command(command_velocity: Any) -> float:
@@ -105,7 +118,53 @@ def check_constructor(
     check_number("height", args["height"], 1, 8192, integer=True)
     if args["camera_name"] not in CAMERAS:
         raise ValueError(f"camera_name must be one of {CAMERAS}, got {args['camera_name']!r}")
-    return Checked(terrain_spec, probe_map, frame_skip, weights)
+    robot = bert_robot.resolve(args["robot"])
+    randomizer = randomize.parse(args["randomize"], robot)
+    noise = check_sensor_noise(args["encoder_noise"], args["imu_noise"])
+    delay = int(
+        check_number("action_delay", args["action_delay"], 0, MAX_ACTION_DELAY, integer=True)
+    )
+    push = check_push(args["push"])
+    return Checked(
+        terrain_spec, probe_map, frame_skip, weights, robot, randomizer, noise, delay, push
+    )
+
+
+def check_sensor_noise(encoder_noise: Any, imu_noise: Any) -> SensorNoise:
+    """``encoder_noise`` (rad, std) and ``imu_noise`` (a number: rad on roll and pitch and the
+    same in rad/s on the rates; or ``{"angle": rad, "rate": rad/s}``), each in [0, 0.2]."""
+    top = MAX_SENSOR_NOISE
+    encoder = float(check_number("encoder_noise", encoder_noise, 0.0, top, unit="rad"))
+    if isinstance(imu_noise, Mapping):
+        unknown = sorted(str(k) for k in imu_noise if k not in ("angle", "rate"))
+        if unknown:
+            raise ValueError(f"imu_noise: unknown key(s) {unknown}; known: ['angle', 'rate']")
+        angle = check_number("imu_noise['angle']", imu_noise.get("angle", 0.0), 0.0, top)
+        rate = check_number("imu_noise['rate']", imu_noise.get("rate", 0.0), 0.0, top)
+    else:
+        angle = rate = check_number("imu_noise", imu_noise, 0.0, top, unit="rad")
+    return SensorNoise(encoder, float(angle), float(rate))
+
+
+def check_push(push: Any) -> PushSpec | None:
+    """``push``: None, or ``{"force": N in [0, 100], "duration": s in (0, 10], "interval":
+    [lo, hi] s with duration < lo <= hi <= 1e4}``."""
+    if push is None:
+        return None
+    if not isinstance(push, Mapping) or set(push) != set(PUSH_KEYS):
+        raise ValueError(f"push must be None or a dict with keys {list(PUSH_KEYS)}, got {push!r}")
+    force = check_number("push['force']", push["force"], 0.0, MAX_PUSH_FORCE, unit="N")
+    duration = check_number("push['duration']", push["duration"], 0.0, 10.0, lo_open=True, unit="s")
+    interval = push["interval"]
+    if (
+        isinstance(interval, (str, bytes))
+        or not isinstance(interval, (list, tuple))
+        or len(interval) != 2
+    ):
+        raise ValueError(f"push['interval'] must be [lo, hi] s, got {interval!r}")
+    lo = check_number("push['interval'][0]", interval[0], duration, 1e4, lo_open=True, unit="s")
+    hi = check_number("push['interval'][1]", interval[1], lo, 1e4, unit="s")
+    return PushSpec(float(force), float(duration), (float(lo), float(hi)))
 
 
 def check_seed(seed: Any) -> int | None:

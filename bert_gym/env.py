@@ -13,9 +13,12 @@ from gymnasium import error, spaces
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 import terrains
-from bert_gym import model, observation, robot, terrain_boxes
+from bert_gym import env_state, model, observation, terrain_boxes
 from bert_gym.arguments import check_command, check_constructor, check_options, check_seed
+from bert_gym.disturbances import NO_FORCE
 from bert_gym.readings import Readings, squared_change
+from bert_gym.robot import KNEE_RANGE, LEG_NAMES, N_JOINTS, N_LEGS, hip_range
+from bert_gym.variations import Variations
 
 DEFAULT_CONTROL_FREQUENCY = 50.0  # Hz, policy steps per second of simulated time
 DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
@@ -27,9 +30,8 @@ DEFAULT_REWARD_WEIGHTS: dict[str, float] = {
     "action_rate": 1.0,  # per rad^2 of |a_t - a_{t-1}|^2
 }
 _MIN_TRUNK_CLEARANCE = 0.005  # m, trunk bottom this close to the terrain under it terminates
-_TRUNK_HALF_HEIGHT = 0.5 * robot.TRUNK_SIZE[2]  # m
 _REWARD_KEYS = tuple(f"reward_{name}" for name in DEFAULT_REWARD_WEIGHTS)  # info, in that order
-_ACTION_SHAPE = (robot.N_JOINTS,)
+_ACTION_SHAPE = (N_JOINTS,)
 _W = mujoco.mjtWarning
 _DIVERGENCE_WARNINGS = (_W.mjWARN_BADQACC, _W.mjWARN_BADQVEL, _W.mjWARN_BADQPOS)  # end episode
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
@@ -99,11 +101,21 @@ class BertCrawlEnv(MujocoEnv):
     ``info["physics_warning"]`` is True and the observation is the last valid one; MuJoCo's
     own silent reset is never passed on). *Truncated* after ``time_limit`` s of simulated time.
 
-    **Starting State**: the model's ``home`` keyframe (:func:`bert_gym.model.standing_pose`):
-    trunk level over the origin, feet under the shoulders, springs pre-loaded for M g / 4 per
-    foot, velocities zero; plus uniform noise in ``±reset_noise_scale`` rad on the eight servo
-    commands (under ``"sea"`` on the rotor angles too). The terrain is drawn from the episode's
-    RNG unless its spec fixes a ``seed`` or ``fixed_terrain`` is set. ``reset`` takes ``seed``
+    **Robot**: ``robot=`` (a preset of :data:`bert_gym.robot.PRESETS` or a dict of
+    :class:`bert_gym.robot.Robot` fields) is the nominal robot; ``randomize=`` draws a new one
+    from it at every reset (:mod:`bert_gym.randomize`, written into the model in place) and
+    ``info["robot"]`` reports the one in force. The observation's task coordinates use the
+    nominal robot's kinematics, as its own computer would. ``encoder_noise``/``imu_noise``
+    (:mod:`bert_gym.sensors`), ``action_delay`` and ``push`` (:mod:`bert_gym.disturbances`,
+    ``info["push"]`` the force on the trunk, N) draw from the env's RNG too; with the defaults
+    nothing is drawn and the env is the nominal one bit for bit.
+
+    **Starting State**: the model's ``home`` keyframe (:func:`bert_gym.model.standing_pose` of
+    the robot in force): trunk level over the origin, feet under the shoulders, springs
+    pre-loaded for the weight on each foot, velocities zero; plus uniform noise in
+    ``±reset_noise_scale`` rad on the eight servo commands (under ``"sea"`` on the rotor
+    angles too). The terrain is drawn from the episode's RNG unless its spec fixes a ``seed``
+    or ``fixed_terrain`` is set; then the robot (``randomize=``). ``reset`` takes ``seed``
     None or an int >= 0 and no ``options`` (else ``ValueError``); ``step`` before ``reset``
     raises ``gymnasium.error.ResetNeeded``.
 
@@ -116,33 +128,45 @@ class BertCrawlEnv(MujocoEnv):
     distance to their hull; with no foot down, minus the horizontal distance to the nearest
     foot), ``terrain_height`` (m, under the trunk),
     ``height_above_terrain`` (m), ``distance`` (m along +x since reset), ``reward_<term>``,
-    ``physics_warning`` (bool), ``terrain`` (the spec used). At a divergence the readings are
+    ``physics_warning`` (bool), ``terrain`` (the spec used), ``robot`` (the parameters in
+    force, plain JSON), ``push`` (3 floats, N, world). At a divergence the readings are
     the last valid step's (as the observation) and the reward terms 0.
 
     **Arguments** (plain JSON values; a bad one raises ``ValueError`` naming it, before any build):
 
-    ====================== ============ =============== =========================================
-    argument               type         default         range / meaning
-    ====================== ============ =============== =========================================
-    ``terrain``            str | dict   ``"flat"``      a kind of :data:`terrains.KINDS`, a dict
-                                                        ``{"kind", **params}`` or a suite entry
-    ``fixed_terrain``      bool         False           keep the first episode's terrain
-    ``command_velocity``   float        0.01            m/s in [-0.2, 0.2] (observed command)
-    ``control_frequency``  float        50              Hz, must divide the physics rate
-                                                        (1000 Hz under ``"fast"``)
-    ``actuation``          str          ``"sea"``       ``"sea"`` rotor + spring; ``"ideal"``
-                                                        position source behind each spring
-    ``physics``            str          ``"fast"``      :data:`bert_gym.model.PHYSICS`: ``"fast"``
-                                                        (1 ms steps) or ``"thesis"`` (0.5 ms)
-    ``reward_weights``     dict | None  None            terms overriding the defaults, [0, 1e6]
-    ``reset_noise_scale``  float        0.01            rad in [0, 0.5] (Starting State)
-    ``time_limit``         float        120             s of simulated time in (0, 1e6]
-    ``max_tilt``           float        0.611 (35°)     rad in [0, π]
-    ``render_mode``        str | None   None            human, rgb_array or depth_array
-    ``width``              int          640             pixels in [1, 8192]
-    ``height``             int          480             pixels in [1, 8192]
-    ``camera_name``        str          ``"track"``     ``"track"`` (follows) or ``"side"``
-    ====================== ============ =============== =========================================
+    ====================== ============== =============== =========================================
+    argument               type           default         range / meaning
+    ====================== ============== =============== =========================================
+    ``terrain``            str | dict     ``"flat"``      a kind of :data:`terrains.KINDS`, a dict
+                                                          ``{"kind", **params}`` or a suite entry
+    ``fixed_terrain``      bool           False           keep the first episode's terrain
+    ``command_velocity``   float          0.01            m/s in [-0.2, 0.2] (observed command)
+    ``control_frequency``  float          50              Hz, must divide the physics rate
+                                                          (1000 Hz under ``"fast"``)
+    ``actuation``          str            ``"sea"``       ``"sea"`` rotor + spring; ``"ideal"``
+                                                          position source behind each spring
+    ``physics``            str            ``"fast"``      :data:`bert_gym.model.PHYSICS`: ``"fast"``
+                                                          (1 ms steps) or ``"thesis"`` (0.5 ms)
+    ``robot``              str | dict     ``"thesis"``    a preset (``"thesis"``,
+                                                          ``"hardware_2023"``) or field overrides
+    ``randomize``          str|dict|None  None            ``"default"`` or ``{field: [lo, hi] |
+                                                          {"scale": [lo, hi]}}``, per reset
+    ``encoder_noise``      float          0               rad std in [0, 0.2], motor + joint angles
+    ``imu_noise``          float|dict     0               rad std in [0, 0.2] on roll, pitch (and
+                                                          rad/s on rates); or ``{"angle", "rate"}``
+    ``action_delay``       int            0               control steps in [0, 50] before a
+                                                          command reaches the servos
+    ``push``               dict | None    None            ``{"force": N in [0, 100], "duration": s,
+                                                          "interval": [lo, hi] s}``
+    ``reward_weights``     dict | None    None            terms overriding the defaults, [0, 1e6]
+    ``reset_noise_scale``  float          0.01            rad in [0, 0.5] (Starting State)
+    ``time_limit``         float          120             s of simulated time in (0, 1e6]
+    ``max_tilt``           float          0.611 (35°)     rad in [0, π]
+    ``render_mode``        str | None     None            human, rgb_array or depth_array
+    ``width``              int            640             pixels in [1, 8192]
+    ``height``             int            480             pixels in [1, 8192]
+    ``camera_name``        str            ``"track"``     ``"track"`` (follows) or ``"side"``
+    ====================== ============== =============== =========================================
 
     **Version history**: v0, initial release.
     """
@@ -157,6 +181,12 @@ class BertCrawlEnv(MujocoEnv):
         control_frequency: float = DEFAULT_CONTROL_FREQUENCY,
         actuation: str = "sea",
         physics: str = model.DEFAULT_PHYSICS,
+        robot: str | dict[str, Any] | None = "thesis",
+        randomize: str | dict[str, Any] | None = None,
+        encoder_noise: float = 0.0,
+        imu_noise: float | dict[str, float] = 0.0,
+        action_delay: int = 0,
+        push: dict[str, Any] | None = None,
         reward_weights: dict[str, float] | None = None,
         reset_noise_scale: float = 0.01,
         time_limit: float = DEFAULT_TIME_LIMIT,
@@ -182,6 +212,10 @@ class BertCrawlEnv(MujocoEnv):
         self._noise = float(reset_noise_scale)
         self._time_limit = float(time_limit)
         self._max_tilt = float(max_tilt)
+        self._variations = Variations(
+            checked.robot, checked.randomizer, checked.noise, checked.action_delay, checked.push
+        )
+        self._trunk_half_height = 0.5 * checked.robot.trunk_size[2]  # m
         self._grid = model.HeightfieldGrid(
             nx=probe_map.nx,
             ny=probe_map.ny,
@@ -206,10 +240,10 @@ class BertCrawlEnv(MujocoEnv):
         )
         self._closed = False
         self._lookup_ids()
-        self._pose = model.standing_pose()
+        self._pose = model.standing_pose(robot=checked.robot)
         self._heightmap = None
         self._terrain_used: dict[str, Any] = {}
-        self._prev_action = np.zeros(robot.N_JOINTS)
+        self._prev_action = np.zeros(N_JOINTS)
         self._last_obs = np.zeros(observation.SIZE, dtype=np.float32)
         self._warning_counts: list[int] | None = None  # None until the first reset
         self._last_info: dict[str, Any] = {}  # the last valid step's readings
@@ -219,16 +253,17 @@ class BertCrawlEnv(MujocoEnv):
 
     # --- construction helpers -------------------------------------------------------------
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        mj_model = model.build_model(self._actuation, self._grid, physics_name=self._physics)
+        nominal = self._variations.nominal
+        mj_model = model.build_model(self._actuation, self._grid, False, self._physics, nominal)
         mj_model.vis.global_.offwidth = max(mj_model.vis.global_.offwidth, self.width)
         mj_model.vis.global_.offheight = max(mj_model.vis.global_.offheight, self.height)
         return mj_model, mujoco.MjData(mj_model)
 
     def _set_action_space(self) -> spaces.Box:
         low, high = [], []
-        for i in range(robot.N_LEGS):
-            h_lo, h_hi = robot.hip_range(i)
-            k_lo, k_hi = robot.KNEE_RANGE
+        for i in range(N_LEGS):
+            h_lo, h_hi = hip_range(i)
+            k_lo, k_hi = KNEE_RANGE
             low += [h_lo, h_lo + k_lo]
             high += [h_hi, h_hi + k_hi]
         self.action_space = spaces.Box(
@@ -241,14 +276,16 @@ class BertCrawlEnv(MujocoEnv):
 
     def _lookup_ids(self) -> None:
         m = self.model
-        legs = robot.LEG_NAMES
+        legs = LEG_NAMES
         self._terrain_geom = m.geom("terrain").id
         self._hfield = m.hfield("terrain").id
         pool = model.PHYSICS[self._physics].terrain_boxes
         self._boxes = terrain_boxes.BoxTerrain(m, self._terrain_geom) if pool else None
-        self._readings = Readings(
-            m, self._actuation, self.observation_space.low, self.observation_space.high
-        )
+        variations = self._variations
+        box = self.observation_space.low, self.observation_space.high
+        self._readings = Readings(m, self._actuation, *box, variations.nominal, variations.noise)
+        variations.bind(m, self._actuation, self._physics)
+        self._trunk_body = m.body("trunk").id
         self._opt = m.opt  # live views: fetched once, a few us a step saved
         d = self.data
         self._warning_number = d.warning.number
@@ -284,25 +321,7 @@ class BertCrawlEnv(MujocoEnv):
         which becomes the hfield geom's z position. The map must be on the model's grid.
         ``spec`` is what ``info["terrain"]`` reports (default ``{"kind": "custom"}``)."""
         g = self._grid
-        same_grid = (heightmap.nx, heightmap.ny) == (g.nx, g.ny) and np.allclose(
-            [heightmap.resolution, heightmap.x_min, heightmap.y_min],
-            [g.resolution, g.x_min, g.y_min],
-            rtol=0.0,
-            atol=1e-12,
-        )
-        if not same_grid:
-            raise ValueError(
-                f"heightmap: grid {heightmap.ny}x{heightmap.nx} at {heightmap.resolution} m from "
-                f"({heightmap.x_min}, {heightmap.y_min}) does not match the model's "
-                f"{g.ny}x{g.nx} at {g.resolution} m from ({g.x_min}, {g.y_min})"
-            )
-        h = np.asarray(heightmap.heights, dtype=np.float64)
-        low = float(h.min())
-        span = self._grid.height_span
-        if float(h.max()) - low > span + 1e-12:
-            raise ValueError(f"terrain height range exceeds the heightfield's {span} m")
-        self.model.hfield_data[:] = ((h - low) / span).ravel()
-        self.model.geom_pos[self._terrain_geom, 2] = low
+        h = g.write(self.model, self._hfield, self._terrain_geom, heightmap)
         if self._boxes is not None:  # level patches as boxes: one contact per foot (model.md)
             kind = None if spec is None else spec.get("kind")
             flat = kind in terrain_boxes.PIECEWISE_FLAT_KINDS
@@ -341,16 +360,25 @@ class BertCrawlEnv(MujocoEnv):
 
     def reset_model(self) -> np.ndarray:
         self._draw_terrain()
-        qpos = self._home_qpos.copy()
-        ctrl = (self._pose.servo_command if self._actuation == "sea" else self._pose.theta).copy()
+        rng, sea = self.np_random, self._actuation == "sea"
+        noise = None
         if self._noise > 0.0:
-            noise = self.np_random.uniform(-self._noise, self._noise, size=robot.N_JOINTS)
+            noise = rng.uniform(-self._noise, self._noise, size=N_JOINTS)
+        pose, qpos = self._pose, self._home_qpos  # the nominal robot's, or a drawn one's:
+        drawn = self._variations.draw(self.data, rng, self._actuation)  # (model edited)
+        if drawn is not None:
+            pose, qpos = drawn
+        qpos = qpos.copy()
+        ctrl = (pose.servo_command if sea else pose.theta).copy()
+        if noise is not None:
             ctrl += noise
-            if self._actuation == "sea":
+            if sea:
                 qpos[self._motor_qpos] += noise
         self.data.ctrl[self._actuator_ids] = ctrl
+        self.data.xfrc_applied[self._trunk_body] = 0.0
         self.set_state(qpos, np.zeros(self.model.nv))  # with mj_forward
         self._forwarded = self._qpos.tobytes(), self._qvel.tobytes()
+        self._variations.start(ctrl, rng, float(self.data.time))
         self._warning_counts = self._warning_number.tolist()  # MuJoCo's, by mjtWarning
         self._prev_action = ctrl
         self._x0 = self._x_prev = float(self.data.qpos[self._root_qpos])
@@ -377,7 +405,9 @@ class BertCrawlEnv(MujocoEnv):
         box = zip(values, *self._action_bounds, strict=True)
         values = [lo if v < lo else hi if v > hi else v for v, lo, hi in box]
         a = np.array(values)  # np.clip(a, low, high) in floats, cheaper
-        self._simulate(a)
+        push = self._variations.push(self.data, self.np_random, self._trunk_body)
+        delay = self._variations.delay
+        self._simulate(a if delay is None else delay(a))  # the servos' command: maybe late
 
         counts = self._warning_number.tolist()
         physics_warning = counts != self._warning_counts
@@ -405,7 +435,7 @@ class BertCrawlEnv(MujocoEnv):
         terminated = (
             trunk
             or max(abs(roll), abs(pitch)) > self._max_tilt
-            or z - ground - _TRUNK_HALF_HEIGHT < _MIN_TRUNK_CLEARANCE
+            or z - ground - self._trunk_half_height < _MIN_TRUNK_CLEARANCE
         )
         w = self._weights
         terms = (
@@ -418,7 +448,7 @@ class BertCrawlEnv(MujocoEnv):
         self._prev_action = a
         self._last_obs = obs
         truncated = (not terminated) and self.data.time >= self._time_limit - 1e-9
-        info = self._info(position, readings, ground, physics_warning, terms)
+        info = self._info(position, readings, ground, physics_warning, terms, push)
         if self.render_mode == "human":
             self.render()
         return obs.copy(), float(sum(terms)), bool(terminated), bool(truncated), info
@@ -499,6 +529,7 @@ class BertCrawlEnv(MujocoEnv):
         ground: float,
         physics_warning: bool,
         terms: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0),
+        push: tuple[float, float, float] = NO_FORCE,
     ) -> dict[str, Any]:
         """The info of a valid state (Info in the class docstring) from ``readings``
         (:meth:`bert_gym.readings.Readings.read`); ``terms`` the reward terms in the order of
@@ -520,6 +551,8 @@ class BertCrawlEnv(MujocoEnv):
             "distance": x - self._x0,
             "physics_warning": physics_warning,
             "terrain": dict(self._terrain_used),
+            "robot": self._variations.info(),
+            "push": np.array(push),
             "reward_forward": forward,  # the keys of _REWARD_KEYS
             "reward_healthy": healthy,
             "reward_orientation": orientation,
@@ -548,39 +581,7 @@ class BertCrawlEnv(MujocoEnv):
         super().close()
 
     def __getstate__(self) -> dict[str, Any]:
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(self.model, spec))
-        mujoco.mj_getState(self.model, self.data, state, spec)
-        return {
-            "kwargs": self._kwargs,
-            "physics": state,
-            "heightmap": self._heightmap,
-            "terrain_used": self._terrain_used,
-            "rng": None if self._np_random is None else self._np_random.bit_generator.state,
-            "prev_action": self._prev_action,
-            "last_obs": self._last_obs,
-            "x0": self._x0,
-            "x_prev": self._x_prev,
-            "warnings": self._warning_counts,
-            "last_info": self._last_info,
-        }
+        return env_state.snapshot(self)
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(**state["kwargs"])
-        if state["rng"] is not None:
-            self._np_random = np.random.Generator(np.random.PCG64())
-            self._np_random.bit_generator.state = state["rng"]
-        if state["heightmap"] is not None:
-            self.set_heightfield(state["heightmap"], state["terrain_used"])
-        mujoco.mj_setState(
-            self.model, self.data, state["physics"], mujoco.mjtState.mjSTATE_INTEGRATION
-        )
-        mujoco.mj_forward(self.model, self.data)
-        self._prev_action = state["prev_action"]
-        self._last_obs = state["last_obs"]
-        self._x0 = state["x0"]
-        self._x_prev = state["x_prev"]
-        counts = state["warnings"]
-        self._warning_counts = None if counts is None else np.asarray(counts).tolist()
-        self._last_info = state.get("last_info", {})
-        self._forwarded = self._qpos.tobytes(), self._qvel.tobytes()  # mj_forward above
+        env_state.restore(self, state)

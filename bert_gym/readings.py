@@ -20,7 +20,9 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from bert_gym import kinematics, robot
+from bert_gym import kinematics
+from bert_gym.robot import LEG_NAMES, N_LEGS, THESIS, Robot
+from bert_gym.sensors import SensorNoise
 from bert_gym.support import support_margin
 
 _ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)  # an int: comparing with the enum costs us
@@ -56,12 +58,23 @@ class Readings:
         actuation: ``"sea"`` (motor angles from the rotor sensors) or ``"ideal"`` (from the
             servo commands).
         low, high: the observation box (float32, :data:`bert_gym.observation.HIGH`).
+        robot: whose kinematics the task coordinates use (the nominal robot: under
+            randomisation the robot's own computer keeps its nominal model).
+        noise: the sensors' noise (:class:`bert_gym.sensors.SensorNoise`), None for none.
     """
 
     def __init__(
-        self, model: mujoco.MjModel, actuation: str, low: np.ndarray, high: np.ndarray
+        self,
+        model: mujoco.MjModel,
+        actuation: str,
+        low: np.ndarray,
+        high: np.ndarray,
+        robot: Robot = THESIS,
+        noise: SensorNoise | None = None,
     ) -> None:
-        legs = robot.LEG_NAMES
+        self._robot = robot
+        self._noise = noise
+        legs = LEG_NAMES
 
         def adr(name: str) -> int:
             return int(model.sensor(name).adr[0])
@@ -86,7 +99,7 @@ class Readings:
         self._trunk_geom = model.geom("trunk").id
         self._foot_geoms = np.array([model.geom(f"foot_{leg}").id for leg in legs])
         geom_to_foot = -np.ones(model.ngeom, dtype=int)
-        geom_to_foot[self._foot_geoms] = np.arange(robot.N_LEGS)
+        geom_to_foot[self._foot_geoms] = np.arange(N_LEGS)
         self._geom_to_foot: list[int] = geom_to_foot.tolist()
         geom_to_segment = -np.ones(model.ngeom, dtype=int)  # thigh and shank geoms: their leg
         for i, leg in enumerate(legs):
@@ -120,7 +133,9 @@ class Readings:
         theta = gyro_motors[3:] if self._sea else self._ctrl[self._actuators].tolist()
         mujoco.mju_quat2Mat(self._mat, self._imu_quat)
         roll, pitch = kinematics.roll_pitch_from_gravity(self._mat.tolist()[6:9])
-        task = kinematics.task_coordinate_values(q, roll, pitch)
+        if self._noise is not None:  # bert_gym.sensors
+            theta, q, roll, pitch, gyro = self._noise(theta, q, roll, pitch, gyro)
+        task = kinematics.task_coordinate_values(q, roll, pitch, self._robot)
         obs = np.array([*theta, *q, *dq, roll, pitch, *gyro, *task, command], np.float32)
         np.maximum(obs, self._low, out=obs)  # np.clip(obs, low, high), a few us cheaper
         np.minimum(obs, self._high, out=obs)
@@ -156,7 +171,7 @@ class Readings:
         number of contacts; whether the trunk touches anything; per leg whether its thigh or
         shank touches anything (the terrain: legs and trunk do not collide with each other).
         Python floats, in contact order."""
-        n = robot.N_LEGS
+        n = N_LEGS
         forces, xs, ys, zs, counts = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0] * n
         trunk, shank = False, [False] * n
         if data.ncon:
