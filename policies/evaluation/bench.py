@@ -20,6 +20,10 @@ processes of a shared machine):
   loop; the latter divided by Ant-v5's thousands of env steps per second in the same run (the
   machine-independent figure of merit);
 * terrain regeneration + reset: ``env.reset(seed=i)`` with a new ``tiles`` map each time;
+* the robot drawn at reset: the same resets with ``randomize="default"`` (a new robot written
+  into the model each time), and both again on a fixed terrain (``fixed_terrain=True``), where
+  the draw is what a reset costs besides the state; and the env step of a drawn robot against
+  the nominal one's, standing (:class:`_Draws`), each as a ratio to its twin in the same run;
 * Ant-v5: ``gym.make("Ant-v5")`` steps/s against raw ``mj_step`` at its frame skip (5);
 * evaluation: ``bert-crawl evaluate``'s speed-up with 2 worker processes over 1 (smoke suite);
 * training throughput: env steps/s of SB3's ``SubprocVecEnv`` of BertCrawl-v0 with random
@@ -192,6 +196,44 @@ class _Ant:
         self.env.close()
 
 
+class _Draws:
+    """Resets and steps of BertCrawl-v0 with and without ``randomize="default"``: resets with a
+    new :data:`RESET_TERRAIN` map each time and on a fixed terrain, and env steps standing."""
+
+    def __init__(self) -> None:
+        import gymnasium as gym
+
+        import bert_gym  # noqa: F401
+
+        def make(**kwargs: Any) -> Any:
+            return gym.make("BertCrawl-v0", terrain=RESET_TERRAIN, **kwargs)
+
+        self.envs = {
+            "plain": make(),
+            "drawn": make(randomize="default"),
+            "plain_fixed": make(fixed_terrain=True),
+            "drawn_fixed": make(fixed_terrain=True, randomize="default"),
+        }
+        self.seeds = dict.fromkeys(self.envs, 0)
+        for env in self.envs.values():
+            env.reset(seed=0)
+        self.commands = {k: env.unwrapped._prev_action.copy() for k, env in self.envs.items()}
+
+    def reset(self, key: str) -> None:
+        self.seeds[key] += 1
+        self.envs[key].reset(seed=self.seeds[key])
+
+    def step(self, key: str) -> None:
+        _, _, terminated, truncated, _ = self.envs[key].step(self.commands[key])
+        if terminated or truncated:
+            self.envs[key].reset()
+            self.commands[key] = self.envs[key].unwrapped._prev_action.copy()
+
+    def close(self) -> None:
+        for env in self.envs.values():
+            env.close()
+
+
 def _make_bert() -> Any:
     """BertCrawl-v0 with its defaults (a module-level factory, picklable for subprocesses)."""
     import gymnasium as gym
@@ -255,7 +297,7 @@ def measure(
     ``SubprocVecEnv`` size and ``eval_time_limit`` s per evaluation episode. Times in s per
     call (best of the rounds), rates per s."""
     warmup = WARMUP_SECONDS if warmup_seconds is None else warmup_seconds
-    bert, ant = _Bert(steps, warmup), _Ant()
+    bert, ant, draws = _Bert(steps, warmup), _Ant(), _Draws()
     best: dict[str, float] = {}
     shares = []
     timer_shares: list[tuple[float, float]] = []
@@ -271,6 +313,12 @@ def measure(
                 "ant_raw": _timed(ant.raw, seconds),
                 "ant_step": _timed(ant.step, seconds),
                 "reset": _timed(bert.reset, seconds),
+                **{
+                    f"reset_{key}": _timed(lambda key=key: draws.reset(key), seconds)
+                    for key in draws.envs
+                },
+                "stand_plain": _timed(lambda: draws.step("plain"), seconds),
+                "stand_drawn": _timed(lambda: draws.step("drawn"), seconds),
             }
             shares.append(expert_tick / expert_step)
             timer_shares.append((collision, solver))
@@ -279,6 +327,7 @@ def measure(
     finally:
         bert.close()
         ant.close()
+        draws.close()
     serial, parallel = eval_speedup(eval_time_limit)
     vec = {n: vec_throughput(n, vec_steps) for n in VEC_ENVS}
     ant_k = 1e-3 / best["ant_step"]  # Ant-v5 env steps per second / 1000
@@ -306,6 +355,9 @@ def measure(
         "expert_tick": best["expert_tick"],
         "real_time_factor": rtf,
         "reset_time": best["reset"],
+        **{f"reset_{key}_time": best[f"reset_{key}"] for key in draws.envs},
+        "stand_step_time": best["stand_plain"],
+        "stand_drawn_step_time": best["stand_drawn"],
         "ant_frame_skip": ant.frame_skip,
         "ant_raw_steps_per_s": 1.0 / best["ant_raw"],
         "ant_env_steps_per_s": 1.0 / best["ant_step"],
@@ -335,6 +387,16 @@ def format_results(r: dict[str, float]) -> str:
             f"  mj_step shares            {r['collision_share'] * 100:10.1f} % collision, "
             f"{r['solver_share'] * 100:.1f} % constraint solver (MuJoCo timers)",
             f"  terrain regen + reset     {r['reset_time'] * 1e3:10.2f} ms ({RESET_TERRAIN})",
+            f"  reset, robot drawn        {r['reset_drawn_time'] * 1e3:10.2f} ms "
+            f'(randomize="default", new {RESET_TERRAIN}) = '
+            f"{r['reset_drawn_time'] / r['reset_plain_time']:.2f} x "
+            f"{r['reset_plain_time'] * 1e3:.2f} ms nominal",
+            f"  reset, same terrain       {r['reset_plain_fixed_time'] * 1e3:10.2f} ms nominal, "
+            f"{r['reset_drawn_fixed_time'] * 1e3:.2f} ms robot drawn "
+            f"(+{(r['reset_drawn_fixed_time'] - r['reset_plain_fixed_time']) * 1e3:.2f} ms)",
+            f"  env step, robot drawn     {1.0 / r['stand_drawn_step_time']:10,.0f} steps/s = "
+            f"{r['stand_step_time'] / r['stand_drawn_step_time']:.2f} x nominal "
+            f"({1.0 / r['stand_step_time']:,.0f} steps/s, standing)",
             f"Ant-v5 (reference): frame_skip {afs}",
             f"  raw mj_step x{afs}           {r['ant_raw_steps_per_s']:10,.0f} steps/s",
             f"  env steps/s               {r['ant_env_steps_per_s']:10,.0f} steps/s",
