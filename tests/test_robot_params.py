@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import gymnasium as gym
 import mujoco
@@ -15,7 +16,7 @@ import pytest
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from bert_gym import kinematics as kin
 from bert_gym import model as bm
-from bert_gym import robot
+from bert_gym import randomize, robot
 from bert_gym.model_edit import ModelEditor
 from bert_gym.robot import THESIS, Robot
 
@@ -308,3 +309,14 @@ def test_a_preset_stands_with_its_weight_on_its_feet() -> None:
     assert info["contact_forces"].sum() == pytest.approx(weight, rel=0.02)
     assert math.isclose(info["trunk_rpy"][1], 0.0, abs_tol=0.01)
     env.close()
+
+
+def test_the_documentation_names_every_field_and_every_default_range() -> None:
+    text = (Path(__file__).resolve().parents[1] / "docs" / "randomization.md").read_text()
+    fields, defaults = text.split('### `"default"`')
+    for name in robot.FIELDS:
+        assert f"| `{name}` |" in fields, name
+    for name in randomize.DEFAULT:
+        assert f"`{name}`" in defaults.split("## Sensors")[0], name
+    for name in robot.PRESETS:
+        assert f'`"{name}"`' in fields, name
