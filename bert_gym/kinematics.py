@@ -40,7 +40,6 @@ from bert_gym.support import stability_margin as stability_margin  # re-exported
 _SHOULDERS = bert.SHOULDER_POSITIONS
 _KNEE_SIGN = np.asarray(bert.KNEE_INSIDE_SIGN, dtype=float)
 _SHOULDERS_XYZ: tuple[tuple[float, float, float], ...] = tuple(map(tuple, _SHOULDERS.tolist()))
-_Q1_INDEX = tuple(range(0, bert.N_JOINTS, 2))  # each leg's q1 in a vector of eight angles
 _LEGS_Y_MOMENT = sum((bert.M_THIGH + bert.M_SHANK) * y for _, y, _ in _SHOULDERS_XYZ)  # kg m
 _Num = TypeVar("_Num", float, np.ndarray)  # a formula written once for floats and for arrays
 _Rows = tuple[tuple[float, float, float], ...]  # a rotation matrix as rows of floats
@@ -187,8 +186,8 @@ def _leg_ik(
     x: _Num, z: _Num, knee_sign: _Num, m: _Ops, legs: LegLengths = _LEGS
 ) -> tuple[_Num, _Num]:
     """Eqs. 2.8-2.15 (:func:`leg_ik`) with the functions ``m``: ``(q1, q2)``, rad."""
-    l1, l2 = legs.l1, legs.l2
-    cos_knee = m.clip((x * x + z * z - legs.l1_sq - legs.l2_sq) / legs.two_l1_l2, -1.0, 1.0)
+    l1, l2, l1_sq, l2_sq, two_l1_l2 = legs
+    cos_knee = m.clip((x * x + z * z - l1_sq - l2_sq) / two_l1_l2, -1.0, 1.0)
     knee = knee_sign * m.acos(cos_knee)  # eqs. 2.8-2.9
     psi = m.atan2(-x, -z)  # direction of the shoulder->foot vector from -z (eq. 2.12)
     q1 = psi - m.atan2(l2 * m.sin(knee), l1 + l2 * m.cos(knee))  # eq. 2.11
@@ -550,6 +549,19 @@ def task_coordinates(q: np.ndarray, roll: float, pitch: float, robot: Robot = TH
     return np.array(values)
 
 
+_SoleGeometry = tuple[float, float, float, tuple[tuple[float, float, float, int], ...]]
+
+
+def _sole_geometry(robot: Robot) -> _SoleGeometry:
+    """``(l1, l2, foot radius, ((x, y, z, index of q1) of each shoulder))`` of ``robot``: what
+    :func:`task_coordinate_values` reads, in one tuple (m)."""
+    shoulders = tuple((*xyz, 2 * i) for i, xyz in enumerate(robot.shoulder_positions))
+    return robot.thigh_length, robot.shank_length, robot.foot_radius, shoulders
+
+
+_THESIS_SOLES = _sole_geometry(THESIS)  # the nominal robot's, computed once
+
+
 def task_coordinate_values(
     q: list[float], roll: float, pitch: float, robot: Robot = THESIS
 ) -> list[float]:
@@ -559,10 +571,10 @@ def task_coordinate_values(
     diagonal_intersection_values, length of side_lengths); tests/test_env_speed_paths.py holds the
     result to those functions within 1e-12."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = trunk_rotation_rows(roll, pitch)
-    sin, cos, r = math.sin, math.cos, robot.foot_radius
-    l1, l2 = robot.thigh_length, robot.shank_length
+    sin, cos = math.sin, math.cos
+    l1, l2, r, shoulders = _THESIS_SOLES if robot is THESIS else _sole_geometry(robot)
     xs, ys, zs = [], [], []  # soles in the heading frame: feet_heading, then soles
-    for i, (sx, sy, sz) in zip(_Q1_INDEX, robot.shoulder_positions, strict=True):
+    for sx, sy, sz, i in shoulders:
         q1, q2 = q[i], q[i + 1]
         x, z = _foot_xz(sin(q1), cos(q1), sin(q2), cos(q2), l1, l2)
         bx, bz = sx + x, sz + z  # _planar_to_body (by = sy)
