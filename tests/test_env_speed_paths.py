@@ -22,6 +22,7 @@ from bert_gym import observation, robot, support
 from bert_gym.readings import squared_change
 
 TOL = 1e-12
+PUSHES = {"force": 5.0, "duration": 0.1, "interval": [0.2, 0.3]}  # N, s, s: several in 45 steps
 
 
 def reference_roll_pitch(up: np.ndarray) -> tuple[float, float]:
@@ -306,7 +307,12 @@ def _physics(m: mujoco.MjModel, d: mujoco.MjData) -> dict[str, np.ndarray]:
 
 @pytest.mark.parametrize(
     ("terrain", "kwargs"),
-    [("tiles", {}), ("noise", {"actuation": "ideal"}), ("tiles", {"physics": "thesis"})],
+    [
+        ("tiles", {}),
+        ("noise", {"actuation": "ideal"}),
+        ("tiles", {"physics": "thesis"}),
+        ("tiles", {"randomize": "default", "action_delay": 1, "push": PUSHES}),
+    ],
 )
 def test_env_steps_mujoco_as_mj_step_then_mj_forward_bit_for_bit(
     terrain: str, kwargs: dict
@@ -314,7 +320,8 @@ def test_env_steps_mujoco_as_mj_step_then_mj_forward_bit_for_bit(
     """``_simulate`` reuses the final ``mj_forward`` for the next step's first substep
     (``mj_step2``) and leaves the sensors off until that ``mj_forward``: a twin ``MjData``
     stepped plainly holds the same bits after every step, also after a write to ``qvel`` and
-    a new heightfield between steps (both force the plain first substep)."""
+    a new heightfield between steps (both force the plain first substep), and with a robot
+    drawn into the model, late commands and pushes on the trunk."""
     env = gym.make("BertCrawl-v0", terrain={"kind": terrain, "difficulty": 1.0}, **kwargs)
     env.reset(seed=2)
     u = env.unwrapped
@@ -334,6 +341,7 @@ def test_env_steps_mujoco_as_mj_step_then_mj_forward_bit_for_bit(
         action = np.clip(action + rng.normal(0.0, 0.02, 8), u._action_low, u._action_high)
         _, _, terminated, _, _ = env.step(action)
         twin.ctrl[:] = u.data.ctrl
+        twin.xfrc_applied[:] = u.data.xfrc_applied  # pushes (bert_gym.disturbances)
         mujoco.mj_step(m, twin, nstep=u.frame_skip)
         mujoco.mj_forward(m, twin)
         ours, plain = _physics(m, u.data), _physics(m, twin)
