@@ -103,12 +103,12 @@ class BertCrawlEnv(MujocoEnv):
 
     **Robot**: ``robot=`` (a preset of :data:`bert_gym.robot.PRESETS` or a dict of
     :class:`bert_gym.robot.Robot` fields) is the nominal robot; ``randomize=`` draws a new one
-    from it at every reset (:mod:`bert_gym.randomize`, written into the model in place) and
-    ``info["robot"]`` reports the one in force. The observation's task coordinates use the
-    nominal robot's kinematics, as its own computer would. ``encoder_noise``/``imu_noise``
-    (:mod:`bert_gym.sensors`), ``action_delay`` and ``push`` (:mod:`bert_gym.disturbances`,
-    ``info["push"]`` the force on the trunk, N) draw from the env's RNG too; with the defaults
-    nothing is drawn and the env is the nominal one bit for bit.
+    from it at every reset (:mod:`bert_gym.randomize`, written into the model in place, rebuilt
+    for geometry) and ``info["robot"]`` reports the one in force. The observation's task
+    coordinates use the nominal robot's kinematics, as its own computer would.
+    ``encoder_noise``/``imu_noise`` (:mod:`bert_gym.sensors`), ``action_delay`` and ``push``
+    (:mod:`bert_gym.disturbances`, ``info["push"]`` the force on the trunk, N) draw from the
+    env's RNG too; with the defaults nothing is drawn and the env is the nominal one bit for bit.
 
     **Starting State**: the model's ``home`` keyframe (:func:`bert_gym.model.standing_pose` of
     the robot in force): trunk level over the origin, feet under the shoulders, springs
@@ -284,7 +284,7 @@ class BertCrawlEnv(MujocoEnv):
         variations = self._variations
         box = self.observation_space.low, self.observation_space.high
         self._readings = Readings(m, self._actuation, *box, variations.nominal, variations.noise)
-        variations.bind(m, self._actuation, self._physics)
+        variations.bind(m, self._actuation, self._physics, self._grid)
         self._trunk_body = m.body("trunk").id
         self._opt = m.opt  # live views: fetched once, a few us a step saved
         d = self.data
@@ -367,7 +367,9 @@ class BertCrawlEnv(MujocoEnv):
         pose, qpos = self._pose, self._home_qpos  # the nominal robot's, or a drawn one's:
         drawn = self._variations.draw(self.data, rng, self._actuation)  # (model edited)
         if drawn is not None:
-            pose, qpos = drawn
+            pose, qpos, copied = drawn
+            if copied:  # a model of other geometry copied in: its terrain is flat
+                self.set_heightfield(self._heightmap, self._terrain_used)
         qpos = qpos.copy()
         ctrl = (pose.servo_command if sea else pose.theta).copy()
         if noise is not None:

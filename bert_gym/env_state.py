@@ -45,10 +45,10 @@ def restore(env: BertCrawlEnv, state: dict[str, Any]) -> None:
         env._np_random.bit_generator.state = state["rng"]
         if env._variations.noise is not None:  # the sensors draw from it
             env._variations.noise.rng = env._np_random
+    if "variations" in state:  # the robot in force into the model, before terrain and state
+        env._variations.set_state(state["variations"], env.data, env._actuation)
     if state["heightmap"] is not None:
         env.set_heightfield(state["heightmap"], state["terrain_used"])
-    if "variations" in state:  # the robot in force into the model, before its state
-        env._variations.set_state(state["variations"], env.data, env._actuation)
     mujoco.mj_setState(env.model, env.data, state["physics"], mujoco.mjtState.mjSTATE_INTEGRATION)
     mujoco.mj_forward(env.model, env.data)
     env._prev_action = state["prev_action"]

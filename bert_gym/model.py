@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from functools import cache
+from functools import lru_cache
 from pathlib import Path
 from types import MappingProxyType
 from typing import Final, Literal
@@ -252,7 +252,7 @@ COLLIDING_BODIES: Final[tuple[str, ...]] = ("trunk",) + tuple(
 )  # the bodies whose geoms touch the terrain (each geom's contact is its body's)
 
 
-@cache
+@lru_cache(maxsize=64)  # robots drawn with new geometry at every reset pass through
 def _inverse_masses(actuation: Actuation, fixed_base: bool, bot: Robot) -> dict[str, float]:
     """MuJoCo's translational ``body_invweight0`` (1/kg) of every colliding body, by name."""
     m = mujoco.MjModel.from_xml_string(

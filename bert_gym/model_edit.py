@@ -14,10 +14,13 @@ recomputed from it (:func:`bert_gym.model.contact_parameters`). Geometry
 (:data:`bert_gym.robot.GEOMETRY_FIELDS`) changes bodies and sites: it needs a rebuilt model.
 
 Every write starts from the arrays the model was compiled with (kept at construction), so
-draws never compound: applying the nominal robot restores the compiled model bit for bit.
+draws never compound: applying the nominal robot restores the compiled model bit for bit. A robot
+of other geometry is built anew and copied into the model (:func:`copy_model`).
 """
 
 from __future__ import annotations
+
+import copy
 
 import mujoco
 import numpy as np
@@ -44,6 +47,22 @@ _EDITED = (
 )
 
 
+def copy_model(source: mujoco.MjModel, target: mujoco.MjModel) -> None:
+    """Copy every array and statistic of ``source`` into ``target``, a model of the same
+    structure (the same bodies, joints, geoms, ... in the same order: the same MJCF with other
+    numbers), so that everything holding ``target`` (the env, its renderer) sees ``source``."""
+    if not _ARRAYS:
+        names = [n for n in dir(source) if not n.startswith("_")]  # (_sizes: read-only)
+        _ARRAYS.extend(n for n in names if isinstance(getattr(source, n), np.ndarray))
+    for name in _ARRAYS:
+        getattr(target, name)[...] = getattr(source, name)
+    for name in ("center", "extent", "meaninertia", "meanmass", "meansize"):
+        setattr(target.stat, name, getattr(source.stat, name))
+
+
+_ARRAYS: list[str] = []  # MjModel's arrays, by name (read off the first model copied)
+
+
 class ModelEditor:
     """Writes robots into one compiled model of ``nominal`` (built with ``actuation`` under the
     physics preset ``physics_name``)."""
@@ -58,6 +77,8 @@ class ModelEditor:
         self._contact_mass = bert_model.PHYSICS[physics_name].contact_mass
         self._snapshot = {name: getattr(model, name).copy() for name in _EDITED}
         self._dirty = False
+        self._compiled: mujoco.MjModel | None = None  # a copy, kept once another geometry comes
+        self._rebuilt = False
 
         def ids(kind: str, names: list[str]) -> np.ndarray:
             return np.array([getattr(model, kind)(n).id for n in names], dtype=np.intp)
@@ -89,14 +110,20 @@ class ModelEditor:
         """The robot the model was compiled from."""
         return self._nominal
 
-    def apply(self, data: mujoco.MjData, robot: Robot) -> None:
+    def apply(self, data: mujoco.MjData, robot: Robot) -> bool:
         """Make the model ``robot``'s (``data`` is scratch for ``mj_setConst``: set the state
-        afterwards). Raises ``ValueError`` when ``robot``'s geometry differs from the model's."""
+        afterwards). Raises ``ValueError`` when ``robot``'s geometry differs from the compiled
+        model's. True when the model held another geometry before (:meth:`rebuild`): then its
+        terrain is the compiled model's again, to be placed anew."""
         changed = [
             name for name in GEOMETRY_FIELDS if getattr(robot, name) != getattr(self._nominal, name)
         ]
         if changed:
             raise ValueError(f"{changed} change the model's geometry: build a new model")
+        rebuilt = self._rebuilt
+        if rebuilt:  # the model holds another geometry: the compiled one's arrays first
+            copy_model(self._compiled, self._model)
+            self._rebuilt, self._dirty = False, False
         m = self._model
         for name, values in self._snapshot.items():
             getattr(m, name)[:] = values
@@ -104,7 +131,7 @@ class ModelEditor:
             if self._dirty:  # the derived constants of the compiled model again
                 mujoco.mj_setConst(m, data)
                 self._dirty = False
-            return
+            return rebuilt
         self._write_actuation(robot)
         self._write_masses(robot)
         m.dof_damping[self._outputs] = robot.joint_damping
@@ -120,6 +147,16 @@ class ModelEditor:
             m.geom_solref[geom] = solref
             m.geom_solimp[geom] = solimp
         self._dirty = True
+        return rebuilt
+
+    def rebuild(self, robot: Robot, grid: bert_model.HeightfieldGrid, physics_name: str) -> None:
+        """Make the model ``robot``'s, whatever its geometry: build it and copy it in (its
+        terrain is the built model's flat one: place the terrain again)."""
+        if self._compiled is None:
+            self._compiled = copy.copy(self._model)
+        built = bert_model.build_model(self._actuation, grid, False, physics_name, robot)
+        copy_model(built, self._model)
+        self._rebuilt = True
 
     def _write_actuation(self, robot: Robot) -> None:
         """Springs and servos: under ``"sea"`` tendons, position servos and rotors; under

@@ -8,7 +8,9 @@ field's unit) or ``{field: {"scale": [low, high]}}`` (a factor on the nominal va
 compound. Fields are drawn in :class:`bert_gym.robot.Robot`'s field order, one uniform number
 each (three for ``com_offset``), so ``reset(seed=s)`` fixes the robot with the terrain and the
 initial state. Only the fields a compiled model can take in place may be randomised
-(:mod:`bert_gym.model_edit`); the geometry is set with ``robot=``.
+(:mod:`bert_gym.model_edit`) and the geometry: a geometric field (link lengths, body and foot
+sizes) makes every reset build the drawn robot's model and copy it into the env's (about
+35 ms instead of 1 ms).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 from bert_gym.robot import FIELDS, GEOMETRY_FIELDS, Robot
 
-RANDOMIZABLE: Final[tuple[str, ...]] = tuple(n for n in FIELDS if n not in GEOMETRY_FIELDS)
+RANDOMIZABLE: Final[tuple[str, ...]] = tuple(n for n in FIELDS if "range" in FIELDS[n].metadata)
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,11 @@ class Randomizer:
 
     ranges: Mapping[str, Range]
 
+    @property
+    def geometry(self) -> bool:
+        """Whether a draw can change the model's geometry (a rebuilt model at every reset)."""
+        return any(name in GEOMETRY_FIELDS for name in self.ranges)
+
     def __post_init__(self) -> None:
         lows, highs, relative, sizes = [], [], [], []
         for name, r in self.ranges.items():
@@ -112,7 +119,25 @@ def parse(spec: str | Mapping[str, Any] | None, nominal: Robot) -> Randomizer | 
         raise ValueError(f"randomize must be None, 'default' or a dict of ranges, got {spec!r}")
     for name, r in ranges.items():
         _check_reach(name, r, nominal)
-    return Randomizer(MappingProxyType({n: ranges[n] for n in RANDOMIZABLE if n in ranges}))
+    randomizer = Randomizer(MappingProxyType({n: ranges[n] for n in RANDOMIZABLE if n in ranges}))
+    _check_corners(randomizer, nominal)
+    return randomizer
+
+
+def _check_corners(randomizer: Randomizer, nominal: Robot) -> None:
+    """The robots at the lowest and at the highest ends of every range are valid (the limits
+    that join fields, e.g. the legs' reach, grow with each field)."""
+    for end in ("low", "high"):
+        values = {}
+        for name, r in randomizer.ranges.items():
+            bound = np.asarray(getattr(r, end), dtype=float)
+            if r.relative:
+                bound = bound * np.asarray(getattr(nominal, name), dtype=float)
+            values[name] = bound.tolist()
+        try:
+            nominal.with_overrides(values)
+        except ValueError as err:
+            raise ValueError(f"randomize: at the {end} ends of the ranges, {err}") from None
 
 
 def _parse_range(name: str, value: Any) -> Range:
@@ -121,8 +146,8 @@ def _parse_range(name: str, value: Any) -> Range:
         raise ValueError(f"randomize: unknown field {name!r}; randomisable: {list(RANDOMIZABLE)}")
     if name not in RANDOMIZABLE:
         raise ValueError(
-            f"randomize: {name!r} changes the model's geometry (a rebuilt model), so it is set "
-            f"with robot=, not drawn per reset; randomisable: {list(RANDOMIZABLE)}"
+            f"randomize: {name!r} is not a number to draw (set it with robot=); randomisable: "
+            f"{list(RANDOMIZABLE)}"
         )
     relative = isinstance(value, Mapping)
     if relative:

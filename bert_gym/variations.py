@@ -16,7 +16,7 @@ from bert_gym import model as bert_model
 from bert_gym.disturbances import NO_FORCE, ActionDelay, Pushes, PushSpec
 from bert_gym.model_edit import ModelEditor
 from bert_gym.randomize import Randomizer
-from bert_gym.robot import Robot
+from bert_gym.robot import GEOMETRY_FIELDS, Robot
 from bert_gym.sensors import SensorNoise
 
 
@@ -39,8 +39,15 @@ class Variations:
         self._editor: ModelEditor | None = None
         self._set_robot(nominal)
 
-    def bind(self, model: mujoco.MjModel, actuation: str, physics_name: str) -> None:
-        """Edit ``model`` (compiled from :attr:`nominal`) when a robot is drawn."""
+    def bind(
+        self,
+        model: mujoco.MjModel,
+        actuation: str,
+        physics_name: str,
+        grid: bert_model.HeightfieldGrid,
+    ) -> None:
+        """Edit ``model`` (compiled from :attr:`nominal` on ``grid``) when a robot is drawn."""
+        self._grid, self._physics = grid, physics_name
         if self.randomizer is not None:
             self._editor = ModelEditor(model, self.nominal, actuation, physics_name)
 
@@ -50,10 +57,11 @@ class Variations:
 
     def draw(
         self, data: mujoco.MjData, rng: np.random.Generator, actuation: str
-    ) -> tuple[bert_model.StandingPose, np.ndarray] | None:
+    ) -> tuple[bert_model.StandingPose, np.ndarray, bool] | None:
         """At reset: draw a robot from ``rng``, write it into the model and return its standing
-        pose and ``home`` qpos (also written into the model's keyframe); None without
-        randomisation. ``data`` is scratch: set the state afterwards."""
+        pose, ``home`` qpos (also written into the model's keyframe) and whether the model was
+        copied in anew (other geometry: place the terrain again); None without randomisation.
+        ``data`` is scratch: set the state afterwards."""
         if self.randomizer is None:
             return None
         robot = self.randomizer.draw(rng, self.nominal)
@@ -61,16 +69,20 @@ class Variations:
 
     def _apply(
         self, data: mujoco.MjData, robot: Robot, actuation: str
-    ) -> tuple[bert_model.StandingPose, np.ndarray]:
+    ) -> tuple[bert_model.StandingPose, np.ndarray, bool]:
         editor = self._editor
-        editor.apply(data, robot)
+        if any(getattr(robot, n) != getattr(self.nominal, n) for n in GEOMETRY_FIELDS):
+            editor.rebuild(robot, self._grid, self._physics)
+            copied = True
+        else:
+            copied = editor.apply(data, robot)
         self._set_robot(robot)
         pose = bert_model.standing_pose(robot=robot)
         qpos, ctrl = bert_model.home_state(pose, actuation)
         home = editor.model.key("home")
         home.qpos[:] = qpos
         home.ctrl[:] = ctrl
-        return pose, np.array(qpos)
+        return pose, np.array(qpos), copied
 
     def start(self, command: np.ndarray, rng: np.random.Generator, time: float) -> None:
         """At reset, after the state is set: the servos' first commands are ``command``, the
@@ -110,7 +122,8 @@ class Variations:
         }
 
     def set_state(self, state: dict[str, Any], data: mujoco.MjData, actuation: str) -> None:
-        """Restore :meth:`state` (the robot into the bound model; set the physics state after)."""
+        """Restore :meth:`state` (the robot into the bound model; then place the terrain and
+        set the physics state)."""
         robot = self.nominal.with_overrides(state["robot"])
         if robot != self.nominal:
             self._apply(data, robot, actuation)

@@ -16,7 +16,9 @@ import pytest
 
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 import terrains
+from bert_gym import model as bm
 from bert_gym import randomize, robot
+from bert_gym.model_edit import ModelEditor
 from bert_gym.robot import THESIS
 
 TILES = {"kind": "tiles", "max_height": 0.012}
@@ -101,7 +103,8 @@ def test_explicit_defaults_are_the_default_env_bit_for_bit(kwargs: dict) -> None
     [
         ("wide", "randomize must be None, 'default' or a dict"),
         ({"spring_stifness": [1.0, 2.0]}, "unknown field 'spring_stifness'; randomisable"),
-        ({"thigh_length": [0.07, 0.09]}, "changes the model's geometry"),
+        ({"knee": ["inside", "inside"]}, "'knee' is not a number to draw"),
+        ({"thigh_length": [0.04, 0.08], "shank_length": [0.04, 0.08]}, "at the low ends"),
         ({"friction": 0.3}, r"friction must be \[low, high\]"),
         ({"friction": {"scale": 2.0}}, "friction must be"),
         ({"friction": {"factor": [1, 2]}}, "takes {'scale': \\[low, high\\]}"),
@@ -278,3 +281,64 @@ def test_set_heightfield_and_rendering_after_a_randomised_reset() -> None:
     )
     assert np.isfinite(d.qpos).all()
     env.close()
+
+
+GEOMETRY = {
+    "thigh_length": [0.075, 0.09],
+    "shank_length": {"scale": [0.9, 1.1]},
+    "friction": [0.3, 0.5],
+}
+
+
+def test_drawn_link_lengths_rebuild_the_model_and_reach_the_foot_sites() -> None:
+    env = gym.make("BertCrawl-v0", terrain="tiles", randomize=GEOMETRY)
+    u = env.unwrapped
+    for seed in (1, 2):
+        _, info = env.reset(seed=seed)
+        m, d = u.model, u.data
+        l1, l2 = info["robot"]["thigh_length"], info["robot"]["shank_length"]
+        assert 0.075 <= l1 <= 0.09 and 0.072 <= l2 <= 0.088
+        for leg in robot.LEG_NAMES:
+            hip, knee = (d.xanchor[m.joint(f"{j}_{leg}").id] for j in ("hip", "knee"))
+            foot = d.site_xpos[m.site(f"foot_{leg}").id]
+            assert np.linalg.norm(knee - hip) == pytest.approx(l1, abs=1e-9)
+            assert np.linalg.norm(foot - knee) == pytest.approx(l2, abs=1e-9)
+        heights = u.heightmap.heights  # the episode's terrain, placed again after the copy
+        assert m.geom_pos[u._terrain_geom, 2] == heights.min()
+        span = u._grid.height_span
+        np.testing.assert_allclose(m.hfield_data, ((heights - heights.min()) / span).ravel())
+        for _ in range(25):
+            _, _, terminated, _, info = env.step(u._prev_action)
+        assert not terminated and info["support_feet"] == 4
+    first = model_arrays(env)
+    env.reset(seed=7)
+    env.reset(seed=2)  # the same robot again, built anew
+    for name, values in first.items():
+        np.testing.assert_array_equal(getattr(u.model, name), values, err_msg=name)
+    env.close()
+
+
+def test_after_other_geometry_the_nominal_robot_restores_the_compiled_model() -> None:
+    m = bm.build_model()
+    names = [*DRAWN_ARRAYS, "body_pos", "geom_size", "geom_pos", "site_pos", "hfield_data"]
+    before = {name: getattr(m, name).copy() for name in names}
+    editor = ModelEditor(m, THESIS, "sea", bm.DEFAULT_PHYSICS)
+    editor.rebuild(THESIS.with_overrides({"thigh_length": 0.09}), bm.HeightfieldGrid(), "fast")
+    assert not np.array_equal(m.body_pos, before["body_pos"])
+    assert editor.apply(mujoco.MjData(m), THESIS)  # the terrain is to be placed again
+    for name, values in before.items():
+        np.testing.assert_array_equal(getattr(m, name), values, err_msg=name)
+
+
+def test_a_pickled_env_of_drawn_geometry_continues_identically() -> None:
+    env = gym.make("BertCrawl-v0", terrain="tiles", randomize=GEOMETRY).unwrapped
+    env.reset(seed=4)
+    copy = pickle.loads(pickle.dumps(env))
+    np.testing.assert_array_equal(copy.model.body_pos, env.model.body_pos)
+    np.testing.assert_array_equal(copy.model.hfield_data, env.model.hfield_data)
+    for _ in range(5):
+        o1, *_ = env.step(env._prev_action)
+        o2, *_ = copy.step(env._prev_action)
+        np.testing.assert_array_equal(o1, o2)
+    env.close()
+    copy.close()
