@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import operator
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import mujoco
@@ -15,32 +15,26 @@ from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from gymnasium.envs.registration import EnvSpec
 
 import terrains
-from bert_gym import model, observation, robot, terrain_boxes
-from bert_gym.arguments import check_command, check_constructor, check_options, check_seed
+from bert_gym import env_state, model, observation, rewards, terrain_boxes
+from bert_gym.arguments import check_command, check_constructor, check_options
 from bert_gym.crossing import crossing_goal
+from bert_gym.disturbances import NO_FORCE
 from bert_gym.lifecycle import check_open, check_render_mode
-from bert_gym.readings import Readings, squared_change
+from bert_gym.readings import Readings, StepReadings
 from bert_gym.registration import CONTROL_FREQUENCY, max_episode_steps
+from bert_gym.robot import KNEE_RANGE, LEG_NAMES, N_JOINTS, N_LEGS, hip_range
+from bert_gym.stepping import PhysicsStep
+from bert_gym.variations import Variations
+from terrains.params import check_seed
 
 DEFAULT_CONTROL_FREQUENCY = CONTROL_FREQUENCY  # Hz, policy steps per second of simulated time
 DEFAULT_TIME_LIMIT = 120.0  # s of simulated time before truncation (thesis Sims. 3-5 scale)
 DEFAULT_MAX_TILT = math.radians(35.0)  # rad, |roll| or |pitch| beyond this terminates
-DEFAULT_REWARD_WEIGHTS: dict[str, float] = {
-    "forward": 100.0,  # per m/s of trunk speed along +x (1.0 per cm/s)
-    "healthy": 0.05,  # per step while not terminated
-    "orientation": 1.0,  # per rad^2 of roll^2 + pitch^2
-    "action_rate": 1.0,  # per rad^2 of |a_t - a_{t-1}|^2
-}
+DEFAULT_REWARD_WEIGHTS = rewards.DEFAULT_WEIGHTS  # the terms of bert_gym.rewards, by name
 _MIN_TRUNK_CLEARANCE = 0.005  # m, trunk bottom this close to the terrain under it terminates
-_TRUNK_HALF_HEIGHT = 0.5 * robot.TRUNK_SIZE[2]  # m
-_REWARD_KEYS = tuple(f"reward_{name}" for name in DEFAULT_REWARD_WEIGHTS)  # info, in that order
-_ACTION_SHAPE = (robot.N_JOINTS,)
+_ACTION_SHAPE = (N_JOINTS,)
 _W = mujoco.mjtWarning
 _DIVERGENCE_WARNINGS = (_W.mjWARN_BADQACC, _W.mjWARN_BADQVEL, _W.mjWARN_BADQPOS)  # end episode
-_NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-_NOT_FORWARDED = (b"", b"")  # BertCrawlEnv._forwarded when no qpos, qvel bytes can match
-_CALLBACK_NAMES = ("control", "passive", "contactfilter", "sensor")  # global MuJoCo callbacks
-_CALLBACKS = tuple(getattr(mujoco, f"get_mjcb_{name}") for name in _CALLBACK_NAMES)  # _simulate
 
 
 def _course_goal(spec: dict[str, Any] | None) -> float | None:
@@ -116,11 +110,21 @@ class BertCrawlEnv(MujocoEnv):
     (``time_limit * control_frequency``), so that tools reading the spec (Minari's
     ``recover_environment``, d3rlpy, RL Zoo) truncate where the env does.
 
-    **Starting State**: the model's ``home`` keyframe (:func:`bert_gym.model.standing_pose`):
-    trunk level over the origin, feet under the shoulders, springs pre-loaded for M g / 4 per
-    foot, velocities zero; plus uniform noise in ``±reset_noise_scale`` rad on the eight servo
-    commands (under ``"sea"`` on the rotor angles too). The terrain is drawn from the episode's
-    RNG unless its spec fixes a ``seed`` or ``fixed_terrain`` is set. ``reset`` takes ``seed``
+    **Robot**: ``robot=`` (a preset of :data:`bert_gym.robot.PRESETS` or a dict of
+    :class:`bert_gym.robot.Robot` fields) is the nominal robot; ``randomize=`` draws a new one
+    from it at every reset (:mod:`bert_gym.randomize`, written into the model in place, rebuilt
+    for geometry) and ``info["robot"]`` reports the one in force. The observation's task
+    coordinates use the nominal robot's kinematics, as its own computer would.
+    ``encoder_noise``/``imu_noise`` (:mod:`bert_gym.sensors`), ``action_delay`` and ``push``
+    (:mod:`bert_gym.disturbances`, ``info["push"]`` the force on the trunk, N) draw from the
+    env's RNG too; with the defaults nothing is drawn and the env is the nominal one bit for bit.
+
+    **Starting State**: the model's ``home`` keyframe (:func:`bert_gym.model.standing_pose` of
+    the robot in force): trunk level over the origin, feet under the shoulders, springs
+    pre-loaded for the weight on each foot, velocities zero; plus uniform noise in
+    ``±reset_noise_scale`` rad on the eight servo commands (under ``"sea"`` on the rotor
+    angles too). The terrain is drawn from the episode's RNG unless its spec fixes a ``seed``
+    or ``fixed_terrain`` is set; then the robot (``randomize=``). ``reset`` takes ``seed``
     None or an int >= 0 and no ``options`` (else ``ValueError``); ``step`` before ``reset``
     raises ``gymnasium.error.ResetNeeded``; ``step``, ``reset`` and ``render`` after ``close``
     raise ``gymnasium.error.ClosedEnvironmentError``.
@@ -134,38 +138,56 @@ class BertCrawlEnv(MujocoEnv):
     distance to their hull; with no foot down, minus the horizontal distance to the nearest
     foot), ``terrain_height`` (m, under the trunk),
     ``height_above_terrain`` (m), ``distance`` (m along +x since reset), ``reward_<term>``,
-    ``physics_warning`` (bool), ``terrain`` (the spec used), ``is_success`` (bool: the trunk
-    has travelled the course's crossing goal, :func:`bert_gym.crossing.crossing_goal`, at some
-    step of this episode; never on a terrain given by :meth:`set_heightfield` without a spec,
-    which has no course). At a divergence the readings are the last valid step's (as the
+    ``physics_warning`` (bool), ``terrain`` (the spec used), ``robot`` (the parameters in
+    force, plain JSON), ``push`` (3 floats, N, world), ``is_success`` (bool: the trunk has
+    travelled the course's crossing goal, :func:`bert_gym.crossing.crossing_goal`, at some step
+    of this episode; never on a terrain given by :meth:`set_heightfield` without a spec, which
+    has no course). At a divergence the readings are the last valid step's (as the
     observation) and the reward terms 0.
 
     **Arguments** (plain JSON values; a bad one raises ``ValueError`` naming it, before any build):
 
-    ========================== ============ =============== =====================================
-    argument                   type         default         range / meaning
-    ========================== ============ =============== =====================================
-    ``terrain``                str | dict   ``"flat"``      a kind of :data:`terrains.KINDS`, a dict
-                                                            ``{"kind", **params}`` or a suite entry
-    ``fixed_terrain``          bool         False           keep the first episode's terrain
-    ``command_velocity``       float        0.01            m/s in [-0.2, 0.2] (observed command)
-    ``control_frequency``      float        50              Hz, must divide the physics rate
-                                                            (1000 Hz under ``"fast"``)
-    ``actuation``              str          ``"sea"``       ``"sea"`` rotor + spring; ``"ideal"``
-                                                            position source behind each spring
-    ``physics``                str          ``"fast"``      :data:`bert_gym.model.PHYSICS`:
-                                                            ``"fast"`` (1 ms steps) or
-                                                            ``"thesis"`` (0.5 ms)
-    ``reward_weights``         dict | None  None            terms overriding the defaults, [0, 1e6]
-    ``reset_noise_scale``      float        0.01            rad in [0, 0.5] (Starting State)
-    ``time_limit``             float        120             s of simulated time in (0, 1e6]
-    ``max_tilt``               float        0.611 (35°)     rad in [0, π]
-    ``terminate_on_success``   bool         False           end the episode (terminated) on crossing
-    ``render_mode``            str | None   None            human, rgb_array or depth_array
-    ``width``                  int          640             pixels in [1, 8192]
-    ``height``                 int          480             pixels in [1, 8192]
-    ``camera_name``            str          ``"track"``     ``"track"`` (follows) or ``"side"``
-    ========================== ============ =============== =====================================
+    ========================== ============== =============== ===================================
+    argument                   type           default         range / meaning
+    ========================== ============== =============== ===================================
+    ``terrain``                str | dict     ``"flat"``      a kind of :data:`terrains.KINDS`,
+                                                              a dict ``{"kind", **params}`` or a
+                                                              suite entry
+    ``fixed_terrain``          bool           False           keep the first episode's terrain
+    ``command_velocity``       float          0.01            m/s in [-0.2, 0.2] (observed)
+    ``control_frequency``      float          50              Hz, must divide the physics rate
+                                                              (1000 Hz under ``"fast"``)
+    ``actuation``              str            ``"sea"``       ``"sea"`` rotor + spring; ``"ideal"``
+                                                              position source behind a spring
+    ``physics``                str            ``"fast"``      :data:`bert_gym.model.PHYSICS`:
+                                                              ``"fast"`` (1 ms) or ``"thesis"``
+                                                              (0.5 ms)
+    ``robot``                  str | dict     ``"thesis"``    a preset (``"thesis"``,
+                                                              ``"hardware_2023"``) or overrides
+    ``randomize``              str|dict|None  None            ``"default"`` or ``{field: [lo, hi]
+                                                              | {"scale": [lo, hi]}}``, per reset
+    ``encoder_noise``          float          0               rad std in [0, 0.2], motor and
+                                                              joint angles
+    ``imu_noise``              float|dict     0               rad std in [0, 0.2] on roll, pitch
+                                                              (rad/s on rates); ``{"angle",
+                                                              "rate"}``
+    ``action_delay``           int            0               control steps in [0, 50] before a
+                                                              command reaches the servos
+    ``push``                   dict | None    None            ``{"force": N in [0, 100],
+                                                              "duration": s, "interval": [lo, hi]
+                                                              s}``
+    ``reward_weights``         dict | None    None            terms overriding the defaults,
+                                                              [0, 1e6]
+    ``reset_noise_scale``      float          0.01            rad in [0, 0.5] (Starting State)
+    ``time_limit``             float          120             s of simulated time in (0, 1e6]
+    ``max_tilt``               float          0.611 (35°)     rad in [0, π]
+    ``terminate_on_success``   bool           False           end the episode (terminated) on
+                                                              crossing (``info['is_success']``)
+    ``render_mode``            str | None     None            human, rgb_array or depth_array
+    ``width``                  int            640             pixels in [1, 8192]
+    ``height``                 int            480             pixels in [1, 8192]
+    ``camera_name``            str            ``"track"``     ``"track"`` (follows) or ``"side"``
+    ========================== ============== =============== ===================================
 
     **Version history**: v0, initial release.
     """
@@ -181,6 +203,12 @@ class BertCrawlEnv(MujocoEnv):
         control_frequency: float = DEFAULT_CONTROL_FREQUENCY,
         actuation: str = "sea",
         physics: str = model.DEFAULT_PHYSICS,
+        robot: str | dict[str, Any] | None = "thesis",
+        randomize: str | dict[str, Any] | None = None,
+        encoder_noise: float = 0.0,
+        imu_noise: float | dict[str, float] = 0.0,
+        action_delay: int = 0,
+        push: dict[str, Any] | None = None,
         reward_weights: dict[str, float] | None = None,
         reset_noise_scale: float = 0.01,
         time_limit: float = DEFAULT_TIME_LIMIT,
@@ -209,6 +237,10 @@ class BertCrawlEnv(MujocoEnv):
         self._max_tilt = float(max_tilt)
         self._terminate_on_success = terminate_on_success
         self._max_episode_steps = max_episode_steps(self._time_limit, control_frequency)
+        self._variations = Variations(
+            checked.robot, checked.randomizer, checked.noise, checked.action_delay, checked.push
+        )
+        self._trunk_half_height = 0.5 * checked.robot.trunk_size[2]  # m
         self._grid = model.HeightfieldGrid(
             nx=probe_map.nx,
             ny=probe_map.ny,
@@ -233,31 +265,31 @@ class BertCrawlEnv(MujocoEnv):
         )
         self._closed = False
         self._lookup_ids()
-        self._pose = model.standing_pose()
+        self._pose = model.standing_pose(robot=checked.robot)
         self._heightmap = None
         self._terrain_used: dict[str, Any] = {}
         self._goal: float | None = None  # m of trunk travel that cross the terrain's course
         self._crossed = False  # info["is_success"]: the goal reached in this episode
-        self._prev_action = np.zeros(robot.N_JOINTS)
+        self._prev_action = np.zeros(N_JOINTS)
         self._last_obs = np.zeros(observation.SIZE, dtype=np.float32)
         self._warning_counts: list[int] | None = None  # None until the first reset
         self._last_info: dict[str, Any] = {}  # the last valid step's readings
         self._x0 = 0.0
         self._x_prev = 0.0
-        self._forwarded = _NOT_FORWARDED  # bytes of qpos, qvel last forwarded (_simulate)
 
     # --- construction helpers -------------------------------------------------------------
     def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        mj_model = model.build_model(self._actuation, self._grid, physics_name=self._physics)
+        nominal = self._variations.nominal
+        mj_model = model.build_model(self._actuation, self._grid, False, self._physics, nominal)
         mj_model.vis.global_.offwidth = max(mj_model.vis.global_.offwidth, self.width)
         mj_model.vis.global_.offheight = max(mj_model.vis.global_.offheight, self.height)
         return mj_model, mujoco.MjData(mj_model)
 
     def _set_action_space(self) -> spaces.Box:
         low, high = [], []
-        for i in range(robot.N_LEGS):
-            h_lo, h_hi = robot.hip_range(i)
-            k_lo, k_hi = robot.KNEE_RANGE
+        for i in range(N_LEGS):
+            h_lo, h_hi = hip_range(i)
+            k_lo, k_hi = KNEE_RANGE
             low += [h_lo, h_lo + k_lo]
             high += [h_hi, h_hi + k_hi]
         self.action_space = spaces.Box(
@@ -270,14 +302,16 @@ class BertCrawlEnv(MujocoEnv):
 
     def _lookup_ids(self) -> None:
         m = self.model
-        legs = robot.LEG_NAMES
+        legs = LEG_NAMES
         self._terrain_geom = m.geom("terrain").id
         self._hfield = m.hfield("terrain").id
         pool = model.PHYSICS[self._physics].terrain_boxes
         self._boxes = terrain_boxes.BoxTerrain(m, self._terrain_geom) if pool else None
-        self._readings = Readings(
-            m, self._actuation, self.observation_space.low, self.observation_space.high
-        )
+        variations = self._variations
+        box = self.observation_space.low, self.observation_space.high
+        self._readings = Readings(m, self._actuation, *box, variations.nominal, variations.noise)
+        variations.bind(m, self._actuation, self._physics, self._grid)
+        self._trunk_body = m.body("trunk").id
         self._opt = m.opt  # live views: fetched once, a few us a step saved
         d = self.data
         self._warning_number = d.warning.number
@@ -287,6 +321,7 @@ class BertCrawlEnv(MujocoEnv):
         )
         ordered = self._actuator_ids.tolist() == list(range(m.nu))  # a slice writes faster
         self._ctrl_index = slice(None) if ordered else self._actuator_ids
+        self._physics_step = PhysicsStep(m, d, self.frame_skip, self._ctrl_index)
         root = m.joint("root")
         self._root_qpos = int(root.qposadr[0])
         self._root_qvel = int(root.dofadr[0])
@@ -313,31 +348,13 @@ class BertCrawlEnv(MujocoEnv):
         which becomes the hfield geom's z position. The map must be on the model's grid.
         ``spec`` is what ``info["terrain"]`` reports (default ``{"kind": "custom"}``)."""
         g = self._grid
-        same_grid = (heightmap.nx, heightmap.ny) == (g.nx, g.ny) and np.allclose(
-            [heightmap.resolution, heightmap.x_min, heightmap.y_min],
-            [g.resolution, g.x_min, g.y_min],
-            rtol=0.0,
-            atol=1e-12,
-        )
-        if not same_grid:
-            raise ValueError(
-                f"heightmap: grid {heightmap.ny}x{heightmap.nx} at {heightmap.resolution} m from "
-                f"({heightmap.x_min}, {heightmap.y_min}) does not match the model's "
-                f"{g.ny}x{g.nx} at {g.resolution} m from ({g.x_min}, {g.y_min})"
-            )
-        h = np.asarray(heightmap.heights, dtype=np.float64)
-        low = float(h.min())
-        span = self._grid.height_span
-        if float(h.max()) - low > span + 1e-12:
-            raise ValueError(f"terrain height range exceeds the heightfield's {span} m")
-        self.model.hfield_data[:] = ((h - low) / span).ravel()
-        self.model.geom_pos[self._terrain_geom, 2] = low
+        h = g.write(self.model, self._hfield, self._terrain_geom, heightmap)
         if self._boxes is not None:  # level patches as boxes: one contact per foot (model.md)
             kind = None if spec is None else spec.get("kind")
             flat = kind in terrain_boxes.PIECEWISE_FLAT_KINDS
             self._boxes.place(h if flat else None, g.x_min, g.y_min, g.resolution)
         mujoco.mj_kinematics(self.model, self.data)  # geom_xpos of the moved hfield
-        self._forwarded = _NOT_FORWARDED  # the state's collision no longer holds (_simulate)
+        self._physics_step.invalidate()  # the state's collision no longer holds
         self._heightmap = heightmap
         self._terrain_used = dict(spec) if spec is not None else {"kind": "custom"}
         self._goal = _course_goal(spec)
@@ -372,16 +389,27 @@ class BertCrawlEnv(MujocoEnv):
 
     def reset_model(self) -> np.ndarray:
         self._draw_terrain()
-        qpos = self._home_qpos.copy()
-        ctrl = (self._pose.servo_command if self._actuation == "sea" else self._pose.theta).copy()
+        rng, sea = self.np_random, self._actuation == "sea"
+        noise = None
         if self._noise > 0.0:
-            noise = self.np_random.uniform(-self._noise, self._noise, size=robot.N_JOINTS)
+            noise = rng.uniform(-self._noise, self._noise, size=N_JOINTS)
+        pose, qpos = self._pose, self._home_qpos  # the nominal robot's, or a drawn one's:
+        drawn = self._variations.draw(self.data, rng, self._actuation)  # (model edited)
+        if drawn is not None:
+            pose, qpos, copied = drawn
+            if copied:  # a model of other geometry copied in: its terrain is flat
+                self.set_heightfield(self._heightmap, self._terrain_used)
+        qpos = qpos.copy()
+        ctrl = (pose.servo_command if sea else pose.theta).copy()
+        if noise is not None:
             ctrl += noise
-            if self._actuation == "sea":
+            if sea:
                 qpos[self._motor_qpos] += noise
         self.data.ctrl[self._actuator_ids] = ctrl
+        self.data.xfrc_applied[self._trunk_body] = 0.0
         self.set_state(qpos, np.zeros(self.model.nv))  # with mj_forward
-        self._forwarded = self._qpos.tobytes(), self._qvel.tobytes()
+        self._physics_step.forwarded()
+        self._variations.start(ctrl, rng, float(self.data.time))
         self._warning_counts = self._warning_number.tolist()  # MuJoCo's, by mjtWarning
         self._prev_action = ctrl
         self._x0 = self._x_prev = float(self.data.qpos[self._root_qpos])
@@ -410,7 +438,9 @@ class BertCrawlEnv(MujocoEnv):
         box = zip(values, *self._action_bounds, strict=True)
         values = [lo if v < lo else hi if v > hi else v for v, lo, hi in box]
         a = np.array(values)  # np.clip(a, low, high) in floats, cheaper
-        self._simulate(a)
+        push = self._variations.push(self.data, self.np_random, self._trunk_body)
+        delay = self._variations.delay
+        self._simulate(a if delay is None else delay(a))  # the servos' command: maybe late
 
         counts = self._warning_number.tolist()
         physics_warning = counts != self._warning_counts
@@ -423,88 +453,44 @@ class BertCrawlEnv(MujocoEnv):
         if not (diverged or math.isfinite(sum(qpos) + sum(self._qvel.tolist()))):  # rare: each
             diverged = not (np.isfinite(self._qpos).all() and np.isfinite(self._qvel).all())
         if diverged:  # the state is garbage: the last valid step's readings, as for the obs
-            self._forwarded = _NOT_FORWARDED
+            self._physics_step.invalidate()
             info = {k: copy.copy(v) for k, v in self._last_info.items()}
             info["physics_warning"] = True
-            info.update(dict.fromkeys(_REWARD_KEYS, 0.0))
+            info.update(rewards.ZERO)
             return self._last_obs.copy(), 0.0, True, False, info
-        self._forwarded = self._qpos.tobytes(), self._qvel.tobytes()
+        self._physics_step.forwarded()
 
         readings = self._readings.read(self.model, self.data, self._command)
-        obs, rpy, _, _, trunk, *_ = readings
+        obs = readings.observation
         position = x, y, z = qpos[self._root_qpos : self._root_qpos + 3]
-        roll, pitch, _ = rpy
+        roll, pitch, _ = readings.rpy
         ground = self._heightmap.height_at(x, y)  # finite: the state is
         fallen = (
-            trunk
+            readings.trunk_contact
             or max(abs(roll), abs(pitch)) > self._max_tilt
-            or z - ground - _TRUNK_HALF_HEIGHT < _MIN_TRUNK_CLEARANCE
+            or z - ground - self._trunk_half_height < _MIN_TRUNK_CLEARANCE
         )
         if not (self._crossed or fallen or self._goal is None):
             self._crossed = x - self._x0 >= self._goal
         terminated = fallen or (self._terminate_on_success and self._crossed)
-        w = self._weights
-        terms = (
-            w["forward"] * (x - self._x_prev) / (self._opt.timestep * self.frame_skip),
-            0.0 if terminated else w["healthy"],
-            -w["orientation"] * (roll**2 + pitch**2),
-            -w["action_rate"] * squared_change(values, self._prev_action.tolist()),
-        )
+        dt = self._opt.timestep * self.frame_skip
+        previous = self._prev_action.tolist()
+        step = rewards.Step(x - self._x_prev, dt, fallen, roll, pitch, values, previous)
+        terms = rewards.terms(self._weights, step)
         self._x_prev = x
         self._prev_action = a
         self._last_obs = obs
         truncated = (not terminated) and self.data.time >= self._time_limit - 1e-9
-        info = self._info(position, readings, ground, physics_warning, terms)
+        info = self._info(position, readings, ground, physics_warning, terms, push)
         if self.render_mode == "human":
             self.render()
-        return obs.copy(), float(sum(terms)), bool(terminated), bool(truncated), info
+        return obs.copy(), float(sum(terms.values())), bool(terminated), bool(truncated), info
 
     def _simulate(self, action: np.ndarray) -> None:
-        """``frame_skip`` physics steps with the servo commands ``action``, then ``mj_forward``
-        (mj_step leaves sensors, contacts and constraint forces at the start of its last
-        substep; the readings describe the state reached), for less work, bit for bit
-        (tests/test_env_speed_paths.py):
-
-        * The sensors are off during the substeps (``mjDSBL_SENSOR``): they feed nothing in the
-          dynamics, and the final ``mj_forward`` computes them all for the state reached.
-        * That ``mj_forward`` has also done the next step's first substep up to its velocity
-          stage (kinematics, collision, inertia, passive and bias forces: nothing there depends
-          on the controls; the solver's warm start is left by the integrator), so that substep
-          is ``mj_step2`` alone, after the checks of ``mj_step1``. This holds while ``qpos``
-          and ``qvel`` keep the bytes forwarded (any write between steps changes them) and the
-          model is the one forwarded: ``set_heightfield`` says when it changes; after editing
-          the model by hand between steps, call ``mujoco.mj_forward``.
-
-        With a global MuJoCo callback set (control, passive, contact filter, sensor): plain
-        ``mj_step``, which calls those in every substep.
-        """
-        m, d, opt = self.model, self.data, self._opt
-        self._ctrl[self._ctrl_index] = action
-        n = self.frame_skip
-        if any(map(operator.call, _CALLBACKS)):
-            mujoco.mj_step(m, d, nstep=n)
-            mujoco.mj_forward(m, d)
-            return
-        flags = opt.disableflags
-        opt.disableflags = flags | _NO_SENSORS
-        try:
-            qpos, qvel = self._forwarded
-            if qpos == self._qpos.tobytes() and qvel == self._qvel.tobytes():
-                mujoco.mj_checkPos(m, d)
-                mujoco.mj_checkVel(m, d)
-                if self._warning_number.tolist() == self._warning_counts:  # else: a reset
-                    mujoco.mj_step2(m, d)
-                    n -= 1
-            if n:
-                mujoco.mj_step(m, d, nstep=n)
-        finally:
-            opt.disableflags = flags
-        mujoco.mj_forward(m, d)
-
-    def _step_mujoco_simulation(self, ctrl: np.ndarray, n_frames: int) -> None:
-        self.data.ctrl[:] = ctrl
-        mujoco.mj_step(self.model, self.data, nstep=n_frames)
-        mujoco.mj_forward(self.model, self.data)  # the readings of the state reached (_simulate)
+        """The physics of one control step under the servo commands ``action``
+        (:class:`bert_gym.stepping.PhysicsStep`: ``frame_skip`` MuJoCo steps and the readings'
+        ``mj_forward``)."""
+        self._physics_step(action, self._warning_counts)
 
     # --- readings ---------------------------------------------------------------------------
     def _get_obs(self) -> np.ndarray:
@@ -522,12 +508,6 @@ class BertCrawlEnv(MujocoEnv):
         in_contact, forces, points, *_ = self._readings.contacts(self.model, self.data)
         return in_contact, forces, np.array(points)
 
-    def true_stability_margin(self, in_contact: np.ndarray, points: np.ndarray) -> float:
-        """Thesis Def. 4.3 with the true CoG and the feet actually in contact, m. With no foot in
-        contact, minus the horizontal distance from the CoG to the nearest foot centre: finite,
-        and continuous with the one-foot case (minus the distance to that foot's contact)."""
-        return self._readings.stability_margin(self.data, points[in_contact, :2].tolist())
-
     @property
     def spec(self) -> EnvSpec | None:
         """The spec ``gym.make`` gave, with ``max_episode_steps`` this env's own step limit
@@ -544,36 +524,35 @@ class BertCrawlEnv(MujocoEnv):
     def _info(
         self,
         position: list[float],
-        readings: tuple,
+        readings: StepReadings,
         ground: float,
         physics_warning: bool,
-        terms: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0),
+        terms: Mapping[str, float] = rewards.ZERO,
+        push: tuple[float, float, float] = NO_FORCE,
     ) -> dict[str, Any]:
         """The info of a valid state (Info in the class docstring) from ``readings``
-        (:meth:`bert_gym.readings.Readings.read`); ``terms`` the reward terms in the order of
-        :data:`DEFAULT_REWARD_WEIGHTS` (zeros at reset). Kept as the last valid readings
+        (:meth:`bert_gym.readings.Readings.read`); ``terms`` the weighted reward terms by info key
+        (:func:`bert_gym.rewards.terms`; zeros at reset). Kept as the last valid readings
         (``_last_info``), which a divergence reports again."""
         x, _, z = position
-        _, rpy, in_contact, forces, _, n_support, margin, shank = readings
-        forward, healthy, orientation, action_rate = terms
+        r = readings
         self._last_info = info = {
             "trunk_position": np.array(position),
-            "trunk_rpy": np.array(rpy),
-            "contact": in_contact,
-            "shank_contact": shank,
-            "contact_forces": forces,
-            "stability_margin": margin,
-            "support_feet": n_support,
+            "trunk_rpy": np.array(r.rpy),
+            "contact": r.in_contact,
+            "shank_contact": r.shank_contact,
+            "contact_forces": r.forces,
+            "stability_margin": r.margin,
+            "support_feet": r.support_feet,
             "terrain_height": ground,
             "height_above_terrain": z - ground,
             "distance": x - self._x0,
             "physics_warning": physics_warning,
             "terrain": dict(self._terrain_used),
+            "robot": self._variations.info(),
+            "push": np.array(push),
             "is_success": self._crossed,
-            "reward_forward": forward,  # the keys of _REWARD_KEYS
-            "reward_healthy": healthy,
-            "reward_orientation": orientation,
-            "reward_action_rate": action_rate,
+            **terms,
         }
         return info
 
@@ -601,43 +580,7 @@ class BertCrawlEnv(MujocoEnv):
         super().close()
 
     def __getstate__(self) -> dict[str, Any]:
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(self.model, spec))
-        mujoco.mj_getState(self.model, self.data, state, spec)
-        return {
-            "kwargs": self._kwargs,
-            "physics": state,
-            "heightmap": self._heightmap,
-            "terrain_used": self._terrain_used,
-            "rng": None if self._np_random is None else self._np_random.bit_generator.state,
-            "prev_action": self._prev_action,
-            "last_obs": self._last_obs,
-            "x0": self._x0,
-            "x_prev": self._x_prev,
-            "crossed": self._crossed,
-            "spec": self._spec,
-            "warnings": self._warning_counts,
-            "last_info": self._last_info,
-        }
+        return env_state.snapshot(self)
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(**state["kwargs"])
-        if state["rng"] is not None:
-            self._np_random = np.random.Generator(np.random.PCG64())
-            self._np_random.bit_generator.state = state["rng"]
-        if state["heightmap"] is not None:
-            self.set_heightfield(state["heightmap"], state["terrain_used"])
-        mujoco.mj_setState(
-            self.model, self.data, state["physics"], mujoco.mjtState.mjSTATE_INTEGRATION
-        )
-        mujoco.mj_forward(self.model, self.data)
-        self._prev_action = state["prev_action"]
-        self._last_obs = state["last_obs"]
-        self._x0 = state["x0"]
-        self._x_prev = state["x_prev"]
-        self._crossed = state.get("crossed", False)
-        self._spec = state.get("spec")
-        counts = state["warnings"]
-        self._warning_counts = None if counts is None else np.asarray(counts).tolist()
-        self._last_info = state.get("last_info", {})
-        self._forwarded = self._qpos.tobytes(), self._qvel.tobytes()  # mj_forward above
+        env_state.restore(self, state)

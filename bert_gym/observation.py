@@ -14,6 +14,9 @@ import numpy as np
 MAX_JOINT_SPEED: Final[float] = 400.0  # rad/s, bound of joint velocities (clipped beyond)
 MAX_TRUNK_RATE: Final[float] = 100.0  # rad/s, bound of the gyro readings (clipped beyond)
 MAX_COMMAND: Final[float] = 0.2  # m/s, bound of the forward speed command
+# Hz, observations (and actions) per second of simulated time by default: the env's
+# control_frequency and the controller's, which must match it
+CONTROL_FREQUENCY: Final[float] = 50.0
 
 # name -> per-element symmetric bound, in observation order
 BOUNDS: Final[dict[str, tuple[float, ...]]] = {

@@ -20,7 +20,9 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from bert_gym import kinematics, robot
+from bert_gym import kinematics
+from bert_gym.robot import LEG_NAMES, N_LEGS, THESIS, Robot
+from bert_gym.sensors import SensorNoise
 from bert_gym.support import support_margin
 
 _ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)  # an int: comparing with the enum costs us
@@ -45,6 +47,23 @@ class Contacts(NamedTuple):
     shank: np.ndarray
 
 
+class StepReadings(NamedTuple):
+    """One step's readings (:meth:`Readings.read`): the ``observation``, the trunk's ``rpy``
+    (rad), per foot ``in_contact`` (bools) and normal ``forces`` (N), whether the trunk touches
+    anything (``trunk_contact``), how many feet are in contact (``support_feet``), the true
+    stability ``margin`` (m, thesis Def. 4.3) and per leg whether its thigh or shank touches the
+    terrain (``shank_contact``)."""
+
+    observation: np.ndarray
+    rpy: tuple[float, float, float]
+    in_contact: np.ndarray
+    forces: np.ndarray
+    trunk_contact: bool
+    support_feet: int
+    margin: float
+    shank_contact: np.ndarray
+
+
 class Readings:
     """Per-step readings of one BertCrawl-v0 model (addresses looked up once).
 
@@ -56,12 +75,23 @@ class Readings:
         actuation: ``"sea"`` (motor angles from the rotor sensors) or ``"ideal"`` (from the
             servo commands).
         low, high: the observation box (float32, :data:`bert_gym.observation.HIGH`).
+        robot: whose kinematics the task coordinates use (the nominal robot: under
+            randomisation the robot's own computer keeps its nominal model).
+        noise: the sensors' noise (:class:`bert_gym.sensors.SensorNoise`), None for none.
     """
 
     def __init__(
-        self, model: mujoco.MjModel, actuation: str, low: np.ndarray, high: np.ndarray
+        self,
+        model: mujoco.MjModel,
+        actuation: str,
+        low: np.ndarray,
+        high: np.ndarray,
+        robot: Robot = THESIS,
+        noise: SensorNoise | None = None,
     ) -> None:
-        legs = robot.LEG_NAMES
+        self._robot = robot
+        self._noise = noise
+        legs = LEG_NAMES
 
         def adr(name: str) -> int:
             return int(model.sensor(name).adr[0])
@@ -86,7 +116,7 @@ class Readings:
         self._trunk_geom = model.geom("trunk").id
         self._foot_geoms = np.array([model.geom(f"foot_{leg}").id for leg in legs])
         geom_to_foot = -np.ones(model.ngeom, dtype=int)
-        geom_to_foot[self._foot_geoms] = np.arange(robot.N_LEGS)
+        geom_to_foot[self._foot_geoms] = np.arange(N_LEGS)
         self._geom_to_foot: list[int] = geom_to_foot.tolist()
         geom_to_segment = -np.ones(model.ngeom, dtype=int)  # thigh and shank geoms: their leg
         for i, leg in enumerate(legs):
@@ -120,7 +150,9 @@ class Readings:
         theta = gyro_motors[3:] if self._sea else self._ctrl[self._actuators].tolist()
         mujoco.mju_quat2Mat(self._mat, self._imu_quat)
         roll, pitch = kinematics.roll_pitch_from_gravity(self._mat.tolist()[6:9])
-        task = kinematics.task_coordinate_values(q, roll, pitch)
+        if self._noise is not None:  # bert_gym.sensors
+            theta, q, roll, pitch, gyro = self._noise(theta, q, roll, pitch, gyro)
+        task = kinematics.task_coordinate_values(q, roll, pitch, self._robot)
         obs = np.array([*theta, *q, *dq, roll, pitch, *gyro, *task, command], np.float32)
         np.maximum(obs, self._low, out=obs)  # np.clip(obs, low, high), a few us cheaper
         np.minimum(obs, self._high, out=obs)
@@ -156,7 +188,7 @@ class Readings:
         number of contacts; whether the trunk touches anything; per leg whether its thigh or
         shank touches anything (the terrain: legs and trunk do not collide with each other).
         Python floats, in contact order."""
-        n = robot.N_LEGS
+        n = N_LEGS
         forces, xs, ys, zs, counts = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n, [0] * n
         trunk, shank = False, [False] * n
         if data.ncon:
@@ -186,11 +218,7 @@ class Readings:
         return forces, xs, ys, zs, counts, trunk, shank
 
     # --- everything a step reports ----------------------------------------------------------
-    def read(
-        self, model: mujoco.MjModel, data: mujoco.MjData, command: float
-    ) -> tuple[
-        np.ndarray, tuple[float, float, float], np.ndarray, np.ndarray, bool, int, float, np.ndarray
-    ]:
+    def read(self, model: mujoco.MjModel, data: mujoco.MjData, command: float) -> StepReadings:
         """One step's readings in one pass: the observation (:meth:`observation`), the trunk's
         roll, pitch and yaw (:meth:`trunk_rpy`), per foot in contact and normal force
         (:meth:`contacts`), whether the trunk touches anything, how many feet are in contact,
@@ -203,7 +231,9 @@ class Readings:
         support = [[x / c, y / c] for x, y, c in zip(xs, ys, counts, strict=True) if c]
         margin = self.stability_margin(data, support)
         in_contact = np.array(counts, dtype=bool)
-        return obs, rpy, in_contact, np.array(forces), trunk, len(support), margin, np.array(shank)
+        return StepReadings(
+            obs, rpy, in_contact, np.array(forces), trunk, len(support), margin, np.array(shank)
+        )
 
     @staticmethod
     def _pyramidal_normals(model: mujoco.MjModel, data: mujoco.MjData, n: int) -> list[float]:
@@ -228,21 +258,3 @@ class Readings:
             return -float(np.sqrt(np.min(np.sum((feet - cog) ** 2, axis=1))))
         px, py, _ = self._cog.tolist()
         return support_margin(px, py, support)
-
-
-def squared_change(a: list[float], b: list[float]) -> float:
-    """``float(np.add.reduce((a - b) ** 2))`` of two actions of eight floats, bit for bit: numpy
-    sums eight values pairwise, ``((0 + 1) + (2 + 3)) + ((4 + 5) + (6 + 7))``."""
-    a0, a1, a2, a3, a4, a5, a6, a7 = a
-    b0, b1, b2, b3, b4, b5, b6, b7 = b
-    d0, d1, d2, d3, d4, d5, d6, d7 = (
-        a0 - b0,
-        a1 - b1,
-        a2 - b2,
-        a3 - b3,
-        a4 - b4,
-        a5 - b5,
-        a6 - b6,
-        a7 - b7,
-    )
-    return ((d0 * d0 + d1 * d1) + (d2 * d2 + d3 * d3)) + ((d4 * d4 + d5 * d5) + (d6 * d6 + d7 * d7))

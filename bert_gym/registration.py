@@ -6,7 +6,7 @@ import math
 
 import gymnasium
 
-CONTROL_FREQUENCY = 50.0  # Hz, the env's default control steps per second of simulated time
+from bert_gym.observation import CONTROL_FREQUENCY
 
 
 def max_episode_steps(time_limit: float, control_frequency: float = CONTROL_FREQUENCY) -> int:

@@ -32,7 +32,7 @@ import numpy as np
 from terrains import heightmap as hm
 from terrains.heightmap import HEIGHT_MAX, NOMINAL_TRUNK_HEIGHT, HeightMap
 from terrains.noise import NOISE_MIN_WAVELENGTH, build_noise, check_noise
-from terrains.params import Param, check_number, range_error, resolve
+from terrains.params import Param, check_number, check_seed, range_error, resolve
 
 MIN_SIZE: Final[float] = 2 * hm.GRID_RESOLUTION  # m, smallest feature size the grid resolves
 MAX_LENGTH: Final[float] = hm.GRID_X_MAX - hm.PAD_X  # m, 2.65: the path ahead of the pad
@@ -499,15 +499,6 @@ def from_spec(spec: Mapping[str, Any], seed: int | None = None) -> HeightMap:
     kind, spec_seed, params = _split_spec(spec)
     chosen = check_seed(seed) if seed is not None else spec_seed
     return generate(kind.name, seed=chosen, **params)
-
-
-def check_seed(seed: Any) -> int | None:
-    """``seed`` as an int if it is an integer >= 0, None if None, else ValueError."""
-    if seed is None:
-        return None
-    if isinstance(seed, int | np.integer) and not isinstance(seed, bool) and seed >= 0:
-        return int(seed)
-    raise ValueError(f"seed must be an integer in [0, inf), got {seed!r}")
 
 
 def _split_spec(spec: Any) -> tuple[Kind, int | None, dict[str, Any]]:

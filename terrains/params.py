@@ -14,6 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Final
 
+import numpy as np
+
 DIFFICULTY_DEFAULT: Final[float] = 0.5  # 0 = nearly flat, 1 = about the edge of what Bert can walk
 
 
@@ -73,6 +75,17 @@ class Param:
         if math.isnan(number) or too_low or number > self.hi:
             raise ValueError(f"{prefix}{self.name} must be in {self.range_text()}, got {value!r}")
         return number
+
+
+def check_seed(seed: Any) -> int | None:
+    """A seed: None, or an integer >= 0 (a NumPy integer too, as a Python int). A bool
+    (``True`` would be seed 1), a float or a string raises ``ValueError``. The one check of the
+    terrains' seeds and of ``BertCrawl-v0``'s ``reset(seed=...)``."""
+    if seed is None:
+        return None
+    if isinstance(seed, int | np.integer) and not isinstance(seed, bool | np.bool_) and seed >= 0:
+        return int(seed)
+    raise ValueError(f"seed must be None or an integer in [0, inf), got {seed!r}")
 
 
 def check_number(

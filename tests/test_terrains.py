@@ -102,9 +102,9 @@ def test_different_seeds_give_different_heights(kind: str) -> None:
 def test_seed_and_rng_are_exclusive_and_checked() -> None:
     with pytest.raises(ValueError, match="seed or rng"):
         terrains.generate("tiles", seed=1, rng=np.random.default_rng(1))
-    with pytest.raises(ValueError, match=r"seed must be an integer in \[0, inf\)"):
+    with pytest.raises(ValueError, match=r"seed must be None or an integer in \[0, inf\)"):
         terrains.generate("tiles", seed=-3)
-    with pytest.raises(ValueError, match="seed must be an integer"):
+    with pytest.raises(ValueError, match="seed must be None or an integer"):
         terrains.generate("tiles", seed=1.5)
 
 

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 from typing import Final
 
-from bert_gym import robot
+from bert_gym import observation, robot
 
 # Alg. 3 / Fig. 4.19: the longest leg the planner allows, as a fraction of l1 + l2 (the leg
 # "must not reach" full extension, §1.3; at 1.0 the Jacobian of eq. 4.5 is singular).
@@ -60,7 +60,7 @@ class GaitParams:
     step trajectory of Fig. 4.21 as fractions of ``step_time``.
     """
 
-    control_frequency: float = 50.0  # Hz, must match the environment's
+    control_frequency: float = observation.CONTROL_FREQUENCY  # Hz, must match the env's
     sm_threshold: float = 0.03  # m, SM_threshold of §4.4.4 (thesis: 3 cm)
     sm_min: float = 0.026  # m, lowest margin accepted where Alg. 3's band is closed at 3 cm
     margin_step: float = MARGIN_STEP  # m, how the margin is lowered towards sm_min
