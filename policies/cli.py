@@ -32,6 +32,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("policies.learning.train", "train a residual or plain policy with stable-baselines3"),
     "imitate": ("policies.learning.dagger", "DAgger (BC first) with the expert as the labeller"),
     "terrain": ("policies.terrain_cli", "render a terrain kind, suite entry or suite to PNG"),
+    "robustness": (
+        "policies.evaluation.robustness",
+        "a suite with one robot or sensor parameter scaled at a time: JSON, table, plot",
+    ),
 }
 
 

@@ -6,6 +6,7 @@ A user's mistake (a bad option, an unreadable file) prints one line to stderr an
 
 from __future__ import annotations
 
+import json
 import sys
 from typing import Any
 
@@ -40,3 +41,31 @@ def check_positive(name: str, value: Any) -> float:
         return float(check_number(name, value, 0.0, lo_open=True))
     except ValueError as err:
         raise UsageError(str(err)) from None
+
+
+# set per episode by the evaluation, the collector and training, never by --env-kwargs
+EPISODE_ARGUMENTS: tuple[str, ...] = ("terrain", "time_limit")
+
+
+def check_env_kwargs(env_kwargs: Any, option: str = "--env-kwargs") -> dict[str, Any]:
+    """Env arguments for every episode: a dict of names (the env checks the values when it is
+    built), without the per-episode ones; UsageError otherwise."""
+    if not isinstance(env_kwargs, dict) or not all(isinstance(k, str) for k in env_kwargs):
+        raise UsageError(f"{option}: must be a JSON object of env arguments, got {env_kwargs!r}")
+    clash = [k for k in env_kwargs if k in EPISODE_ARGUMENTS]
+    if clash:
+        raise UsageError(
+            f"{option}: {clash} are set per episode (use --suite/--terrain and --time-limit)"
+        )
+    return dict(env_kwargs)
+
+
+def parse_env_kwargs(text: str | None, option: str = "--env-kwargs") -> dict[str, Any]:
+    """``--env-kwargs JSON`` (None: no arguments) as checked by :func:`check_env_kwargs`."""
+    if text is None:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise UsageError(f"{option}: not JSON ({err.msg}): {text!r}") from None
+    return check_env_kwargs(value, option)

@@ -28,6 +28,7 @@ Python API: :func:`evaluate` (what the CLI calls), :func:`replay`, :func:`episod
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -57,7 +58,14 @@ from policies.evaluation.resume import (
 )
 from policies.evaluation.schema import STATUSES, SUMMARY_SCHEMA, WALL_TIME_FIELDS
 from policies.saved import resolve_policy
-from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
+from policies.usage import (
+    EXIT_USAGE,
+    UsageError,
+    check_env_kwargs,
+    check_int,
+    check_positive,
+    parse_env_kwargs,
+)
 
 DEFAULT_SUITE = "thesis"  # the thesis' flat, uneven, rough and step cases (5 courses)
 DEFAULT_EPISODES = 1  # per terrain
@@ -98,6 +106,7 @@ def evaluate(
     plots: bool = True,
     max_episodes: int | None = None,
     runner: Runner = run_task,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``policy`` over terrain suite ``suite``; returns the ``summary.json`` document.
 
@@ -108,7 +117,9 @@ def evaluate(
     this process, more use a process pool; ``ray_address`` (``"local"``, ``"auto"`` or a cluster
     address) uses Ray instead. ``resume`` keeps the episodes already in ``out/episodes.jsonl``.
     ``max_episodes`` stops after that many new episodes (the run stays incomplete, for
-    ``resume``). ``runner`` runs one :class:`EpisodeTask` (default :func:`run_task`); it must be
+    ``resume``). ``env_kwargs`` are env arguments for every episode, over the policy's own
+    (a saved model's sidecar; e.g. ``{"robot": {"friction": 0.2}}`` or a ``randomize``).
+    ``runner`` runs one :class:`EpisodeTask` (default :func:`run_task`); it must be
     a picklable module-level function for the process and Ray backends.
     Raises :class:`EvaluationError` on bad input."""
     label, specs = resolve_suite(suite)
@@ -126,6 +137,9 @@ def evaluate(
                 "--ray needs Ray: pip install 'bert-gym[ray]' (or pip install 'ray>=2.60')"
             ) from None
     spec = resolve_policy(policy)
+    if env_kwargs:
+        merged = {**spec.env_kwargs, **check_env_kwargs(env_kwargs)}
+        spec = dataclasses.replace(spec, env_kwargs=merged)
     out = Path(out).resolve()
     check_out(out)
     if max_episodes is not None:
@@ -288,6 +302,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="m of trunk travel that count as a success on every terrain (default: each course's "
         "crossing, its end + 0.2 m)",
     )
+    parser.add_argument(
+        "--env-kwargs",
+        metavar="JSON",
+        default=None,
+        help='env arguments for every episode, e.g. \'{"robot": {"friction": 0.2}}\' or '
+        '\'{"randomize": "default"}\'',
+    )
     parser.add_argument("--video", action="store_true", help="save an MP4 of the first episode")
     parser.add_argument(
         "--resume", action="store_true", help="continue a partial run in the same --out"
@@ -311,6 +332,7 @@ def run(args: argparse.Namespace) -> int:
             video=args.video,
             resume=args.resume,
             progress=True,
+            env_kwargs=parse_env_kwargs(args.env_kwargs),
         )
     except EvaluationError as err:
         print(f"bert-crawl evaluate: error: {err}", file=sys.stderr)
