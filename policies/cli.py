@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from policies.usage import EXIT_USAGE
@@ -61,8 +62,24 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+# Threads of torch (and OpenMP) per process unless the user set OMP_NUM_THREADS: the networks are
+# small and share two cores with the simulators (SB3's SAC on two busy cores ran 9x slower with
+# torch's default of one thread per core, DAgger's refits over 10x).
+DEFAULT_TORCH_THREADS = 1
+
+
+def one_thread_per_process() -> int:
+    """Set ``OMP_NUM_THREADS`` to :data:`DEFAULT_TORCH_THREADS` unless it is set (inherited by
+    every worker process), and torch's threads to it if torch is loaded; returns the count."""
+    threads = int(os.environ.setdefault("OMP_NUM_THREADS", str(DEFAULT_TORCH_THREADS)))
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(threads)
+    return threads
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``bert-crawl`` console script; returns the exit status."""
+    one_thread_per_process()
     argv = sys.argv[1:] if argv is None else list(argv)
     command = next((a for a in argv if a in COMMANDS), None)
     args = build_parser(command).parse_args(argv)
