@@ -58,7 +58,7 @@ from policies.learning.residual import (
     GAIT_RESIDUAL_EXPONENTS,
 )
 from policies.saved import ALGOS, save_model
-from policies.usage import EXIT_USAGE
+from policies.usage import EXIT_USAGE, UsageError, parse_env_kwargs
 
 RESIDUAL_ENV = "BertCrawlResidual-v0"
 PLAIN_ENV = "BertCrawl-v0"
@@ -394,6 +394,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
+        "--env-kwargs",
+        metavar="JSON",
+        default=None,
+        help='env arguments for every env, saved in the sidecar, e.g. \'{"randomize": "default"}\'',
+    )
+    parser.add_argument(
         "--margin-weight",
         type=float,
         default=DEFAULT_MARGIN_WEIGHT,
@@ -470,6 +476,10 @@ def run(args: argparse.Namespace) -> int:
     if extra and args.gait == "off":  # one more gait entry each, in this order (residual.py)
         return _fail(f"--{extra[0].replace('_', '-')} needs --gait with or only")
     env_kwargs.update(dict.fromkeys(extra, True))
+    try:  # e.g. a randomisation of the robot, for every training and evaluation env
+        env_kwargs.update(parse_env_kwargs(args.env_kwargs))
+    except UsageError as err:
+        return _fail(str(err))
     gait_init = None
     if args.gait_init is not None:
         n_gait = len(GAIT_RESIDUAL_EXPONENTS) + len(extra)
