@@ -35,7 +35,8 @@ def test_a_scale_multiplies_the_nominal_of_the_robot_in_force() -> None:
 def test_a_zero_nominal_scales_its_reference() -> None:
     params = rb.sweepable()
     assert rb.cell_env_kwargs(params["joint_friction"], 1.0, {})[1] == pytest.approx(0.02)
-    assert rb.cell_env_kwargs(params["joint_friction"], 0.0, {})[1] == 0.0  # the nominal robot
+    assert rb.cell_env_kwargs(params["joint_friction"], 0.0, {}) == ({}, 0.0)  # the nominal
+    assert rb.cell_env_kwargs(params["friction"], 1.0, {}) == ({}, 0.3)  # no robot argument
     kwargs, value = rb.cell_env_kwargs(params["encoder_noise"], 1.0, {"seed_unused": 1})
     assert value == pytest.approx(math.radians(0.5)) and kwargs["encoder_noise"] == value
     assert rb.cell_env_kwargs(params["action_delay"], 1.3, {})[1] == 1  # whole steps
@@ -93,6 +94,9 @@ def test_a_small_sweep_end_to_end_and_resumed(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     document = json.loads((out / "robustness.json").read_text())
     assert document["complete"] and len(document["rows"]) == 4
+    assert sorted(p.name for p in (out / "runs").iterdir()) == [
+        "friction@0.5", "friction@1", "joint_friction@0.5", "joint_friction@1",
+    ]  # fmt: skip
     row = document["rows"][0]
     assert set(row) == {
         "param", "scale", "value", "unit", "crossed", "episodes", "speed", "sm_min", "falls",

@@ -17,7 +17,9 @@ step of delay), so ``0`` is the nominal robot and ``1`` the reference. An intege
 (``action_delay``) is rounded to whole steps; the row records the value used.
 
 Each cell is its own evaluation folder ``DIR/runs/<param>@<scale>/`` (``--resume`` finishes
-them). ``DIR/robustness.json`` holds ``{"config": ..., "rows": [{"param", "scale", "value",
+them); cells that build the same env (scale 1 of every parameter with a non-zero nominal: the
+nominal robot) are walked once, in the first one's folder.
+``DIR/robustness.json`` holds ``{"config": ..., "rows": [{"param", "scale", "value",
 "unit", "crossed", "episodes", "speed", "sm_min", "falls", "stops", "errors"}, ...]}`` (speed
 in m/s over the crossed episodes, the least lift-off SM in m over all of them, None where
 there is none); ``robustness.md`` a table, ``robustness.png`` the crossing rate and the least
@@ -102,9 +104,11 @@ def cell_env_kwargs(
     value = param.value(scale, base)
     if param.on_robot:
         nominal = bert_robot.THESIS.to_dict()
-        changed = {k: v for k, v in base.to_dict().items() if v != nominal[k]}
-        kwargs["robot"] = {**changed, param.name: value}
-    else:
+        robot = {**base.to_dict(), param.name: value}
+        changed = {k: v for k, v in robot.items() if v != nominal[k]}
+        if changed or "robot" in kwargs:  # the thesis' Bert needs no robot argument
+            kwargs["robot"] = changed
+    elif value:
         kwargs[param.name] = value
     return kwargs, value
 
@@ -188,8 +192,7 @@ def robustness(
         for s in scales:
             try:
                 kwargs, value = cell_env_kwargs(p, s, env_kwargs)
-                if p.on_robot:  # the robot must exist (a range, or the legs' reach)
-                    bert_robot.resolve(kwargs["robot"])
+                bert_robot.resolve(kwargs.get("robot"))  # it must exist (ranges, the reach)
             except ValueError as err:
                 raise UsageError(f"{p.name} at scale {s:g}: {err}") from None
             cells.append((p, s, value, kwargs))
@@ -209,10 +212,16 @@ def robustness(
         "env_kwargs": env_kwargs,
     }
     rows = []
+    done: dict[str, dict[str, Any]] = {}  # the env arguments of a cell run -> its summary
     bar = _progress(len(cells), progress)
     for p, s, value, kwargs in cells:
+        key = json.dumps(kwargs, sort_keys=True)
+        if key in done:  # e.g. scale 1 of every parameter: the same robot, walked once
+            rows.append(cell_row(p, s, value, done[key]["episodes"]))
+            bar.update(1)
+            continue
         cell = _cell_dir(out, p.name, s)
-        summary = evaluate(
+        summary = done[key] = evaluate(
             suite,
             policy=policy,
             episodes=episodes,
