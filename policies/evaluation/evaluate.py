@@ -65,7 +65,15 @@ from policies.evaluation.resume import (
 from policies.evaluation.running import RunningSummary
 from policies.evaluation.schema import FAILED_STATUSES, STATUSES, SUMMARY_SCHEMA, WALL_TIME_FIELDS
 from policies.saved import PolicySpec, check_policy_env, resolve_policy
-from policies.usage import EXIT_OK, EXIT_USAGE, UsageError, check_int, check_positive
+from policies.usage import (
+    EXIT_OK,
+    EXIT_USAGE,
+    UsageError,
+    check_env_kwargs,
+    check_int,
+    check_positive,
+    parse_env_kwargs,
+)
 from policies.writable import check_folder, listing
 
 EXIT_FAILED = 1  # the run is incomplete, or every episode of it failed
@@ -112,6 +120,7 @@ def evaluate(
     max_episodes: int | None = None,
     runner: Runner = run_task,
     overwrite: bool = False,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``policy`` over terrain suite ``suite``; returns the ``summary.json`` document.
 
@@ -123,11 +132,13 @@ def evaluate(
     address) uses Ray instead. ``resume`` keeps the episodes already in ``out/episodes.jsonl``;
     without it a folder that holds files is refused unless ``overwrite``, which removes only the
     files an earlier evaluation wrote (:mod:`policies.evaluation.outdir`). ``max_episodes``
-    stops after that many new episodes (the run stays incomplete, for ``resume``). ``runner``
-    runs one :class:`EpisodeTask` (default :func:`run_task`); it must be a picklable
-    module-level function for the process and Ray backends.
+    stops after that many new episodes (the run stays incomplete, for ``resume``).
+    ``env_kwargs`` are env arguments for every episode, over the policy's own (a saved model's
+    sidecar; e.g. ``{"robot": {"friction": 0.2}}`` or a ``randomize``). ``runner`` runs one
+    :class:`EpisodeTask` (default :func:`run_task`); it must be a picklable module-level
+    function for the process and Ray backends.
     Raises :class:`EvaluationError` on bad input."""
-    plan = _plan(suite, policy, episodes, seed, workers, ray_address, time_limit, goal)
+    plan = _plan(suite, policy, episodes, seed, workers, ray_address, time_limit, goal, env_kwargs)
     out = Path(out).resolve()
     check_out(out)
     if max_episodes is not None:
@@ -161,6 +172,7 @@ def _plan(
     ray_address: str | None,
     time_limit: float,
     goal: float | None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> _Plan:
     """Check the arguments, the policy and its env (before anything is touched)."""
     label, specs = resolve_suite(suite)
@@ -182,6 +194,9 @@ def _plan(
                 "--ray needs Ray: pip install 'bert-gym[ray]' (or pip install 'ray>=2.60')"
             ) from None
     spec = resolve_policy(policy)
+    if env_kwargs:
+        merged = {**spec.env_kwargs, **check_env_kwargs(env_kwargs)}
+        spec = dataclasses.replace(spec, env_kwargs=merged)
     check_policy_env(spec, specs[0], time_limit)  # a mismatch is one line, not N errors
     config = {
         "suite": label,
@@ -382,6 +397,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="m of trunk travel that count as a success on every terrain (default: each course's "
         "crossing, its end + 0.2 m)",
     )
+    parser.add_argument(
+        "--env-kwargs",
+        metavar="JSON",
+        default=None,
+        help='env arguments for every episode, e.g. \'{"robot": {"friction": 0.2}}\' or '
+        '\'{"randomize": "default"}\'',
+    )
     parser.add_argument("--video", action="store_true", help="save an MP4 of the first episode")
     folder = parser.add_mutually_exclusive_group()
     folder.add_argument(
@@ -425,6 +447,7 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=True,
             overwrite=args.overwrite,
+            env_kwargs=parse_env_kwargs(args.env_kwargs),
         )
     except EvaluationError as err:
         print(f"bert-crawl evaluate: error: {err}", file=sys.stderr)

@@ -75,18 +75,17 @@ from policies.learning.train_args import (
     check_options,
     prepare_out,
 )
+from policies.learning.train_args import add_arguments as add_arguments  # the CLI reads it here
 from policies.learning.train_eval import (
-    EVAL_FRACTION,
     eval_entries,
     evaluate_on_suite,
     markdown_table,
     summarise,
 )
-from policies.saved import ALGOS, save_model
-from policies.usage import EXIT_USAGE, UsageError
+from policies.saved import save_model
+from policies.usage import EXIT_USAGE, UsageError, parse_env_kwargs
 
 EXIT_INTERRUPTED = 130  # Ctrl-C: the model as it was is saved
-DEFAULT_CHECKPOINT_MINUTES = 10.0  # wall-clock minutes between checkpoints
 
 RESIDUAL_ENV = "BertCrawlResidual-v0"
 PLAIN_ENV = "BertCrawl-v0"
@@ -293,83 +292,6 @@ def _callbacks(
 
 
 # --- command line -----------------------------------------------------------------------------
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``bert-crawl train``."""
-    add = parser.add_argument
-    parser.add_argument("--algo", choices=ALGOS, default="ppo", help="SB3 algorithm")
-    parser.add_argument(
-        "--residual",
-        action=argparse.BooleanOptionalAction,
-        default=True,
-        help="residual on the thesis controller (default) or raw motor angles from scratch",
-    )
-    parser.add_argument("--suite", default="rough", help="terrain suite (default rough)")
-    parser.add_argument("--timesteps", type=int, default=200_000, help="env steps in total")
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--envs", type=int, default=1, help="parallel envs (subprocesses if >1)")
-    parser.add_argument("--seed", type=int, default=0, help="training seed")
-    parser.add_argument("--curriculum", action="store_true", help="difficulty curriculum")
-    parser.add_argument(
-        "--residual-scale",
-        type=float,
-        default=DEFAULT_RESIDUAL_SCALE,
-        help=f"rad per unit residual (default {DEFAULT_RESIDUAL_SCALE:g})",
-    )
-    add("--time-limit", type=float, default=30.0, help="episode length, s (default 30)")
-    parser.add_argument(
-        "--checkpoint-every", type=int, default=50_000, help="env steps between checkpoints"
-    )
-    parser.add_argument(
-        "--eval-entries",
-        type=int,
-        default=None,
-        help="evaluate on the first N suite entries (0 skips; default: as many as keep the "
-        f"evaluation's simulated time within {EVAL_FRACTION:g} of the training's, at least 1)",
-    )
-    parser.add_argument(
-        "--hp", default="{}", help="JSON overrides of the defaults, e.g. '{\"n_steps\": 64}'"
-    )
-    parser.add_argument(
-        "--max-minutes", type=float, default=None, help="wall-clock cap on training, min"
-    )
-    add(
-        "--checkpoint-minutes",
-        type=float,
-        default=DEFAULT_CHECKPOINT_MINUTES,
-        help=f"wall-clock minutes between checkpoints (default {DEFAULT_CHECKPOINT_MINUTES:g})",
-    )
-    add(
-        "--overwrite",
-        action="store_true",
-        help="train into an --out that holds files: replace an earlier run's, keep the others",
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    parser.add_argument(
-        "--margin-weight",
-        type=float,
-        default=DEFAULT_MARGIN_WEIGHT,
-        help=f"reward per cm of SM short of the threshold at a lift-off (default "
-        f"{DEFAULT_MARGIN_WEIGHT})",
-    )
-    parser.add_argument(
-        "--gait",
-        choices=("off", "with", "only"),
-        default="off",
-        help="gait-level residual (pace, margin target, stride): off, with the joint residual, "
-        "or only (one action per gait step while training)",
-    )
-    add("--gait-overlap", action="store_true", help="a 4th gait entry: overlapped phases")
-    add("--gait-height", action="store_true", help="a gait entry after those: body height")
-    add("--stop-penalty", type=float, default=0.0, help="--gait only: cost of a controller stop")
-    add("--gait-init", help="JSON list: the gait entries' initial mean, e.g. '[0, 0, 0, 0.5]'")
-    add(
-        "--tensorboard",
-        metavar="DIR",
-        default=None,
-        help="also log to TensorBoard, in DIR/PPO_1, DIR/PPO_2, ... (tensorboard --logdir DIR)",
-    )
-
-
 def _logger(out: Path, tensorboard: str | None, algo: str) -> Any:
     """SB3's logger: ``progress.csv`` in ``out`` and stdout, and with ``tensorboard`` a
     TensorBoard run ``<tensorboard>/<ALGO>_<n>`` as SB3's ``tensorboard_log`` names them."""
@@ -419,6 +341,8 @@ def _setup(args: argparse.Namespace) -> _Setup:
     if extra and args.gait == "off":  # one more gait entry each, in this order (residual.py)
         raise UsageError(f"--{extra[0].replace('_', '-')} needs --gait with or only")
     env_kwargs.update(dict.fromkeys(extra, True))
+    # e.g. a randomisation of the robot, for every training and evaluation env
+    env_kwargs.update(parse_env_kwargs(args.env_kwargs))
     n_gait = len(gait_entries(**dict.fromkeys(extra, True)))
     gait_init = check_gait_init(args.gait_init, n_gait, args.gait, args.algo)
     if args.residual and args.margin_weight != DEFAULT_MARGIN_WEIGHT:

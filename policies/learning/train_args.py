@@ -15,9 +15,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from policies.learning.residual import DEFAULT_MARGIN_WEIGHT, DEFAULT_RESIDUAL_SCALE
+from policies.learning.train_eval import EVAL_FRACTION
+from policies.saved import ALGOS
 from policies.usage import UsageError, check_int, check_positive
 from policies.writable import check_folder, listing
 from terrains.params import check_number
+
+DEFAULT_CHECKPOINT_MINUTES = 10.0  # wall-clock minutes between checkpoints
 
 MAX_TIME_LIMIT = 1e6  # s, the env's own bound on time_limit (bert_gym.arguments)
 
@@ -156,3 +161,86 @@ def prepare_out(out: Path, overwrite: bool) -> list[str]:
     with contextlib.suppress(OSError):
         checkpoints.rmdir()  # only if it is empty now
     return sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``bert-crawl train``."""
+    add = parser.add_argument
+    parser.add_argument("--algo", choices=ALGOS, default="ppo", help="SB3 algorithm")
+    parser.add_argument(
+        "--residual",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="residual on the thesis controller (default) or raw motor angles from scratch",
+    )
+    parser.add_argument("--suite", default="rough", help="terrain suite (default rough)")
+    parser.add_argument("--timesteps", type=int, default=200_000, help="env steps in total")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--envs", type=int, default=1, help="parallel envs (subprocesses if >1)")
+    parser.add_argument("--seed", type=int, default=0, help="training seed")
+    parser.add_argument("--curriculum", action="store_true", help="difficulty curriculum")
+    parser.add_argument(
+        "--residual-scale",
+        type=float,
+        default=DEFAULT_RESIDUAL_SCALE,
+        help=f"rad per unit residual (default {DEFAULT_RESIDUAL_SCALE:g})",
+    )
+    add("--time-limit", type=float, default=30.0, help="episode length, s (default 30)")
+    parser.add_argument(
+        "--checkpoint-every", type=int, default=50_000, help="env steps between checkpoints"
+    )
+    parser.add_argument(
+        "--eval-entries",
+        type=int,
+        default=None,
+        help="evaluate on the first N suite entries (0 skips; default: as many as keep the "
+        f"evaluation's simulated time within {EVAL_FRACTION:g} of the training's, at least 1)",
+    )
+    parser.add_argument(
+        "--hp", default="{}", help="JSON overrides of the defaults, e.g. '{\"n_steps\": 64}'"
+    )
+    parser.add_argument(
+        "--max-minutes", type=float, default=None, help="wall-clock cap on training, min"
+    )
+    add(
+        "--checkpoint-minutes",
+        type=float,
+        default=DEFAULT_CHECKPOINT_MINUTES,
+        help=f"wall-clock minutes between checkpoints (default {DEFAULT_CHECKPOINT_MINUTES:g})",
+    )
+    add(
+        "--overwrite",
+        action="store_true",
+        help="train into an --out that holds files: replace an earlier run's, keep the others",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--env-kwargs",
+        metavar="JSON",
+        default=None,
+        help='env arguments for every env, saved in the sidecar, e.g. \'{"randomize": "default"}\'',
+    )
+    parser.add_argument(
+        "--margin-weight",
+        type=float,
+        default=DEFAULT_MARGIN_WEIGHT,
+        help=f"reward per cm of SM short of the threshold at a lift-off (default "
+        f"{DEFAULT_MARGIN_WEIGHT})",
+    )
+    parser.add_argument(
+        "--gait",
+        choices=("off", "with", "only"),
+        default="off",
+        help="gait-level residual (pace, margin target, stride): off, with the joint residual, "
+        "or only (one action per gait step while training)",
+    )
+    add("--gait-overlap", action="store_true", help="a 4th gait entry: overlapped phases")
+    add("--gait-height", action="store_true", help="a gait entry after those: body height")
+    add("--stop-penalty", type=float, default=0.0, help="--gait only: cost of a controller stop")
+    add("--gait-init", help="JSON list: the gait entries' initial mean, e.g. '[0, 0, 0, 0.5]'")
+    add(
+        "--tensorboard",
+        metavar="DIR",
+        default=None,
+        help="also log to TensorBoard, in DIR/PPO_1, DIR/PPO_2, ... (tensorboard --logdir DIR)",
+    )
