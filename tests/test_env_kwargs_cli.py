@@ -56,3 +56,30 @@ def test_bad_env_kwargs_exit_2(command: str, value: str, message: str, tmp_path:
     done = _cli(command, "--env-kwargs", value, "--out", str(tmp_path / "o"), extra)
     assert done.returncode == 2 and message in done.stderr, done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_collect_stores_them_with_the_dataset(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import minari
+
+    done = _cli(
+        "collect", "--suite", "smoke", "--episodes", "1", "--tier", "medium", "--time-limit",
+        "1", "--no-progress", "--env-kwargs", '{"robot": {"friction": 0.5}}',
+        "--out", str(tmp_path), "--dataset-id", "bert/kwargs-test-v0",
+    )  # fmt: skip
+    assert done.returncode in (0, 1), done.stderr  # 1: it did not cross in 1 s
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    dataset = minari.load_dataset("bert/kwargs-test-v0")
+    assert dataset.storage.metadata["bert_gym"]["env_kwargs"]["robot"] == {"friction": 0.5}
+    env = dataset.recover_environment()
+    _, info = env.reset(seed=0)
+    assert info["robot"]["friction"] == 0.5
+    env.close()
+
+
+def test_collect_refuses_its_own_arguments(tmp_path: Path) -> None:
+    done = _cli(
+        "collect", "--env-kwargs", '{"terminate_on_success": false}', "--out", str(tmp_path)
+    )
+    assert done.returncode == 2 and "collector's own" in done.stderr, done.stderr

@@ -112,7 +112,14 @@ from policies.learning.minari_write import (
     remove_stale_temporaries,
     write_dataset,
 )
-from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
+from policies.usage import (
+    EXIT_USAGE,
+    UsageError,
+    check_env_kwargs,
+    check_int,
+    check_positive,
+    parse_env_kwargs,
+)
 from policies.writable import check_folder
 from terrains.params import check_number
 
@@ -225,10 +232,12 @@ def collect(
     tier: str = "expert",
     action_noise: float | None = None,
     only_crossed: bool | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> Collection:
     """Collect ``episodes`` episodes of ``tier`` (``workers`` processes) over ``suite`` (a suite
     name or a JSON suite file) and write the dataset into the current Minari root.
-    ``action_noise`` (rad) and ``only_crossed`` default to the tier's. Raises
+    ``action_noise`` (rad) and ``only_crossed`` default to the tier's; ``env_kwargs`` join every
+    episode's env (and the dataset's env spec, so ``recover_environment`` rebuilds it). Raises
     ``ValueError``/``FileExistsError`` on bad input before any work."""
     from minari.storage.datasets_root_dir import get_dataset_path
     from tqdm import tqdm
@@ -242,6 +251,8 @@ def collect(
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
     time_limit = check_positive("time_limit", time_limit)
+    env_kwargs = check_env_kwargs(dict(env_kwargs or {}))
+    env_spec_for(label, time_limit, env_kwargs)  # refuses the collector's own arguments
     dataset_id = default_dataset_id(label, tier) if dataset_id is None else dataset_id
     check_dataset_id(dataset_id)
     check_folder(minari_root(), "Minari root")  # before the episodes, not after them
@@ -258,6 +269,7 @@ def collect(
             crossing_goal(entries[i % len(entries)]),
             noise,
             slot=i,
+            env_kwargs=env_kwargs,
         )
         for i in range(episodes)
     ]
@@ -296,6 +308,7 @@ def collect(
             only_crossed=only_crossed,
             runs=runs,
             label=label,
+            env_kwargs=env_kwargs,
         )
     crossed_runs = sum(bool(ep["crossed"]) for ep in runs)
     return Collection(
@@ -343,6 +356,13 @@ def check_noise(name: str, tier: str, value: float | None) -> float:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``bert-crawl collect``."""
+    parser.add_argument(
+        "--env-kwargs",
+        metavar="JSON",
+        default=None,
+        help="env arguments for every episode, stored with the dataset, e.g. "
+        '\'{"randomize": "default"}\'',
+    )
     parser.add_argument(
         "--suite",
         default=DEFAULT_SUITE,
@@ -397,6 +417,7 @@ def run(args: argparse.Namespace) -> int:
         check_int("--workers", args.workers, 1)
         check_int("--seed", args.seed, 0)
         check_positive("--time-limit", args.time_limit)
+        env_kwargs = parse_env_kwargs(args.env_kwargs)
     except UsageError as err:
         sys.stderr.write(f"bert-crawl collect: error: {err}\n")
         return EXIT_USAGE
@@ -416,6 +437,7 @@ def run(args: argparse.Namespace) -> int:
                 tier=args.tier,
                 action_noise=args.action_noise,
                 only_crossed=args.only_crossed,
+                env_kwargs=env_kwargs,
             )
     except DatasetTaken as err:  # the episodes are kept, under another name
         sys.stderr.write(f"bert-crawl collect: error: {err}\n")

@@ -13,11 +13,13 @@ infos.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+from policies.usage import UsageError
 
 SUITE_ENV_ID = "BertCrawlSuite-v0"  # id of the dataset's env spec (not in gym's registry)
 SUITE_ENTRY_POINT = "bert_gym.wrappers:make_suite_env"  # a suite by name
@@ -40,10 +42,16 @@ def make_specs_env(
     return SuiteTerrainWrapper(env, specs, resample_terrain_seed)
 
 
-def env_spec_for(suite: str | list[dict[str, Any]], time_limit: float):
+def env_spec_for(
+    suite: str | list[dict[str, Any]],
+    time_limit: float,
+    env_kwargs: dict[str, Any] | None = None,
+):
     """The :class:`gymnasium.envs.registration.EnvSpec` stored with the dataset: a suite name
     goes to ``make_suite_env(terrain_suite=...)``, a suite file's specs to
-    :func:`make_specs_env`; each episode on a fresh terrain seed of its entry."""
+    :func:`make_specs_env`; each episode on a fresh terrain seed of its entry. ``env_kwargs``
+    (``--env-kwargs``, e.g. a randomisation of the robot) join the env's arguments; the ones
+    the collector sets itself are refused (UsageError)."""
     from gymnasium.envs.registration import EnvSpec
 
     from bert_gym.registration import max_episode_steps
@@ -55,6 +63,11 @@ def env_spec_for(suite: str | list[dict[str, Any]], time_limit: float):
         "terminate_on_success": True,
     }
     steps = max_episode_steps(time_limit)
+    extra = dict(env_kwargs or {})
+    owned = sorted(set(extra) & {*common, "terrain_suite", "terrain_specs"})
+    if owned:
+        raise UsageError(f"--env-kwargs: {owned} are the collector's own arguments")
+    common = {**extra, **common}
     if isinstance(suite, str):
         kwargs = {"terrain_suite": suite, **common}
         return EnvSpec(
@@ -78,6 +91,7 @@ class EpisodeJob:
     action_noise: float = 0.0  # rad, std of the Gaussian added to every expert action
     slot: int = 0
     attempt: int = 0
+    env_kwargs: dict[str, Any] = field(default_factory=dict)  # --env-kwargs (env_spec_for)
 
 
 def _finite(value: float) -> float:
@@ -159,7 +173,7 @@ def collect_episode(job: EpisodeJob) -> dict[str, Any]:
 
     options = {"terrain_index": int(job.terrain_index)}
     policy = CrawlPolicy()
-    env = gym.make(env_spec_for(job.suite, job.time_limit))
+    env = gym.make(env_spec_for(job.suite, job.time_limit, job.env_kwargs))
     rec = Recorder(env, policy, options, job.action_noise, job.seed)
     try:
         traj = run_episode(rec, policy, seed=job.seed, until=stop_condition(policy, job.goal))

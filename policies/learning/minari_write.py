@@ -106,16 +106,18 @@ def write_dataset(
     only_crossed: bool = False,
     runs: list[dict[str, Any]] | None = None,
     label: str | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> Path:
     """Write ``episodes`` as Minari dataset ``dataset_id`` in the current root, atomically:
     built under a temporary root beside it, then moved into place by one rename. ``suite`` is
     a suite name or a suite file's specs (``label`` its name); ``runs`` the outcomes
-    (``crossed``) of every episode run (default ``episodes``), retries included. Raises
+    (``crossed``) of every episode run (default ``episodes``), retries included; ``env_kwargs``
+    the env arguments of ``--env-kwargs`` (:func:`env_spec_for`). Raises
     :class:`DatasetTaken` (the dataset kept elsewhere) if the id is taken."""
     root = minari_root()
     label = suite if isinstance(suite, str) else (label or "custom")
     runs = episodes if runs is None else runs
-    spec = env_spec_for(suite, time_limit)
+    spec = env_spec_for(suite, time_limit, env_kwargs)
     tmp_root = root / f"{TMP_PREFIX}{os.getpid()}-{uuid.uuid4().hex}"
     try:
         with _minari_root(tmp_root):
