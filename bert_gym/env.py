@@ -369,6 +369,12 @@ class BertCrawlEnv(MujocoEnv):
         return self._heightmap
 
     @property
+    def last_action(self) -> np.ndarray:
+        """The motor-angle command the servos got last (rad, 8, clipped to the box); after
+        ``reset`` the home pose's servo commands: stepping it holds the pose."""
+        return self._prev_action.copy()
+
+    @property
     def command_velocity(self) -> float:
         """The forward speed command the observation reports (m/s)."""
         return self._command

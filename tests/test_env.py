@@ -167,7 +167,7 @@ def test_info_has_the_same_keys_at_reset_and_step_and_rewards_sum() -> None:
     _, info0 = env.reset(seed=1)
     rng = np.random.default_rng(0)
     for _ in range(30):
-        a = env.unwrapped._prev_action + rng.normal(0, 0.05, 8)
+        a = env.unwrapped.last_action + rng.normal(0, 0.05, 8)
         _, reward, terminated, _, info = env.step(a.astype(np.float32))
         assert set(info) == set(info0)
         parts = [v for k, v in info.items() if k.startswith("reward_")]
@@ -327,9 +327,9 @@ def test_the_command_can_be_set_during_an_episode_and_through_a_vector_env() -> 
 def test_forced_divergence_ends_the_episode_with_a_flag() -> None:
     env = gym.make("BertCrawl-v0")
     obs, _ = env.reset(seed=0)
-    obs, *_ = env.step(env.unwrapped._prev_action)
+    obs, *_ = env.step(env.unwrapped.last_action)
     env.unwrapped.data.qvel[:] = 1e30  # blow the physics up
-    obs2, _, terminated, truncated, info = env.step(env.unwrapped._prev_action)
+    obs2, _, terminated, truncated, info = env.step(env.unwrapped.last_action)
     assert terminated and not truncated
     assert info["physics_warning"]
     assert np.all(np.isfinite(obs2))
@@ -342,7 +342,7 @@ def test_forced_divergence_ends_the_episode_with_a_flag() -> None:
 def test_time_limit_truncates() -> None:
     env = gym.make("BertCrawl-v0", time_limit=1.0, control_frequency=25)
     env.reset(seed=0)
-    action = env.unwrapped._prev_action
+    action = env.unwrapped.last_action
     for i in range(25):
         _, _, terminated, truncated, _ = env.step(action)
         assert not terminated
@@ -353,7 +353,7 @@ def test_time_limit_truncates() -> None:
 def test_tilting_past_max_tilt_terminates() -> None:
     env = gym.make("BertCrawl-v0", max_tilt=0.15)
     env.reset(seed=0)
-    lean = env.unwrapped._prev_action.copy()
+    lean = env.unwrapped.last_action.copy()
     for i, leg in enumerate(robot.LEG_NAMES):  # fold the right legs, stretch the left ones
         fold = 0.5 if leg.endswith("r") else -0.35
         sign = 1.0 if robot.IS_FRONT[i] else -1.0
@@ -409,23 +409,16 @@ def test_trunk_touching_the_ground_terminates() -> None:
     env.close()
 
 
-def test_trunk_just_above_the_ground_terminates() -> None:
-    # 3 mm of clearance under the trunk (< 5 mm) ends the episode before anything touches.
+@pytest.mark.parametrize(
+    ("clearance", "ends"),
+    [(0.003, True), (0.02, False)],  # under the trunk, m: < 5 mm ends it before anything touches
+)
+def test_trunk_clearance_under_5_mm_terminates(clearance: float, ends: bool) -> None:
     env = gym.make("BertCrawl-v0")
     env.reset(seed=0)
-    theta = _lying_down(env, trunk_bottom=0.003)
-    _, _, terminated, _, _ = env.step(theta)
-    assert terminated
+    _, _, terminated, _, _ = env.step(_lying_down(env, trunk_bottom=clearance))
+    assert terminated == ends
     assert env.unwrapped.data.ncon == 0  # it fell 2 mm at most in one 20 ms step
-    env.close()
-
-
-def test_trunk_well_above_the_ground_does_not_terminate() -> None:
-    env = gym.make("BertCrawl-v0")
-    env.reset(seed=0)
-    theta = _lying_down(env, trunk_bottom=0.02)
-    _, _, terminated, _, _ = env.step(theta)
-    assert not terminated
     env.close()
 
 
@@ -461,7 +454,7 @@ def test_memory_stays_flat_over_resets() -> None:
     before = _rss_mb()
     for i in range(300):
         env.reset(seed=i)
-        env.step(env.unwrapped._prev_action)
+        env.step(env.unwrapped.last_action)
     assert _rss_mb() - before < 5.0
     env.close()
 
@@ -470,11 +463,11 @@ def test_pickled_env_continues_identically() -> None:
     env = gym.make("BertCrawl-v0", terrain=TILES).unwrapped
     env.reset(seed=3)
     for _ in range(10):
-        env.step(env._prev_action + 0.01)
+        env.step(env.last_action + 0.01)
     clone = pickle.loads(pickle.dumps(env))
     for _ in range(20):
-        a = env.step(env._prev_action + 0.01)
-        b = clone.step(clone._prev_action + 0.01)
+        a = env.step(env.last_action + 0.01)
+        b = clone.step(clone.last_action + 0.01)
         np.testing.assert_array_equal(a[0], b[0])
         assert a[1] == b[1]
     np.testing.assert_array_equal(env.reset()[0], clone.reset()[0])  # same RNG stream too
@@ -520,7 +513,7 @@ def test_ideal_actuation_stands_in_the_sea_posture_on_loaded_springs() -> None:
         env = gym.make("BertCrawl-v0", actuation=actuation, reset_noise_scale=0.0)
         obs, info = env.reset(seed=0)
         for _ in range(100):
-            obs, _, terminated, _, info = env.step(env.unwrapped._prev_action)
+            obs, _, terminated, _, info = env.step(env.unwrapped.last_action)
         assert not terminated and info["contact"].all()
         s = env.unwrapped.observation_structure
         settled[actuation] = (obs[s["joint_angles"]], obs[s["motor_angles"]], info)

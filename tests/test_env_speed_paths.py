@@ -157,7 +157,7 @@ def test_observation_and_info_equal_the_general_computation_on_a_walk(
     check_step(env, obs, info)
     rng = np.random.default_rng(3)
     mid = (env.action_space.low + env.action_space.high) / 2
-    action = env.unwrapped._prev_action.copy()
+    action = env.unwrapped.last_action.copy()
     for t in range(120):  # slow wandering about the standing pose, with a few large kicks
         prev = action
         action = action + rng.normal(0.0, 0.3 if t % 40 == 39 else 0.02, 8)
@@ -177,7 +177,7 @@ def test_observation_and_info_equal_the_general_computation_on_a_walk(
         if terminated or truncated:
             obs, info = env.reset()
             check_step(env, obs, info)
-            action = env.unwrapped._prev_action.copy()
+            action = env.unwrapped.last_action.copy()
     env.close()
 
 
@@ -330,7 +330,7 @@ def test_env_steps_mujoco_as_mj_step_then_mj_forward_bit_for_bit(
     twin = mujoco.MjData(m)
     mujoco.mj_copyData(twin, m, u.data)
     rng = np.random.default_rng(2)
-    action = u._prev_action.copy()
+    action = u.last_action.copy()
     other = terrains.from_spec({"kind": "tiles", "difficulty": 0.5, "seed": 9})
     for t in range(45):
         if t == 15:  # a write between steps, without mj_forward
@@ -358,7 +358,7 @@ def test_the_fused_readings_equal_the_single_readings() -> None:
     u = env.unwrapped
     r, m, d = u._readings, u.model, u.data
     for _ in range(30):
-        env.step(u._prev_action + 0.01)
+        env.step(u.last_action + 0.01)
         obs, rpy, in_contact, forces, trunk, n_support, margin, shank = r.read(m, d, u._command)
         contacts = r.contacts(m, d)
         np.testing.assert_array_equal(obs, r.observation(d, u._command))
@@ -396,7 +396,7 @@ def test_with_a_global_mujoco_callback_set_the_env_steps_as_mj_step_does() -> No
     mujoco.set_mjcb_passive(passive)
     try:
         for _ in range(5):
-            env.step(u._prev_action + 0.01)
+            env.step(u.last_action + 0.01)
             twin.ctrl[:] = u.data.ctrl
             mujoco.mj_step(m, twin, nstep=u.frame_skip)
             mujoco.mj_forward(m, twin)

@@ -65,7 +65,7 @@ def trajectory_digest(**kwargs) -> str:
     add(obs, info)
     rng = np.random.default_rng(11)
     low, high = env.action_space.low, env.action_space.high
-    action = env.unwrapped._prev_action.copy()
+    action = env.unwrapped.last_action.copy()
     for _ in range(300):
         action = np.clip(
             0.98 * (action + rng.normal(0, 0.01, 8)) + 0.02 * (low + high) / 2, low, high
@@ -156,7 +156,7 @@ def test_the_same_seed_gives_the_same_robot_terrain_and_state_bit_for_bit() -> N
     runs = []
     for env in envs:
         obs, info = env.reset(seed=5)
-        obs2, *_ = env.step(env.unwrapped._prev_action)
+        obs2, *_ = env.step(env.unwrapped.last_action)
         runs.append((obs, obs2, info["robot"], model_arrays(env), env.unwrapped.heightmap.heights))
     (o1, s1, r1, a1, h1), (o2, s2, r2, a2, h2) = runs
     np.testing.assert_array_equal(o1, o2)
@@ -221,7 +221,7 @@ def test_the_drawn_robot_starts_in_its_own_standing_equilibrium() -> None:
     _, info = env.reset(seed=0)
     z0 = info["trunk_position"][2]
     for _ in range(25):
-        _, _, _, _, info = env.step(env.unwrapped._prev_action)
+        _, _, _, _, info = env.step(env.unwrapped.last_action)
     weight = (2.6 + 4 * (THESIS.thigh_mass + THESIS.shank_mass)) * robot.GRAVITY
     assert info["contact_forces"].sum() == pytest.approx(weight, rel=0.01)
     assert abs(info["trunk_position"][2] - z0) < 2e-4  # m
@@ -234,12 +234,12 @@ def test_a_pickled_randomised_env_continues_identically() -> None:
     ).unwrapped
     env.reset(seed=3)
     for _ in range(5):
-        env.step(env._prev_action + 0.01)
+        env.step(env.last_action + 0.01)
     copy = pickle.loads(pickle.dumps(env))
     for name in DRAWN_ARRAYS:
         np.testing.assert_array_equal(getattr(copy.model, name), getattr(env.model, name))
     for t in range(10):
-        a = env._prev_action + 0.002 * t
+        a = env.last_action + 0.002 * t
         o1, r1, *_, i1 = env.step(a)
         o2, r2, *_, i2 = copy.step(a)
         np.testing.assert_array_equal(o1, o2)
@@ -270,7 +270,7 @@ def test_set_heightfield_and_rendering_after_a_randomised_reset() -> None:
     frame = env.render()
     hm = terrains.from_spec({"kind": "step", "height": 0.02, "seed": 0})
     env.unwrapped.set_heightfield(hm, {"kind": "step"})
-    env.step(env.unwrapped._prev_action)
+    env.step(env.unwrapped.last_action)
     env.reset(seed=1)
     frame2 = env.render()
     assert frame.shape == frame2.shape == (64, 96, 3)
@@ -308,7 +308,7 @@ def test_drawn_link_lengths_rebuild_the_model_and_reach_the_foot_sites() -> None
         span = u._grid.height_span
         np.testing.assert_allclose(m.hfield_data, ((heights - heights.min()) / span).ravel())
         for _ in range(25):
-            _, _, terminated, _, info = env.step(u._prev_action)
+            _, _, terminated, _, info = env.step(u.last_action)
         assert not terminated and info["support_feet"] == 4
     first = model_arrays(env)
     env.reset(seed=7)
@@ -337,8 +337,8 @@ def test_a_pickled_env_of_drawn_geometry_continues_identically() -> None:
     np.testing.assert_array_equal(copy.model.body_pos, env.model.body_pos)
     np.testing.assert_array_equal(copy.model.hfield_data, env.model.hfield_data)
     for _ in range(5):
-        o1, *_ = env.step(env._prev_action)
-        o2, *_ = copy.step(env._prev_action)
+        o1, *_ = env.step(env.last_action)
+        o2, *_ = copy.step(env.last_action)
         np.testing.assert_array_equal(o1, o2)
     env.close()
     copy.close()

@@ -137,7 +137,7 @@ def test_presets_and_json_round_trip() -> None:
 def test_info_reports_the_robot_in_force_as_json() -> None:
     env = gym.make("BertCrawl-v0", robot={"friction": 0.45})
     _, info = env.reset(seed=0)
-    _, _, _, _, step_info = env.step(env.unwrapped._prev_action)
+    _, _, _, _, step_info = env.step(env.unwrapped.last_action)
     for i in (info, step_info):
         assert robot.resolve(json.loads(json.dumps(i["robot"]))) == THESIS.with_overrides(
             {"friction": 0.45}
@@ -258,7 +258,7 @@ def test_contact_stiffness_sets_the_static_depth_under_load() -> None:
         env.reset(seed=0)
         u = env.unwrapped
         for _ in range(50):  # 1 s standing
-            env.step(u._prev_action)
+            env.step(u.last_action)
         d, m = u.data, u.model
         f6 = np.zeros(6)
         depths, forces = [], []
@@ -287,7 +287,7 @@ def test_the_env_stands_on_a_robot_of_other_lengths_and_estimates_with_its_kinem
     env = gym.make("BertCrawl-v0", robot=bot)
     obs, info = env.reset(seed=0)
     for _ in range(25):
-        obs, _, terminated, _, info = env.step(env.unwrapped._prev_action)
+        obs, _, terminated, _, info = env.step(env.unwrapped.last_action)
     assert not terminated and info["support_feet"] == 4
     s = env.unwrapped.observation_structure
     roll, pitch = obs[s["imu"]][:2].astype(float)
@@ -303,7 +303,7 @@ def test_a_preset_stands_with_its_weight_on_its_feet() -> None:
     env = gym.make("BertCrawl-v0", robot="hardware_2023", reset_noise_scale=0.0)
     env.reset(seed=0)
     for _ in range(25):
-        _, _, terminated, _, info = env.step(env.unwrapped._prev_action)
+        _, _, terminated, _, info = env.step(env.unwrapped.last_action)
     assert not terminated
     weight = 3.1 * robot.GRAVITY
     assert info["contact_forces"].sum() == pytest.approx(weight, rel=0.02)

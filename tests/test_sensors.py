@@ -23,7 +23,7 @@ def twin_walks(steps: int = STEPS, **kwargs) -> tuple[np.ndarray, np.ndarray, li
     for kw in ({}, kwargs):
         env = gym.make("BertCrawl-v0", terrain="tiles", **kw)
         obs, info = env.reset(seed=2)
-        action = env.unwrapped._prev_action.copy()
+        action = env.unwrapped.last_action.copy()
         observations, infos = [obs], [info]
         for _ in range(steps):
             obs, *_, info = env.step(action)
@@ -88,7 +88,7 @@ def test_action_delay_applies_each_command_exactly_n_steps_late(delay: int) -> N
     rng = np.random.default_rng(0)
     actions, applied = [], []
     for _ in range(12):
-        a = u._prev_action + rng.normal(0.0, 0.01, 8)
+        a = u.last_action + rng.normal(0.0, 0.01, 8)
         env.step(a)
         actions.append(a)
         applied.append(u.data.ctrl.copy())
@@ -126,7 +126,7 @@ def test_pushes_report_their_force_and_move_the_trunk() -> None:
 def test_without_push_info_reports_zero_force() -> None:
     env = gym.make("BertCrawl-v0")
     _, info = env.reset(seed=0)
-    _, *_, step_info = env.step(env.unwrapped._prev_action)
+    _, *_, step_info = env.step(env.unwrapped.last_action)
     np.testing.assert_array_equal(info["push"], 0.0)
     np.testing.assert_array_equal(step_info["push"], 0.0)
     env.close()

@@ -24,7 +24,7 @@ def test_standing_on_flat_ground_no_shank_touches() -> None:
     env = gym.make("BertCrawl-v0")
     _, info = env.reset(seed=0)
     assert info["shank_contact"].shape == (4,) and not info["shank_contact"].any()
-    _, _, _, _, info = env.step(env.unwrapped._prev_action)
+    _, _, _, _, info = env.step(env.unwrapped.last_action)
     assert info["contact"].all() and not info["shank_contact"].any()
     env.close()
 

@@ -217,7 +217,7 @@ class _Draws:
         self.seeds = dict.fromkeys(self.envs, 0)
         for env in self.envs.values():
             env.reset(seed=0)
-        self.commands = {k: env.unwrapped._prev_action.copy() for k, env in self.envs.items()}
+        self.commands = {k: env.unwrapped.last_action for k, env in self.envs.items()}
 
     def reset(self, key: str) -> None:
         self.seeds[key] += 1
@@ -227,7 +227,7 @@ class _Draws:
         _, _, terminated, truncated, _ = self.envs[key].step(self.commands[key])
         if terminated or truncated:
             self.envs[key].reset()
-            self.commands[key] = self.envs[key].unwrapped._prev_action.copy()
+            self.commands[key] = self.envs[key].unwrapped.last_action
 
     def close(self) -> None:
         for env in self.envs.values():

@@ -284,17 +284,26 @@ def plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for name in dict.fromkeys(r["param"] for r in rows):
+    names = list(dict.fromkeys(r["param"] for r in rows))
+    floor = -1.0  # cm: margins below are drawn at the floor, with their value
+    for i, name in enumerate(names):
         mine = sorted((r for r in rows if r["param"] == name), key=lambda r: r["scale"])
-        x = [r["scale"] for r in mine]
-        top.plot(x, [r["crossed"] / r["episodes"] for r in mine], "o-", label=name)
+        dx = 0.006 * (i - (len(names) - 1) / 2)  # lines that coincide stay apart
+        x = [r["scale"] + dx for r in mine]
+        style = dict(marker="osD^vP*X"[i % 8], label=name)
+        top.plot(x, [r["crossed"] / r["episodes"] for r in mine], "-", **style)
         sm = [float("nan") if r["sm_min"] is None else r["sm_min"] * 100 for r in mine]
-        bottom.plot(x, sm, "o-", label=name)
+        line = bottom.plot(x, [max(v, floor) for v in sm], "-", **style)[0]
+        for xi, v in zip(x, sm, strict=True):
+            if v < floor:
+                bottom.annotate(f"{v:.1f}", (xi, floor), textcoords="offset points",
+                                xytext=(4, 4), fontsize=7, color=line.get_color())  # fmt: skip
     top.set_ylabel("courses crossed")
     top.set_ylim(-0.05, 1.05)
     top.legend(fontsize=8)
     bottom.axhline(2.5, color="0.5", lw=0.8, ls="--")
-    bottom.set_ylabel("least lift-off SM (cm)")
+    bottom.set_ylim(floor - 0.3, None)
+    bottom.set_ylabel(f"least lift-off SM (cm; < {floor:g} at {floor:g})")
     bottom.set_xlabel("scale of the nominal value (of the reference where it is 0)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
