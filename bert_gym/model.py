@@ -39,6 +39,17 @@ from bert_gym.robot import GRAVITY, N_LEGS, THESIS, Robot
 Actuation = Literal["sea", "ideal"]
 ACTUATIONS: tuple[str, ...] = ("sea", "ideal")
 ASSETS_DIR = Path(__file__).parent / "assets"
+SHANK_RADIUS_FRACTION: Final[float] = 0.8  # shank capsule radius / the thigh's (choice)
+# MuJoCo's torsional and rolling friction of the robot's geoms; condim 3 (sliding only) leaves
+# them unused, they are MuJoCo's defaults written out
+SPIN_ROLL_FRICTION: Final[str] = "0.005 0.0001"
+# solimp's width, midpoint and power: with dmin = dmax the impedance is the constant d and these
+# shape nothing (contact_parameters)
+SOLIMP_SHAPE: Final[tuple[float, float, float]] = (0.001, 0.5, 2.0)
+TRACK_CAMERA: Final[tuple[tuple[float, float, float], tuple[float, float, float]]] = (
+    (0.55, -0.75, 0.25),  # m, position relative to the trunk's CoM (the camera tracks it)
+    (0.0, 0.0, -0.05),  # m, the point it looks at
+)
 
 
 @dataclass(frozen=True)
@@ -243,7 +254,7 @@ def contact_parameters(
     d = ma / (1.0 + ma)
     scale = (1.0 - d) * inverse_mass
     solref = [-stiffness * scale, -damping * scale]
-    solimp = [d, d, 0.001, 0.5, 2.0]
+    solimp = [d, d, *SOLIMP_SHAPE]
     return solref, solimp
 
 
@@ -367,7 +378,7 @@ def _robot_xml(
             f'          <inertial pos="0 0 {-l2 / 2}" mass="{bot.shank_mass}" '
             f'diaginertia="{seg_inertia(bot.shank_mass, l2)}"/>\n'
             f'          <geom name="shank_{leg}" class="leg" fromto="0 0 0 0 0 {-l2 + bot.foot_radius}" '
-            f'size="{r_leg * 0.8}"{contact(f"shank_{leg}")}/>\n'
+            f'size="{r_leg * SHANK_RADIUS_FRACTION}"{contact(f"shank_{leg}")}/>\n'
             f'          <geom name="foot_{leg}" class="foot" pos="0 0 {-l2}" size="{bot.foot_radius}"'
             f"{contact(f'shank_{leg}')}/>\n"
             f'          <site name="foot_{leg}" pos="0 0 {-l2}" size="0.004"/>\n'
@@ -429,7 +440,7 @@ def _robot_xml(
   <default>
     <default class="bert">
       <joint type="hinge" axis="0 1 0"/>
-      <geom contype="1" conaffinity="0" condim="3" friction="{bot.friction} 0.005 0.0001"
+      <geom contype="1" conaffinity="0" condim="3" friction="{bot.friction} {SPIN_ROLL_FRICTION}"
             priority="1" group="3"/>
       <site group="4" rgba="1 0.3 0.1 1"/>
 {position_default}      <default class="rotor">
@@ -454,7 +465,7 @@ def _robot_xml(
 {root}      <inertial pos="{_fmt(bot.com_offset)}" mass="{m_trunk:.10g}" diaginertia="{_fmt(inertia)}"/>
       <geom name="trunk" type="box" size="{_fmt([sx / 2, sy / 2, sz / 2])}" rgba="0.80 0.82 0.85 1" group="2"{contact("trunk")}/>
       <site name="imu" pos="0 0 0" size="0.01"/>
-      <camera name="track" mode="trackcom" pos="0.55 -0.75 0.25" xyaxes="{_camera_xyaxes(np.array([0.55, -0.75, 0.25]), np.array([0.0, 0.0, -0.05]))}"/>
+      <camera name="track" mode="trackcom" pos="{_fmt(TRACK_CAMERA[0])}" xyaxes="{_camera_xyaxes(*map(np.array, TRACK_CAMERA))}"/>
       <camera name="side" mode="trackcom" pos="0 -0.9 0.0" xyaxes="1 0 0 0 0 1"/>
 {"".join(legs)}    </body>
   </worldbody>
