@@ -71,25 +71,35 @@ def _imports(source: str) -> set[str]:
     return names
 
 
-def test_every_third_party_import_is_declared_directly() -> None:
-    sources = [p.read_text() for p in _python_sources()] + _notebook_sources()
+def _undeclared(sources: list[str], declared: set[str]) -> dict[str, object]:
+    """Third-party modules imported by ``sources`` that no distribution in ``declared``
+    provides, with the distributions that do (or "not installed")."""
     imported = set().union(*(_imports(s) for s in sources))
     third_party = imported - set(sys.stdlib_module_names) - _local_modules()
     distributions = metadata.packages_distributions()
-    declared = _declared()
-    missing = {}
+    missing: dict[str, object] = {}
     for module in sorted(third_party):
         provided_by = {_requirement_name(d) for d in distributions.get(module, [])}
         if not provided_by & declared:
             missing[module] = sorted(provided_by) or "not installed"
+    return missing
+
+
+def test_every_third_party_import_is_declared_directly() -> None:
+    sources = [p.read_text() for p in _python_sources()] + _notebook_sources()
+    missing = _undeclared(sources, _declared())
     assert not missing, f"imported but not declared in pyproject.toml: {missing}"
 
 
-def test_declared_check_sees_an_undeclared_import() -> None:
-    # the check above would pass vacuously if every module mapped to a declared name
-    assert "scipy" in _imports("from scipy.spatial import ConvexHull")
+def test_the_check_finds_an_undeclared_import() -> None:
+    # what 52a2d59 had: scipy imported by a test, installed, but in no extra
+    source = "import numpy\nfrom scipy.spatial import ConvexHull\nimport bert_gym, json\n"
+    assert _undeclared([source], _declared() - {"scipy"}) == {"scipy": ["scipy"]}
+    assert _undeclared([source], _declared()) == {}
+    assert _undeclared(["import no_such_module_here"], _declared()) == {
+        "no_such_module_here": "not installed"
+    }
     assert _requirement_name("Minari[hdf5]>=0.5.4") == "minari"
-    assert "pip" not in _declared()
 
 
 def _readme_setup_commands() -> list[str]:

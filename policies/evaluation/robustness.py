@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from bert_gym import robot as bert_robot
+from policies.evaluation.report import write_json
 from policies.usage import (
     EXIT_USAGE,
     UsageError,
@@ -235,7 +236,7 @@ def robustness(
         )
         rows.append(cell_row(p, s, value, summary["episodes"]))
         document = {"config": config, "rows": rows, "complete": len(rows) == len(cells)}
-        _write_json(out / "robustness.json", document)
+        write_json(out / "robustness.json", document)
         bar.update(1)
     bar.close()
     (out / "robustness.md").write_text(format_table(rows))
@@ -247,12 +248,6 @@ def _progress(total: int, enabled: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, desc="robustness", unit="cell", disable=not enabled, file=sys.stderr)
-
-
-def _write_json(path: Path, data: Any) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=False))
-    tmp.replace(path)
 
 
 def format_table(rows: Sequence[Mapping[str, Any]]) -> str:

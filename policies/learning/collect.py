@@ -100,6 +100,7 @@ import terrains
 from policies.evaluation.courses import crossing_goal, load_suite
 from policies.learning.collect_env import (
     EpisodeJob,
+    check_collector_kwargs,
     collect_episode,
     env_spec_for,
 )
@@ -251,8 +252,7 @@ def collect(
     workers = check_int("workers", workers, 1)
     seed = check_int("seed", seed, 0)
     time_limit = check_positive("time_limit", time_limit)
-    env_kwargs = check_env_kwargs(dict(env_kwargs or {}))
-    env_spec_for(label, time_limit, env_kwargs)  # refuses the collector's own arguments
+    env_kwargs = check_collector_kwargs(check_env_kwargs(dict(env_kwargs or {})))
     dataset_id = default_dataset_id(label, tier) if dataset_id is None else dataset_id
     check_dataset_id(dataset_id)
     check_folder(minari_root(), "Minari root")  # before the episodes, not after them

@@ -42,6 +42,24 @@ def make_specs_env(
     return SuiteTerrainWrapper(env, specs, resample_terrain_seed)
 
 
+COLLECTOR_ARGUMENTS: tuple[str, ...] = (  # env arguments env_spec_for sets itself
+    "terrain_suite",
+    "terrain_specs",
+    "resample_terrain_seed",
+    "time_limit",
+    "terminate_on_success",
+)
+
+
+def check_collector_kwargs(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
+    """``--env-kwargs`` of ``collect`` as a dict; UsageError for the collector's own ones."""
+    extra = dict(env_kwargs or {})
+    owned = sorted(set(extra) & set(COLLECTOR_ARGUMENTS))
+    if owned:
+        raise UsageError(f"--env-kwargs: {owned} are the collector's own arguments")
+    return extra
+
+
 def env_spec_for(
     suite: str | list[dict[str, Any]],
     time_limit: float,
@@ -58,16 +76,12 @@ def env_spec_for(
 
     # an episode ends (terminated) where the trunk crosses, as its recorded end replays
     common = {
+        **check_collector_kwargs(env_kwargs),
         "resample_terrain_seed": True,
         "time_limit": float(time_limit),
         "terminate_on_success": True,
     }
     steps = max_episode_steps(time_limit)
-    extra = dict(env_kwargs or {})
-    owned = sorted(set(extra) & {*common, "terrain_suite", "terrain_specs"})
-    if owned:
-        raise UsageError(f"--env-kwargs: {owned} are the collector's own arguments")
-    common = {**extra, **common}
     if isinstance(suite, str):
         kwargs = {"terrain_suite": suite, **common}
         return EnvSpec(
