@@ -180,6 +180,15 @@ class Robot:
         under M g / 4, so that the contacts exist from the first step (6.2e-6 m)."""
         return self.total_mass * GRAVITY / N_LEGS / self.contact_stiffness
 
+    @property
+    def knee_signs(self) -> tuple[int, ...]:
+        """Sign of the knee angle ``q2 - q1`` per leg in leg order (thesis Tab. 2.3 under this
+        project's convention): knee inside, the knees pointing into the space between the legs,
+        is ``(-1, -1, +1, +1)``; knee outside is its mirror."""
+        if self.knee == "inside":
+            return KNEE_INSIDE_SIGN
+        return tuple(-s for s in KNEE_INSIDE_SIGN)
+
     @cached_property
     def shoulder_positions(self) -> tuple[tuple[float, float, float], ...]:
         """Shoulder/hip positions ``(x, y, z)`` in the body frame, thesis Tab. 2.1, m, one row per
