@@ -1,4 +1,5 @@
-"""The expert's walks, bit for bit: SHA-256 of every action and telemetry value it produced.
+"""The expert's walks, bit for bit: SHA-256 of every action and telemetry value it produced
+(floats at float32 precision, the actions' own, so that the CPU's SIMD does not count).
 
 A refactor of the controller (:mod:`policies.crawl`), the harness or the residual env must
 leave these walks exactly as they were: ``tests/data/walk_hashes.json`` holds the hashes
@@ -9,7 +10,9 @@ positive f_z in the air). Each case walks a few thousand control steps on a cour
 Exp. 1's 10.4 mm step; Sim. 4's blocks, where a foot is re-placed), with the overlapped
 phases, without the speed command, with a balancing transition, into error 1 (the hard
 stairs) and error 2 (contact never detected: swing retries), and in the residual env with
-gait requests; the harness's trajectory of a walk is hashed too. Re-record (only when a
+gait requests; the harness's trajectory of a walk is hashed too. The hashes of the values
+rounded to float32 were recorded at ``f83fa6b`` on an AVX2 machine, whose float32 actions were
+those recorded at the commit before the refactor on an AVX-512 one. Re-record (only when a
 change of behaviour is meant) with ``python tests/test_walk_regression.py``.
 """
 
@@ -67,11 +70,31 @@ def _telemetry_row(tel: Any) -> list[float]:
     return [float(v) for v in scalars] + list(tel.pose_des) + list(tel.task_des)
 
 
+def _f32(a: Any) -> np.ndarray:
+    """``a`` as hashed: floats rounded to float32, the precision of the env's actions. The
+    float64 last bits depend on the CPU: numpy's sin, cos and exp take other SIMD paths on
+    AVX-512 than on AVX2 and differ there by an ulp (seen: the same walks, identical float32
+    actions, other float64 telemetry on an AVX2 machine than on the one that recorded them)."""
+    a = np.asarray(a)
+    return a.astype(np.float32) if a.dtype.kind == "f" else a
+
+
 def _digest(*arrays: np.ndarray) -> str:
     h = hashlib.sha256()
     for a in arrays:
-        h.update(np.ascontiguousarray(a).tobytes())
+        h.update(np.ascontiguousarray(_f32(a)).tobytes())
     return h.hexdigest()
+
+
+def _rounded(value: Any) -> Any:
+    """Every float of a JSON-like ``value`` rounded to float32 (:func:`_f32`)."""
+    if isinstance(value, float):
+        return float(np.float32(value))
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_rounded(v) for v in value]
+    return value
 
 
 def _expert_walk(
@@ -131,7 +154,8 @@ def _harness_walk(spec: dict[str, Any], steps: int = STEPS) -> dict[str, str]:
     out = run_episode(env, CrawlPolicy(unload_overlap=0.8, load_overlap=0.5), seed=0)
     env.close()
     events = json.dumps(
-        [out.liftoffs, out.unplanned_contact_losses, out.shank_contacts], sort_keys=True
+        _rounded([out.liftoffs, out.unplanned_contact_losses, out.shank_contacts]),
+        sort_keys=True,
     )
     arrays = (
         out.time,
@@ -145,7 +169,7 @@ def _harness_walk(spec: dict[str, Any], steps: int = STEPS) -> dict[str, str]:
         out.contact_forces,
     )
     scalars = [out.distance, out.terminated, out.truncated, out.error, out.steps, out.reward]
-    return {"arrays": _digest(*arrays), "events": events, "scalars": json.dumps(scalars)}
+    return {"arrays": _digest(*arrays), "events": events, "scalars": json.dumps(_rounded(scalars))}
 
 
 def _lean(controller: Any) -> None:
