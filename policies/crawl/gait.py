@@ -22,8 +22,8 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot
+from policies.crawl import drift, overlap, planner
 from policies.crawl import equilibrium as ve
-from policies.crawl import overlap, planner
 from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
 from policies.crawl.hermite import quintic
@@ -154,6 +154,14 @@ class CrawlController:
         self._last: ve.Solution | None = None
         self._error = Error.NONE
         self._pending: BalanceRequest | None = None
+        p = self.base_params
+        mode = p.drift_compensation
+        self._attitude = (
+            drift.AttitudeReference(p.attitude_gain, p.attitude_limit)
+            if drift.uses_attitude(mode)
+            else None
+        )
+        self._friction_ff = drift.uses_friction(mode) and p.model_friction > 0.0
 
     @property
     def phase(self) -> Phase:
@@ -195,6 +203,10 @@ class CrawlController:
         if event is not None:
             self._transition(event, s)
         self._apply_map_blend()
+        if self._attitude is not None:  # ch. 6: the attitude reference, four feet down
+            four = bool(self._stance.all()) and self._phase not in (Phase.INIT, Phase.STOP)
+            pose = self._pose
+            self._attitude.update(pose.roll, pose.pitch, s.roll, s.pitch, four, self.dt)
         sol = self._solve()
         if not sol.ok and self._phase != Phase.STOP and self._last is not None:
             self._transition(NO_EQUILIBRIUM, s)
@@ -208,7 +220,13 @@ class CrawlController:
         t.error = int(self._error)
         t.pose_des = self._pose.as_array()
         t.task_des = self._task_coordinates_des()
-        return (self._last if self._last is not None else sol).command.copy()
+        out = self._last if self._last is not None else sol
+        if self._friction_ff:  # ch. 6: the friction in the model
+            p = self.params
+            return out.command + drift.friction_feedforward(
+                out.q, s.q, p.model_friction, robot.SPRING_STIFFNESS, p.servo_kp
+            )
+        return out.command.copy()
 
     def _transition(self, event: str, s: _Sensors) -> None:
         """Follow the table (:data:`policies.crawl.fsm.TRANSITIONS`) and run the entry action."""
@@ -392,9 +410,13 @@ class CrawlController:
     def _solve(self) -> ve.Solution:
         if self._phase == Phase.STOP and self._last is not None:
             return self._last
+        pose = self._pose
+        if self._attitude is not None:  # ch. 6: the planned attitude offset by the reference
+            a = self._attitude
+            pose = ve.Pose(pose.x, pose.z, pose.roll + a.roll, pose.pitch + a.pitch)
         # the selected leg counts only with four feet down (ve.solve's Four-Contact-Points)
         return ve.solve(
-            self._pose,
+            pose,
             self._feet,
             self._stance,
             self._psi,

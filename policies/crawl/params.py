@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Final
 
 from bert_gym import observation, robot
+from policies.crawl import drift
 
 # Alg. 3 / Fig. 4.19: the longest leg the planner allows, as a fraction of l1 + l2 (the leg
 # "must not reach" full extension, §1.3; at 1.0 the Jacobian of eq. 4.5 is singular).
@@ -46,6 +47,9 @@ BOUNDS: Final[dict[str, tuple[float, float]]] = {
     "max_replaces": (0, 10),
     "unload_overlap": (0.0, 1.0),
     "load_overlap": (0.0, 1.0),
+    "attitude_gain": (0.0, 20.0),
+    "attitude_limit": (0.0, math.radians(20.0)),
+    "model_friction": (0.0, 1.0),
 }
 
 
@@ -103,6 +107,13 @@ class GaitParams:
     # this early, while Move CoG (§4.4.4) finishes; lift-off still with the CoG at its target
     load_overlap: float = 0.0  # of load_time, in [0, 1]: Load (§4.4.7) ends this early, the
     # next Move CoG (§4.4.4) brings the landed leg to its share while the CoG moves
+    # Drift compensation for joint friction (thesis ch. 6, policies.crawl.drift): one of
+    # "none", "attitude" (an attitude reference from the IMU), "friction" (the friction in the
+    # controller's model) or "both"
+    drift_compensation: str = "none"
+    attitude_gain: float = 6.0  # 1/s, rate of the attitude offset per rad of IMU error
+    attitude_limit: float = math.radians(6.0)  # rad, bound on each attitude offset
+    model_friction: float = 0.0  # Nm, Coulomb friction per output shaft in the model
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in BOUNDS.items():
@@ -127,5 +138,10 @@ class GaitParams:
             raise ValueError("swing_forward_start must be < swing_forward_end")
         if not self.swing_lift_end <= self.swing_lower_start < 1.0:
             raise ValueError("need swing_lift_end <= swing_lower_start < 1")
+        if self.drift_compensation not in drift.COMPENSATIONS:
+            raise ValueError(
+                f"drift_compensation must be one of {drift.COMPENSATIONS}, "
+                f"got {self.drift_compensation!r}"
+            )
         if not all(0.0 <= s < 1.0 for s in self.retry_scales):
             raise ValueError(f"retry_scales must be in [0, 1), got {self.retry_scales!r}")
