@@ -88,11 +88,14 @@ def test_every_expert_episode_is_a_full_crossing(root: Path) -> None:
 
 
 def test_infos_hold_the_phase_of_each_action(root: Path) -> None:
-    """``expert_phase[t + 1]`` is the expert's phase for ``actions[t]`` (-1 at the reset); the
-    expert replayed on the stored observations gives the stored actions and those phases."""
+    """``expert_phase[t + 1]`` and ``expert_leg[t + 1]`` are the expert's phase and selected leg
+    for ``actions[t]`` (-1 at the reset); the expert replayed on the stored observations gives
+    the stored actions, those phases and those legs."""
     ep = minari.load_dataset(DATASET)[0]
     phases, speeds = ep.infos["expert_phase"], ep.infos["planned_speed"]
-    assert phases[0] == -1 and speeds[0] == 0.0
+    legs = ep.infos["expert_leg"]
+    assert phases[0] == -1 and legs[0] == -1 and speeds[0] == 0.0
+    assert set(np.unique(legs[1:])) == {0, 1, 2, 3}
     assert set(np.unique(phases[1:])) <= set(range(9)) and len(np.unique(phases[1:])) >= 5
     assert np.all(np.isfinite(ep.infos["planned_margin"])) and speeds.max() > 0
     policy, state = CrawlPolicy(), None
@@ -100,6 +103,7 @@ def test_infos_hold_the_phase_of_each_action(root: Path) -> None:
         action, state = policy.predict(obs, state=state, deterministic=True)
         np.testing.assert_array_equal(action, ep.actions[t])
         assert policy.telemetry[0].phase == phases[t + 1]
+        assert policy.telemetry[0].selected_leg == legs[t + 1]
 
 
 def test_medium_tier_stores_the_noisy_actions(root: Path) -> None:
@@ -118,6 +122,8 @@ def test_medium_tier_stores_the_noisy_actions(root: Path) -> None:
         action, state = policy.predict(obs, state=state, deterministic=True)
         expert.append(action)
     noise = ep.actions - np.array(expert)
+    np.testing.assert_array_equal(ep.infos["expert_action"][1:], np.array(expert))
+    assert not ep.infos["expert_action"][0].any()
     assert abs(noise.std() / NOISE - 1) < 0.1 and abs(noise.mean()) < 0.1 * NOISE
     env = dataset.recover_environment()
     drawn = np.random.default_rng([int(m["seed"]), NOISE_STREAM]).normal(0, NOISE, noise.shape)

@@ -51,9 +51,12 @@ numeric infos, each an array of T+1 (index 0 from the reset): the base env's
 (``stability_margin``, the true SM, m; ``support_feet``, ``contact``, ``contact_forces`` N,
 ``trunk_position`` m, ``trunk_rpy`` rad, ``distance`` m, ``reward_<term>``, ...) and the
 expert's telemetry for the action of each step: ``expert_phase`` (int,
-:class:`policies.crawl.fsm.Phase`), ``planned_speed`` (m/s) and ``planned_margin`` (the planned
-SM, m), NaN stored as 0. Entry ``t + 1`` belongs to ``actions[t]`` (``infos["expert_phase"][1:]``
-lines up with the actions; entry 0, before any action, is -1, 0, 0). Every value is finite
+:class:`policies.crawl.fsm.Phase`), ``expert_leg`` (int, the selected leg, FR, FL, RL, RR = 0-3;
+datasets collected before it was added lack it), ``expert_action`` (8, rad, the expert's command
+before the medium tier's noise; absent likewise), ``planned_speed`` (m/s) and ``planned_margin``
+(the planned SM, m), NaN stored as 0. Entry ``t + 1`` belongs to ``actions[t]``
+(``infos["expert_phase"][1:]`` lines up with the actions; entry 0, before any action, is -1, -1,
+zeros, 0, 0). Every value is finite
 (with no foot down ``stability_margin`` is minus the distance from the CoG to the nearest foot:
 filter on ``support_feet`` rather than on infinities).
 

@@ -25,8 +25,17 @@ SUITE_ENV_ID = "BertCrawlSuite-v0"  # id of the dataset's env spec (not in gym's
 SUITE_ENTRY_POINT = "bert_gym.wrappers:make_suite_env"  # a suite by name
 SPECS_ENTRY_POINT = "policies.learning.collect_env:make_specs_env"  # a suite file's specs
 NOISE_STREAM = 1  # the medium tier's noise: np.random.default_rng([episode seed, NOISE_STREAM])
-# per-step infos of the expert (at reset, with no action yet: phase -1, planned values 0)
-EXPERT_INFOS: dict[str, Any] = {"expert_phase": -1, "planned_speed": 0.0, "planned_margin": 0.0}
+# per-step infos of the expert (at reset, with no action yet: phase and leg -1, planned values 0,
+# ``expert_action`` zeros, added per reset); ``expert_leg`` is the selected leg
+# (``policies.crawl.planner`` FR, FL, RL, RR = 0-3) and ``expert_action`` the expert's own
+# command (rad) before the medium tier's noise: the phase, leg and action labels of a learner
+# (``policies.learning.sequence``)
+EXPERT_INFOS: dict[str, Any] = {
+    "expert_phase": -1,
+    "expert_leg": -1,
+    "planned_speed": 0.0,
+    "planned_margin": 0.0,
+}
 
 
 def make_specs_env(
@@ -140,7 +149,8 @@ class Recorder(gym.Wrapper):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=self._options)
         self.observations = [obs]
-        self.infos = [{**info, **EXPERT_INFOS}]
+        no_action = np.zeros(self.action_space.shape, dtype=np.float32)
+        self.infos = [{**info, **EXPERT_INFOS, "expert_action": no_action}]
         self.actions, self.rewards, self.terminations, self.truncations = [], [], [], []
         return obs, info
 
@@ -152,6 +162,8 @@ class Recorder(gym.Wrapper):
         tel = self._policy.telemetry[0]
         expert = {
             "expert_phase": int(tel.phase),
+            "expert_leg": int(tel.selected_leg),
+            "expert_action": np.array(action, dtype=np.float32),
             "planned_speed": _finite(tel.planned_speed),
             "planned_margin": _finite(tel.planned_sm),
         }
