@@ -1,7 +1,9 @@
 """Saved policies: a stable-baselines3 ``.zip`` with a JSON sidecar naming its algorithm and env.
 
-The sidecar ``model.json`` beside ``model.zip`` is ``{"algo": "ppo"|"sac", "env_id": ...,
-"env_kwargs": {...}}``: what it takes to rebuild the env the model was trained in.
+The sidecar ``model.json`` beside ``model.zip`` is ``{"algo": "ppo"|"sac"|"sequence", "env_id":
+..., "env_kwargs": {...}}``: what it takes to rebuild the env the model was trained in
+(``"sequence"``: a recurrent :class:`policies.sequence.SequencePolicy`, whose ``predict`` carries
+its state across steps as SB3's recurrent policies do).
 :func:`save_model` writes both, :func:`load_model` reads both, :func:`resolve_policy` turns a
 ``--policy`` argument (``"expert"`` or a path) into a :class:`PolicySpec` and
 :func:`load_policy` into an object with stable-baselines3's ``predict``.
@@ -18,15 +20,21 @@ from typing import Any
 from policies.usage import UsageError
 
 ALGOS = ("ppo", "sac")  # stable-baselines3 algorithms a sidecar may name
+SEQUENCE_ALGO = "sequence"  # policies.sequence.SequencePolicy (not stable-baselines3)
+SIDECAR_ALGOS = (*ALGOS, SEQUENCE_ALGO)  # what a sidecar's "algo" may be
 EXPERT_ENV_ID = "BertCrawl-v0"  # env of the expert and default env of a sidecar
 
 
 def algo_class(algo: str) -> Any:
-    """The stable-baselines3 class of ``algo`` (one of :data:`ALGOS`)."""
+    """The class of ``algo`` (one of :data:`SIDECAR_ALGOS`), with ``load(path, device)``."""
+    if algo not in SIDECAR_ALGOS:
+        raise UsageError(f"algo must be one of {SIDECAR_ALGOS}, got {algo!r}")
+    if algo == SEQUENCE_ALGO:
+        from policies.sequence import SequencePolicy
+
+        return SequencePolicy
     import stable_baselines3
 
-    if algo not in ALGOS:
-        raise UsageError(f"algo must be one of {ALGOS}, got {algo!r}")
     return {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC}[algo]
 
 
@@ -52,7 +60,7 @@ class PolicySpec:
     """What to run: ``"expert"`` or a saved stable-baselines3 model and its sidecar JSON."""
 
     name: str  # "expert" or the model path
-    algo: str | None = None  # "ppo" | "sac" for a saved model
+    algo: str | None = None  # "ppo" | "sac" | "sequence" for a saved model
     env_id: str = EXPERT_ENV_ID
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
@@ -63,7 +71,8 @@ class PolicySpec:
 
 def resolve_policy(policy: str) -> PolicySpec:
     """``"expert"`` or a path to an SB3 ``.zip`` with a sidecar ``.json``
-    (``{"algo": "ppo"|"sac", "env_id": ..., "env_kwargs": {...}}``) -> :class:`PolicySpec`.
+    (``{"algo": "ppo"|"sac"|"sequence", "env_id": ..., "env_kwargs": {...}}``) ->
+    :class:`PolicySpec`.
 
     Raises :class:`UsageError` (one line) if the files are missing or unreadable."""
     if policy == "expert":
@@ -82,8 +91,8 @@ def resolve_policy(policy: str) -> PolicySpec:
         meta = json.loads(sidecar.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise UsageError(f"cannot read policy sidecar {str(sidecar)!r}: {err}") from None
-    if not isinstance(meta, dict) or meta.get("algo") not in ALGOS:
-        raise UsageError(f"policy sidecar {str(sidecar)!r} needs 'algo' in {ALGOS}")
+    if not isinstance(meta, dict) or meta.get("algo") not in SIDECAR_ALGOS:
+        raise UsageError(f"policy sidecar {str(sidecar)!r} needs 'algo' in {SIDECAR_ALGOS}")
     env_id = meta.get("env_id", EXPERT_ENV_ID)
     env_kwargs = meta.get("env_kwargs", {})
     if not isinstance(env_id, str) or not isinstance(env_kwargs, dict):
@@ -171,7 +180,7 @@ def load_policy(spec: PolicySpec) -> Any:
 
 @functools.lru_cache(maxsize=4)
 def _load_sb3(path: str, algo: str) -> Any:
-    """A saved stable-baselines3 model, loaded once per process (on the CPU, one thread)."""
+    """A saved model, loaded once per process (on the CPU, one thread)."""
     import torch
 
     torch.set_num_threads(1)

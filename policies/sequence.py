@@ -1,0 +1,222 @@
+"""Sequence policies: a GRU over the observation stream, so that the learner can hold the gait's
+state (the phase, its timers, the selected leg) that the expert keeps and the observation lacks.
+
+    from policies.sequence import SequencePolicy
+    policy = SequencePolicy.load("runs/phase/model.zip")
+    action, state = policy.predict(obs, state=None, episode_start=np.array([True]))
+    action, state = policy.predict(obs, state=state, episode_start=np.array([False]))
+
+Two learners share the network (:class:`SequenceNet`):
+
+* ``"gru"``, recurrent behavioural cloning: observation (38, normalised) -> GRU -> action head.
+* ``"phase"``, the phase student: the GRU's state also predicts the expert's phase (the 9
+  :class:`policies.crawl.fsm.Phase` codes) and selected leg (FR, FL, RL, RR), trained on the
+  expert's telemetry as auxiliary targets, and the action head reads its own prediction (the
+  softmax of each, through a learnt embedding) besides the GRU's state. Nothing of the expert
+  runs when it acts.
+
+The action head predicts the change of the motor angles the observation reports (normalised by
+the demonstrations' mean and spread of ``expert action - motor angles``, rad), and the policy
+commands ``motor angles + change``, clipped to the action bounds: absolute motor angles, as
+``BertCrawl-v0`` takes them, without a network that must pass the angles through to the mrad.
+
+:meth:`SequencePolicy.predict` has stable-baselines3's recurrent signature (``state`` the GRU's
+hidden state, shape ``(1, n_envs, hidden)``, reset to zeros where ``episode_start`` is true), so
+:func:`policies.harness.run_episode` and ``bert-crawl evaluate --policy`` carry the state across
+steps. A saved policy is one ``.zip`` (``config.json`` + ``weights.pt``) with the sidecar
+``{"algo": "sequence", "env_id": "BertCrawl-v0", ...}`` (:mod:`policies.saved`). Training:
+:mod:`policies.learning.sequence`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from bert_gym import observation
+from bert_gym.robot import N_LEGS
+from policies.crawl.fsm import Phase
+
+SEQUENCE_ALGO = "sequence"  # the sidecar's "algo" of a saved SequencePolicy
+LEARNERS = ("gru", "phase")  # recurrent BC; the phase student
+N_PHASES = len(Phase)  # classes of the phase head (Phase codes 0-8)
+FORMAT = 1  # version of the saved zip's layout
+MOTORS = observation.STRUCTURE["motor_angles"]  # slice of the observation, rad
+
+
+@dataclasses.dataclass(frozen=True)
+class SequenceConfig:
+    """Shape of a :class:`SequenceNet`: ``learner`` one of :data:`LEARNERS`, ``hidden`` GRU
+    units, ``head`` units of the action head's hidden layer, ``phase_embedding`` and
+    ``leg_embedding`` sizes of the embeddings the phase student's action head reads."""
+
+    learner: str = "phase"
+    hidden: int = 128
+    head: int = 128
+    phase_embedding: int = 16
+    leg_embedding: int = 8
+
+    def __post_init__(self) -> None:
+        if self.learner not in LEARNERS:
+            raise ValueError(f"learner must be one of {LEARNERS}, got {self.learner!r}")
+        for name in ("hidden", "head", "phase_embedding", "leg_embedding"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+
+
+class SequenceNet(torch.nn.Module):
+    """GRU over normalised observations; an action head on its state (and, for the phase
+    student, on the embeddings of its own phase and leg predictions)."""
+
+    def __init__(self, config: SequenceConfig, obs_size: int, action_size: int) -> None:
+        super().__init__()
+        self.config = config
+        self.register_buffer("obs_mean", torch.zeros(obs_size))
+        self.register_buffer("obs_std", torch.ones(obs_size))
+        self.register_buffer("delta_mean", torch.zeros(action_size))  # rad
+        self.register_buffer("delta_std", torch.ones(action_size))  # rad
+        self.gru = torch.nn.GRU(obs_size, config.hidden, batch_first=True)
+        head_in = config.hidden
+        if config.learner == "phase":
+            self.phase_head = torch.nn.Linear(config.hidden, N_PHASES)
+            self.leg_head = torch.nn.Linear(config.hidden, N_LEGS)
+            self.phase_embed = torch.nn.Linear(N_PHASES, config.phase_embedding, bias=False)
+            self.leg_embed = torch.nn.Linear(N_LEGS, config.leg_embedding, bias=False)
+            head_in += config.phase_embedding + config.leg_embedding
+        self.action_head = torch.nn.Sequential(
+            torch.nn.Linear(head_in, config.head),
+            torch.nn.Tanh(),
+            torch.nn.Linear(config.head, action_size),
+        )
+
+    def forward(
+        self, obs: torch.Tensor, hidden: torch.Tensor | None = None
+    ) -> dict[str, torch.Tensor]:
+        """``obs`` (batch, time, obs_size) raw -> ``{"delta"}`` (batch, time, actions; the
+        normalised change of the motor angles), ``"hidden"`` (1, batch, hidden) and for the
+        phase student ``"phase_logits"`` (.., 9) and ``"leg_logits"`` (.., 4)."""
+        x = (obs - self.obs_mean) / self.obs_std
+        features, hidden = self.gru(x, hidden)
+        out = {"hidden": hidden}
+        head_in = features
+        if self.config.learner == "phase":
+            out["phase_logits"] = self.phase_head(features)
+            out["leg_logits"] = self.leg_head(features)
+            phase = self.phase_embed(torch.softmax(out["phase_logits"], dim=-1))
+            leg = self.leg_embed(torch.softmax(out["leg_logits"], dim=-1))
+            head_in = torch.cat([features, phase, leg], dim=-1)
+        out["delta"] = self.action_head(head_in)
+        return out
+
+    def command(self, obs: torch.Tensor, delta: torch.Tensor) -> torch.Tensor:
+        """Motor angles commanded (rad, unclipped): the observed ones plus the change."""
+        return obs[..., MOTORS] + self.delta_mean + self.delta_std * delta
+
+
+def _box(low: Any, high: Any) -> gym.spaces.Box:
+    return gym.spaces.Box(
+        np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32), dtype=np.float32
+    )
+
+
+class SequencePolicy:
+    """A :class:`SequenceNet` with the spaces of its env and stable-baselines3's ``predict``."""
+
+    def __init__(
+        self,
+        net: SequenceNet,
+        observation_space: gym.spaces.Box,
+        action_space: gym.spaces.Box,
+    ) -> None:
+        self.net = net.eval()
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.training_log: dict[str, Any] = {}  # what training reports (losses per epoch, ...)
+
+    @property
+    def config(self) -> SequenceConfig:
+        return self.net.config
+
+    def initial_state(self, n_envs: int = 1) -> np.ndarray:
+        """The GRU's state at an episode's start: zeros, shape (1, ``n_envs``, hidden)."""
+        return np.zeros((1, n_envs, self.config.hidden), dtype=np.float32)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: np.ndarray | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One control step: ``observation`` (38,) or (n_envs, 38) -> the motor angles to
+        command (rad, within the action bounds) and the GRU's next state. ``state`` None, or the
+        rows where ``episode_start`` is true, start from zeros. Deterministic either way."""
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        obs = obs.reshape(1, -1) if single else obs
+        n = obs.shape[0]
+        hidden = self.initial_state(n) if state is None else np.array(state, dtype=np.float32)
+        if hidden.shape != (1, n, self.config.hidden):
+            raise ValueError(
+                f"state must have shape {(1, n, self.config.hidden)}, got {hidden.shape}"
+            )
+        if episode_start is not None:
+            hidden[:, np.asarray(episode_start, dtype=bool).reshape(n)] = 0.0
+        with torch.no_grad():
+            x = torch.from_numpy(obs).unsqueeze(1)  # (n, 1, obs)
+            out = self.net(x, torch.from_numpy(hidden))
+            action = self.net.command(x, out["delta"])[:, 0].numpy()
+        action = np.clip(action, self.action_space.low, self.action_space.high)
+        return (action[0] if single else action), out["hidden"].numpy()
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``path`` (.zip): ``config.json`` (shape, spaces, training log) and
+        ``weights.pt`` (the state dict)."""
+        path = Path(path).with_suffix(".zip")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        config = {
+            "format": FORMAT,
+            "net": dataclasses.asdict(self.config),
+            "obs_low": self.observation_space.low.tolist(),
+            "obs_high": self.observation_space.high.tolist(),
+            "action_low": self.action_space.low.tolist(),
+            "action_high": self.action_space.high.tolist(),
+            "training_log": self.training_log,
+        }
+        weights = io.BytesIO()
+        torch.save(self.net.state_dict(), weights)
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr("config.json", json.dumps(config, indent=1))
+            archive.writestr("weights.pt", weights.getvalue())
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, device: str = "cpu") -> SequencePolicy:
+        """A policy written by :meth:`save` (on the CPU; ``device`` for SB3's signature)."""
+        if device != "cpu":
+            raise ValueError(f"a SequencePolicy runs on the CPU, got device {device!r}")
+        with zipfile.ZipFile(Path(path).with_suffix(".zip")) as archive:
+            config = json.loads(archive.read("config.json"))
+            weights = torch.load(
+                io.BytesIO(archive.read("weights.pt")), map_location="cpu", weights_only=True
+            )
+        if config.get("format") != FORMAT:
+            raise ValueError(f"{path}: format {config.get('format')!r}, this code reads {FORMAT}")
+        obs_space = _box(config["obs_low"], config["obs_high"])
+        action_space = _box(config["action_low"], config["action_high"])
+        net = SequenceNet(
+            SequenceConfig(**config["net"]), obs_space.shape[0], action_space.shape[0]
+        )
+        net.load_state_dict(weights)
+        policy = cls(net, obs_space, action_space)
+        policy.training_log = config.get("training_log", {})
+        return policy
