@@ -187,3 +187,83 @@ def test_imitate_checks_its_out_before_the_roll_outs(
     err = capsys.readouterr().err
     assert "--out" in err and len(err.strip().splitlines()) == 1
     assert (tmp_path / "file").read_text() == "mine"
+
+
+class _StatefulProbe:
+    """A learner that answers the expert's reset pose and counts its calls in its state."""
+
+    def __init__(self) -> None:
+        self.seen: list[tuple[object, bool]] = []
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        self.seen.append((None if state is None else int(state), bool(episode_start[0])))
+        count = 0 if state is None or episode_start[0] else int(state)
+        return np.asarray(obs[:8], dtype=np.float32), count + 1
+
+
+def test_roll_outs_carry_a_recurrent_state_and_record_the_expert_phase_and_leg() -> None:
+    """The mixture roll-out hands the learner its own state back at every step (a fresh
+    episode flagged once), and the expert's (phase, selected leg) of every label are those of
+    its telemetry."""
+    env = make_suite_env(terrain="flat", time_limit=TIME_LIMIT)
+    probe, tel = _StatefulProbe(), []
+    expert = CrawlPolicy()
+    obs, _, _ = dagger.rollout(env, expert, probe, 0.0, np.random.default_rng(0), 3, tel)
+    env.close()
+    assert probe.seen[0] == (None, True)
+    assert probe.seen[1:] == [(t, False) for t in range(1, STEPS)]
+    assert len(tel) == len(obs) == STEPS
+    replay, phases = CrawlPolicy(), []
+    for o in obs:
+        replay.predict(o)
+        phases.append((int(replay.telemetry[0].phase), int(replay.telemetry[0].selected_leg)))
+    assert tel == phases
+
+
+def test_dagger_refits_a_phase_student_on_whole_episodes(tmp_path: Path) -> None:
+    """DAgger with a sequence learner: episodes of one observation each, the phase and leg
+    labels beside the actions, and a model that evaluates on the plain env."""
+    model, stats = dagger.train_dagger(
+        suite="smoke",
+        iterations=2,
+        episodes=1,
+        time_limit=TIME_LIMIT,
+        learner="phase",
+        epochs=1,
+        hidden=8,
+        head=8,
+    )
+    assert [s.samples for s in stats] == [STEPS, 2 * STEPS]
+    assert 0.25 <= stats[1].learner_share <= 0.75 and np.isfinite(stats[1].new_state_rms)
+    assert model.training_log["episodes"] == 2 and model.training_log["phase_accuracy"][0] > 0
+    path = dagger.save_learner(model, tmp_path / "phase")
+    summary = ev.evaluate(
+        "smoke", policy=str(path), time_limit=TIME_LIMIT, workers=1, out=tmp_path / "e", plots=False
+    )
+    assert summary["config"]["env_id"] == "BertCrawl-v0"
+    assert all(e["sim_time"] == pytest.approx(TIME_LIMIT) for e in summary["episodes"])
+
+
+def test_sequence_learners_refuse_a_history_and_bc_a_dataset() -> None:
+    with pytest.raises(ValueError, match="history must be 1 and motor_delta None"):
+        dagger.train_dagger(learner="gru", history=3)
+    with pytest.raises(ValueError, match="history must be 1 and motor_delta None"):
+        dagger.train_dagger(learner="phase", motor_delta=0.25)
+    with pytest.raises(ValueError, match="dataset needs a sequence learner"):
+        dagger.train_dagger(learner="bc", dataset="bert/x-v0")
+    with pytest.raises(ValueError, match="learner must be one of"):
+        dagger.train_dagger(learner="lstm")
+
+
+def test_imitate_cli_with_a_missing_dataset_is_one_line(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "policies.cli", "imitate", "--learner", "gru"]
+        + ["--dataset", "bert/none-v0", "--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+        env={**os.environ, "MINARI_DATASETS_PATH": str(tmp_path / "minari")},
+    )
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert proc.stderr.strip().count("\n") == 0 and "bert/none-v0" in proc.stderr

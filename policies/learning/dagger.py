@@ -5,6 +5,13 @@
     bc.save_bc(model, "runs/dagger/model")   # then: bert-crawl evaluate --policy ...model.zip
 
     bert-crawl imitate --out runs/dagger       # the same from the command line, with a plot
+    bert-crawl imitate --learner phase --dataset bert/crawl-crossing/expert-v0 --iterations 1
+
+``learner`` is ``"bc"`` (an SB3 PPO actor, :mod:`policies.learning.bc`) or one of the recurrent
+learners of :mod:`policies.sequence` (``"gru"``, ``"phase"``; :mod:`policies.learning.sequence`),
+whose GRU state the roll-outs carry across steps and which the loop refits on whole episodes,
+with the expert's phase and selected leg recorded beside its actions. ``dataset`` (a Minari id):
+iteration 0 fits on the dataset's episodes instead of rolling the expert out.
 
 Iteration ``i`` rolls out the mixture policy that executes the expert's action with probability
 ``beta_i = beta0 * decay**i`` and the learner's otherwise (iteration 0, ``beta = 1``, is
@@ -38,7 +45,7 @@ import numpy as np
 from bert_gym import observation
 from bert_gym.wrappers import MotorDeltaAction
 from policies.crawl.policy import CrawlPolicy
-from policies.learning import bc
+from policies.learning import bc, sequence
 from policies.usage import EXIT_USAGE, UsageError, check_int, check_positive
 from policies.writable import check_folder
 
@@ -49,14 +56,17 @@ DEFAULT_TIME_LIMIT = 60.0  # s of simulated time per roll-out
 DEFAULT_HISTORY = 3  # observations the learner sees, newest first
 DEFAULT_BETA0 = 1.0  # probability of executing the expert's action in iteration 0
 DEFAULT_DECAY = 0.5  # beta_i = beta0 * decay**i
+LEARNERS = ("bc", "gru", "phase")  # bc: memoryless PPO actor; gru, phase: policies.sequence
 
 
 @dataclasses.dataclass
 class IterationStats:
     """One DAgger iteration: its beta, the roll-outs' mean distance (m) and falls, the share of
     executed actions that were the learner's, the data set size, and the learner's fit (MSE on
-    all data after the refit, rad^2) and its error on this iteration's new states before the
-    refit (rad RMS; NaN in iteration 0, which has no learner yet)."""
+    all data after the refit: rad^2 for BC, the normalised change of the motor angles for a
+    sequence learner) and its error on this iteration's new states before the refit (rad RMS;
+    NaN in iteration 0, which has no learner yet). An iteration 0 fitted on a dataset has no
+    roll-outs: distance NaN."""
 
     iteration: int
     beta: float
@@ -75,11 +85,14 @@ def rollout(
     beta: float,
     rng: np.random.Generator,
     seed: int,
+    telemetry: list[tuple[int, int]] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
     """One episode of the mixture policy; returns the visited observations (learner's view),
     the expert's labels for them (rad; with motor-delta actions, ``env``'s
     :class:`bert_gym.wrappers.MotorDeltaAction`, the actions that command them) and
-    ``{"distance", "fell", "learner_share", "rms"}`` (``rms`` in rad)."""
+    ``{"distance", "fell", "learner_share", "rms"}`` (``rms`` in rad). The learner's recurrent
+    state, if it has one, is carried across the steps (SB3's ``predict`` signature).
+    ``telemetry``, if given, receives the expert's (phase, selected leg) of every label."""
     obs, _ = env.reset(seed=seed)
     expert.reset()
     delta = _motor_delta(env)
@@ -88,15 +101,23 @@ def rollout(
     executed_learner = 0
     terminated = truncated = False
     info: dict[str, Any] = {"distance": 0.0}
+    state, first = None, np.array([True])
     while not (terminated or truncated):
         label, _ = expert.predict(obs[: observation.SIZE])
+        if telemetry is not None:
+            telemetry.append(
+                (int(expert.telemetry[0].phase), int(expert.telemetry[0].selected_leg))
+            )
         if delta is not None:
             label = delta.delta(obs, label)
         observations.append(obs)
         labels.append(label)
         action = label
         if learner is not None:
-            guess, _ = learner.predict(obs, deterministic=True)
+            guess, state = learner.predict(
+                obs, state=state, episode_start=first, deterministic=True
+            )
+            first = np.array([False])
             errors.append(float(np.mean(((guess - label) * unit) ** 2)))
             if rng.random() >= beta:
                 action, executed_learner = guess, executed_learner + 1
@@ -124,24 +145,31 @@ def train_dagger(
     iterations: int = DEFAULT_ITERATIONS,
     episodes: int = DEFAULT_EPISODES,
     time_limit: float = DEFAULT_TIME_LIMIT,
-    history: int = DEFAULT_HISTORY,
+    history: int | None = None,
     beta0: float = DEFAULT_BETA0,
     decay: float = DEFAULT_DECAY,
     seed: int = 0,
     progress: bool = False,
     motor_delta: float | None = None,
-    **bc_overrides: Any,
+    learner: str = "bc",
+    dataset: str | None = None,
+    **fit_overrides: Any,
 ) -> tuple[Any, list[IterationStats]]:
-    """Run DAgger; returns the final learner (an SB3 PPO model, saved with
-    :func:`policies.learning.bc.save_bc`) and one :class:`IterationStats` per iteration.
-    ``motor_delta`` (rad per unit): the learner's action changes the motor angles it sees
-    (:class:`bert_gym.wrappers.MotorDeltaAction`) instead of setting them.
+    """Run DAgger; returns the final learner (saved with :func:`save_learner`) and one
+    :class:`IterationStats` per iteration. ``learner`` is one of :data:`LEARNERS`;
+    ``history`` the observations a BC learner sees (default :data:`DEFAULT_HISTORY`; a sequence
+    learner sees one, its GRU the rest). ``motor_delta`` (rad per unit, BC only): the learner's
+    action changes the motor angles it sees (:class:`bert_gym.wrappers.MotorDeltaAction`)
+    instead of setting them. ``dataset``: a Minari dataset id whose episodes are iteration 0's
+    data, in place of expert roll-outs.
 
-    ``bc_overrides`` go to :func:`policies.learning.bc.fit_bc` (e.g. ``epochs``)."""
+    ``fit_overrides`` go to :func:`policies.learning.bc.fit_bc` or
+    :func:`policies.learning.sequence.fit_sequence` (e.g. ``epochs``)."""
     from tqdm import tqdm
 
     from bert_gym.wrappers import make_suite_env
 
+    history = _check_learner(learner, history, motor_delta, dataset)
     iterations = check_int("iterations", iterations, 1)
     episodes = check_int("episodes", episodes, 1)
     time_limit = check_positive("time_limit", time_limit)
@@ -154,40 +182,38 @@ def train_dagger(
     )
     rng = np.random.default_rng(seed)
     expert = CrawlPolicy()
-    data_obs: list[np.ndarray] = []
-    data_act: list[np.ndarray] = []
-    learner = None
+    data: list[sequence.Demonstration] = []
+    if dataset is not None:
+        data, _ = sequence.load_demonstrations(dataset)
+    model = None
     stats: list[IterationStats] = []
-    bar = tqdm(total=iterations * episodes, desc="dagger", unit="episode", disable=not progress)
+    rollouts = iterations * episodes - (episodes if dataset is not None else 0)
+    bar = tqdm(total=rollouts, desc="dagger", unit="episode", disable=not progress)
     try:
         for i in range(iterations):
-            beta = float(beta0 * decay**i) if learner is not None else 1.0
+            beta = float(beta0 * decay**i) if model is not None else 1.0
             runs = []
-            for e in range(episodes):
-                o, a, s = rollout(env, expert, learner, beta, rng, seed * 10_000 + i * 100 + e)
-                data_obs.append(o)
-                data_act.append(a)
+            for e in range(episodes if model is not None or dataset is None else 0):
+                tel: list[tuple[int, int]] = []
+                o, a, s = rollout(env, expert, model, beta, rng, seed * 10_000 + i * 100 + e, tel)
+                phase, leg = np.asarray(tel, dtype=np.int64).reshape(-1, 2).T
+                data.append(sequence.Demonstration(o, a, phase, leg))
                 runs.append(s)
                 bar.update(1)
-            x, y = np.concatenate(data_obs), np.concatenate(data_act)
-            learner = bc.fit_bc(
-                x,
-                y,
-                seed=seed,
-                time_limit=time_limit,
-                history=history,
-                motor_delta=motor_delta,
-                **bc_overrides,
-            )
+            model = _fit(learner, data, seed, time_limit, history, motor_delta, fit_overrides)
             stats.append(
                 IterationStats(
                     iteration=i,
                     beta=beta,
-                    distance=float(np.mean([r["distance"] for r in runs])),
+                    distance=float(np.mean([r["distance"] for r in runs]))
+                    if runs
+                    else float("nan"),
                     falls=int(sum(r["fell"] for r in runs)),
-                    learner_share=float(np.mean([r["learner_share"] for r in runs])),
-                    samples=len(x),
-                    fit_mse=float(learner.bc_losses[-1]),
+                    learner_share=float(np.mean([r["learner_share"] for r in runs]))
+                    if runs
+                    else 0.0,
+                    samples=int(sum(len(d) for d in data)),
+                    fit_mse=_fit_mse(model),
                     new_state_rms=float(np.nanmean([r["rms"] for r in runs]))
                     if i > 0
                     else float("nan"),
@@ -197,7 +223,72 @@ def train_dagger(
     finally:
         bar.close()
         env.close()
-    return learner, stats
+    return model, stats
+
+
+def _check_learner(
+    learner: str, history: int | None, motor_delta: float | None, dataset: str | None
+) -> int:
+    """The history the learner sees; ValueError naming an argument that does not fit it."""
+    if learner not in LEARNERS:
+        raise ValueError(f"learner must be one of {LEARNERS}, got {learner!r}")
+    if learner == "bc":
+        if dataset is not None:
+            raise ValueError(
+                "dataset needs a sequence learner ('gru' or 'phase'): a BC learner with a "
+                "history is fitted on roll-outs through its history wrapper"
+            )
+        return check_int("history", DEFAULT_HISTORY if history is None else history, 1)
+    if history not in (None, 1) or motor_delta is not None:
+        raise ValueError(
+            f"learner {learner!r} sees one observation (its GRU holds the rest) and commands "
+            f"motor angles: history must be 1 and motor_delta None, got {history!r}, "
+            f"{motor_delta!r}"
+        )
+    return 1
+
+
+def _fit(
+    learner: str,
+    data: list[sequence.Demonstration],
+    seed: int,
+    time_limit: float,
+    history: int,
+    motor_delta: float | None,
+    overrides: dict[str, Any],
+) -> Any:
+    """Refit ``learner`` on all episodes so far (BC on their steps, a sequence learner on the
+    episodes as sequences)."""
+    if learner == "bc":
+        x = np.concatenate([d.obs for d in data])
+        y = np.concatenate([d.actions for d in data])
+        return bc.fit_bc(
+            x,
+            y,
+            seed=seed,
+            time_limit=time_limit,
+            history=history,
+            motor_delta=motor_delta,
+            **overrides,
+        )
+    return sequence.fit_sequence(
+        data, learner=learner, seed=seed, time_limit=time_limit, **overrides
+    )
+
+
+def _fit_mse(model: Any) -> float:
+    """The refit's last-epoch MSE (rad^2 for BC, normalised for a sequence learner)."""
+    if hasattr(model, "bc_losses"):
+        return float(model.bc_losses[-1])
+    return float(model.training_log["action_mse"][-1])
+
+
+def save_learner(model: Any, path: str | Path) -> Path:
+    """Save a learner of :func:`train_dagger` as ``path.zip`` + sidecar (``bert-crawl evaluate
+    --policy``)."""
+    if hasattr(model, "bc_losses"):
+        return bc.save_bc(model, path)
+    return sequence.save_sequence(model, path)
 
 
 def plot_stats(stats: list[IterationStats], path: str | Path) -> Path:
@@ -226,9 +317,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=int, default=DEFAULT_ITERATIONS, help="(1: BC only)")
     parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help="per iteration")
     parser.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, help="s")
-    parser.add_argument("--history", type=int, default=DEFAULT_HISTORY, help="observations seen")
+    parser.add_argument(
+        "--learner",
+        choices=LEARNERS,
+        default="bc",
+        help="bc: PPO actor on a history; gru: recurrent BC; phase: GRU phase student (bc)",
+    )
+    parser.add_argument(
+        "--dataset",
+        default=None,
+        help="Minari dataset id: iteration 0 fits on its episodes (gru, phase; "
+        "MINARI_DATASETS_PATH)",
+    )
+    parser.add_argument(
+        "--history",
+        type=int,
+        default=None,
+        help=f"observations seen (bc: default {DEFAULT_HISTORY}; gru, phase: 1)",
+    )
     parser.add_argument("--decay", type=float, default=DEFAULT_DECAY, help="beta_i = decay**i")
-    parser.add_argument("--epochs", type=int, default=bc.BC_DEFAULTS["epochs"], help="per fit")
+    parser.add_argument(
+        "--epochs",
+        type=int,
+        default=None,
+        help=f"per fit (bc {bc.BC_DEFAULTS['epochs']}, gru and phase "
+        f"{sequence.SEQUENCE_DEFAULTS['epochs']})",
+    )
     parser.add_argument(
         "--motor-delta",
         type=float,
@@ -240,7 +354,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``bert-crawl imitate``: DAgger; writes model.zip + model.json, dagger.json, dagger.png."""
+    """``bert-crawl imitate``: DAgger (or, with ``--dataset`` and ``--iterations 1``, a fit on a
+    dataset); writes model.zip + model.json, dagger.json, dagger.png."""
     import torch
 
     # small networks, one sample per predict: threads only fight the simulator for the cores
@@ -248,8 +363,12 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
     out = Path(args.out)
     try:
-        check_int("--epochs", args.epochs, 1)
+        epochs = {} if args.epochs is None else {"epochs": check_int("--epochs", args.epochs, 1)}
         check_folder(out, "--out")  # before the roll-outs, not after them
+        if args.dataset is not None:
+            from policies.learning.collect import check_dataset_id
+
+            check_dataset_id(args.dataset)
         model, stats = train_dagger(
             suite=args.suite,
             iterations=args.iterations,
@@ -260,12 +379,14 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             progress=True,
             motor_delta=args.motor_delta,
-            epochs=args.epochs,
+            learner=args.learner,
+            dataset=args.dataset,
+            **epochs,
         )
-    except (UsageError, ValueError) as err:
+    except (UsageError, ValueError, FileNotFoundError) as err:  # FileNotFoundError: --dataset
         sys.stderr.write(f"bert-crawl imitate: error: {err}\n")
         return EXIT_USAGE
-    path = bc.save_bc(model, out / "model")
+    path = save_learner(model, out / "model")
     rows = [dataclasses.asdict(s) for s in stats]
     (out / "dagger.json").write_text(
         json.dumps([{k: (None if v != v else v) for k, v in r.items()} for r in rows], indent=1)
