@@ -15,10 +15,13 @@ Two learners share the network (:class:`SequenceNet`):
   softmax of each, through a learnt embedding) besides the GRU's state. Nothing of the expert
   runs when it acts.
 
-The action head predicts the change of the motor angles the observation reports (normalised by
-the demonstrations' mean and spread of ``expert action - motor angles``, rad), and the policy
-commands ``motor angles + change``, clipped to the action bounds: absolute motor angles, as
-``BertCrawl-v0`` takes them, without a network that must pass the angles through to the mrad.
+The action head predicts the motor angles to command, normalised by the demonstrations' mean
+and spread (``target="absolute"``, the default), or their change from the motor angles the
+observation reports (``target="motor"``, normalised likewise); either way the policy commands
+absolute motor angles, as ``BertCrawl-v0`` takes them, clipped to the action bounds. The change
+fits the expert's actions more closely, but in closed loop it integrates every error of the
+network into the motor angles (measured: the learner falls within 2 s), so it is not the
+default.
 
 :meth:`SequencePolicy.predict` has stable-baselines3's recurrent signature (``state`` the GRU's
 hidden state, shape ``(1, n_envs, hidden)``, reset to zeros where ``episode_start`` is true), so
@@ -47,6 +50,7 @@ from policies.crawl.fsm import Phase
 
 SEQUENCE_ALGO = "sequence"  # the sidecar's "algo" of a saved SequencePolicy
 LEARNERS = ("gru", "phase")  # recurrent BC; the phase student
+TARGETS = ("absolute", "motor")  # the action head's output: motor angles, or their change
 N_PHASES = len(Phase)  # classes of the phase head (Phase codes 0-8)
 FORMAT = 1  # version of the saved zip's layout
 MOTORS = observation.STRUCTURE["motor_angles"]  # slice of the observation, rad
@@ -56,17 +60,21 @@ MOTORS = observation.STRUCTURE["motor_angles"]  # slice of the observation, rad
 class SequenceConfig:
     """Shape of a :class:`SequenceNet`: ``learner`` one of :data:`LEARNERS`, ``hidden`` GRU
     units, ``head`` units of the action head's hidden layer, ``phase_embedding`` and
-    ``leg_embedding`` sizes of the embeddings the phase student's action head reads."""
+    ``leg_embedding`` sizes of the embeddings the phase student's action head reads, ``target``
+    one of :data:`TARGETS`."""
 
     learner: str = "phase"
     hidden: int = 128
     head: int = 128
     phase_embedding: int = 16
     leg_embedding: int = 8
+    target: str = "absolute"
 
     def __post_init__(self) -> None:
         if self.learner not in LEARNERS:
             raise ValueError(f"learner must be one of {LEARNERS}, got {self.learner!r}")
+        if self.target not in TARGETS:
+            raise ValueError(f"target must be one of {TARGETS}, got {self.target!r}")
         for name in ("hidden", "head", "phase_embedding", "leg_embedding"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -82,8 +90,8 @@ class SequenceNet(torch.nn.Module):
         self.config = config
         self.register_buffer("obs_mean", torch.zeros(obs_size))
         self.register_buffer("obs_std", torch.ones(obs_size))
-        self.register_buffer("delta_mean", torch.zeros(action_size))  # rad
-        self.register_buffer("delta_std", torch.ones(action_size))  # rad
+        self.register_buffer("target_mean", torch.zeros(action_size))  # rad
+        self.register_buffer("target_std", torch.ones(action_size))  # rad
         self.gru = torch.nn.GRU(obs_size, config.hidden, batch_first=True)
         head_in = config.hidden
         if config.learner == "phase":
@@ -101,8 +109,8 @@ class SequenceNet(torch.nn.Module):
     def forward(
         self, obs: torch.Tensor, hidden: torch.Tensor | None = None
     ) -> dict[str, torch.Tensor]:
-        """``obs`` (batch, time, obs_size) raw -> ``{"delta"}`` (batch, time, actions; the
-        normalised change of the motor angles), ``"hidden"`` (1, batch, hidden) and for the
+        """``obs`` (batch, time, obs_size) raw -> ``{"target"}`` (batch, time, actions; the
+        normalised output, see :meth:`command`), ``"hidden"`` (1, batch, hidden) and for the
         phase student ``"phase_logits"`` (.., 9) and ``"leg_logits"`` (.., 4)."""
         x = (obs - self.obs_mean) / self.obs_std
         features, hidden = self.gru(x, hidden)
@@ -114,12 +122,17 @@ class SequenceNet(torch.nn.Module):
             phase = self.phase_embed(torch.softmax(out["phase_logits"], dim=-1))
             leg = self.leg_embed(torch.softmax(out["leg_logits"], dim=-1))
             head_in = torch.cat([features, phase, leg], dim=-1)
-        out["delta"] = self.action_head(head_in)
+        out["target"] = self.action_head(head_in)
         return out
 
-    def command(self, obs: torch.Tensor, delta: torch.Tensor) -> torch.Tensor:
-        """Motor angles commanded (rad, unclipped): the observed ones plus the change."""
-        return obs[..., MOTORS] + self.delta_mean + self.delta_std * delta
+    def reference(self, obs: torch.Tensor) -> torch.Tensor:
+        """What the output is relative to (rad): zeros, or the observed motor angles."""
+        motors = obs[..., MOTORS]
+        return motors if self.config.target == "motor" else torch.zeros_like(motors)
+
+    def command(self, obs: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """Motor angles commanded (rad, unclipped) for the normalised output ``target``."""
+        return self.reference(obs) + self.target_mean + self.target_std * target
 
 
 def _box(low: Any, high: Any) -> gym.spaces.Box:
@@ -174,7 +187,7 @@ class SequencePolicy:
         with torch.no_grad():
             x = torch.from_numpy(obs).unsqueeze(1)  # (n, 1, obs)
             out = self.net(x, torch.from_numpy(hidden))
-            action = self.net.command(x, out["delta"])[:, 0].numpy()
+            action = self.net.command(x, out["target"])[:, 0].numpy()
         action = np.clip(action, self.action_space.low, self.action_space.high)
         return (action[0] if single else action), out["hidden"].numpy()
 

@@ -61,7 +61,7 @@ def test_stepping_equals_the_sequence_forward(phase_policy: SequencePolicy) -> N
         stepped.append(action)
     with torch.no_grad():
         x = torch.from_numpy(obs)[None]
-        whole = phase_policy.net.command(x, phase_policy.net(x)["delta"])[0].numpy()
+        whole = phase_policy.net.command(x, phase_policy.net(x)["target"])[0].numpy()
     whole = np.clip(whole, phase_policy.action_space.low, phase_policy.action_space.high)
     np.testing.assert_allclose(np.array(stepped), whole, atol=1e-5)
 
@@ -76,7 +76,7 @@ def test_episode_start_resets_only_its_row(phase_policy: SequencePolicy) -> None
     both, _ = phase_policy.predict(
         np.stack([obs[4], obs[4]]), state=state, episode_start=np.array([True, False])
     )
-    np.testing.assert_array_equal(both[0], fresh)
+    np.testing.assert_allclose(both[0], fresh, atol=1e-6)  # batched: float rounding only
     np.testing.assert_allclose(both[1], carried, atol=1e-6)
     assert not np.allclose(fresh, carried)  # the state matters
 
@@ -114,6 +114,22 @@ def test_gru_learner_has_no_phase_heads_and_needs_no_labels() -> None:
     assert policy.training_log["phase_accuracy"] == [0.0]
 
 
+def test_motor_target_is_relative_to_the_observed_motor_angles() -> None:
+    """With ``target="motor"`` the output is the change of the motor angles: the reference is
+    the observation's motor angles (zeros for the default absolute target), and the normalised
+    targets the fit sees have zero mean and unit spread."""
+    demos = _demos()
+    policy = fit_sequence(demos, "gru", **{**TINY, "target": "motor"})
+    net = policy.net
+    obs = torch.from_numpy(demos[0].obs)
+    np.testing.assert_array_equal(net.reference(obs).numpy(), demos[0].obs[:, MOTORS])
+    change = np.concatenate([d.actions - d.obs[:, MOTORS] for d in demos])
+    np.testing.assert_allclose(net.target_mean.numpy(), change.mean(axis=0), atol=1e-7)
+    np.testing.assert_allclose(net.target_std.numpy(), change.std(axis=0), rtol=1e-5)
+    absolute = fit_sequence(demos, "gru", **TINY).net
+    assert not absolute.reference(obs).any()
+
+
 def test_save_load_round_trip_gives_identical_actions(
     phase_policy: SequencePolicy, tmp_path: Path
 ) -> None:
@@ -140,6 +156,8 @@ def test_bad_arguments_raise_value_errors_naming_them(phase_policy: SequencePoli
         fit_sequence(_demos(), "gru", **{**TINY, "chunk": 0})
     with pytest.raises(ValueError, match="expert_phase' and 'expert_leg'"):
         fit_sequence(_demos(labelled=False), "phase", **TINY)
+    with pytest.raises(ValueError, match="target must be one of"):
+        fit_sequence(_demos(), "gru", **{**TINY, "target": "delta"})
     with pytest.raises(ValueError, match="at least one demonstration"):
         fit_sequence([], "gru", **TINY)
     with pytest.raises(ValueError, match=r"state must have shape \(1, 1, 8\)"):

@@ -16,8 +16,9 @@ into segments of ``segment`` steps (at a random offset), runs ``streams`` segmen
 from a zero state, and takes an Adam step every ``chunk`` steps, the GRU's state carried
 (detached) from chunk to chunk. A segment starting mid-episode starts from zeros as well, so the
 learner also learns to find the gait's state from a cold start. Loss: MSE of the normalised
-change of the motor angles, plus ``phase_weight`` x the cross-entropy of the phase and
-``leg_weight`` x that of the leg (phase student).
+output (motor angles, or their change, :data:`policies.sequence.TARGETS`), plus
+``phase_weight`` x the cross-entropy of the phase and ``leg_weight`` x that of the leg (phase
+student).
 
 Defaults (``SEQUENCE_DEFAULTS``): GRU 128, action head 128 (tanh), Adam 1e-3, 20 epochs,
 segments of 1000 steps (20 s), chunks of 100 (2 s), 16 streams, gradients clipped at norm 1.
@@ -34,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.sequence import LEARNERS, MOTORS, SequenceConfig, SequencePolicy
+from policies.sequence import LEARNERS, SequenceConfig, SequenceNet, SequencePolicy
 
 SEQUENCE_DEFAULTS: dict[str, Any] = {
     "hidden": 128,
@@ -47,6 +48,7 @@ SEQUENCE_DEFAULTS: dict[str, Any] = {
     "phase_weight": 1.0,
     "leg_weight": 0.5,
     "grad_clip": 1.0,  # max gradient norm
+    "target": "absolute",  # policies.sequence.TARGETS
 }
 ENV_ID = "BertCrawl-v0"  # env of a sequence policy (it sees the plain observation)
 MIN_STD = 1e-4  # floor of the normalisers' spread (a constant input such as the command)
@@ -114,14 +116,21 @@ def check_demonstrations(demos: Sequence[Demonstration], learner: str) -> None:
             )
 
 
-def _normalisers(demos: Sequence[Demonstration]) -> dict[str, np.ndarray]:
+def _unnormalised_target(net: SequenceNet, d: Demonstration, a: int, b: int) -> np.ndarray:
+    """The expert's actions of steps ``a:b`` less ``net``'s reference (rad)."""
+    import torch
+
+    return d.actions[a:b] - net.reference(torch.from_numpy(d.obs[a:b])).numpy()
+
+
+def _normalisers(net: SequenceNet, demos: Sequence[Demonstration]) -> dict[str, np.ndarray]:
     obs = np.concatenate([d.obs for d in demos])
-    delta = np.concatenate([d.actions - d.obs[:, MOTORS] for d in demos])
+    target = np.concatenate([_unnormalised_target(net, d, 0, len(d)) for d in demos])
     return {
         "obs_mean": obs.mean(axis=0),
         "obs_std": np.maximum(obs.std(axis=0), MIN_STD),
-        "delta_mean": delta.mean(axis=0),
-        "delta_std": np.maximum(delta.std(axis=0), MIN_STD),
+        "target_mean": target.mean(axis=0),
+        "target_std": np.maximum(target.std(axis=0), MIN_STD),
     }
 
 
@@ -139,10 +148,10 @@ def _segments(
 
 
 def _batch(
-    demos: Sequence[Demonstration], segs: Sequence[tuple[int, int, int]], normalisers: dict
+    net: SequenceNet, demos: Sequence[Demonstration], segs: Sequence[tuple[int, int, int]]
 ) -> dict[str, Any]:
-    """Padded tensors of ``segs``: obs (B, S, 38), target (B, S, 8; normalised change of the
-    motor angles), phase and leg (B, S; -1 where padded or unlabelled), mask (B, S)."""
+    """Padded tensors of ``segs``: obs (B, S, 38), target (B, S, 8; ``net``'s normalised
+    output), phase and leg (B, S; -1 where padded or unlabelled), mask (B, S)."""
     import torch
 
     length = max(b - a for _, a, b in segs)
@@ -155,8 +164,8 @@ def _batch(
     for row, (i, a, b) in enumerate(segs):
         d, k = demos[i], b - a
         obs[row, :k] = d.obs[a:b]
-        delta = d.actions[a:b] - d.obs[a:b, MOTORS]
-        target[row, :k] = (delta - normalisers["delta_mean"]) / normalisers["delta_std"]
+        mean, std = net.target_mean.numpy(), net.target_std.numpy()
+        target[row, :k] = (_unnormalised_target(net, d, a, b) - mean) / std
         mask[row, :k] = 1.0
         if d.phase is not None:
             phase[row, :k] = d.phase[a:b]
@@ -210,12 +219,11 @@ def fit_sequence(
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     obs_space, action_space = _spaces()
-    config = SequenceConfig(learner=learner, hidden=int(hp["hidden"]), head=int(hp["head"]))
-    from policies.sequence import SequenceNet
-
+    config = SequenceConfig(
+        learner=learner, hidden=int(hp["hidden"]), head=int(hp["head"]), target=hp["target"]
+    )
     net = SequenceNet(config, obs_space.shape[0], action_space.shape[0])
-    normalisers = _normalisers(demos)
-    for name, value in normalisers.items():
+    for name, value in _normalisers(net, demos).items():
         getattr(net, name).copy_(torch.as_tensor(value))
     optimiser = torch.optim.Adam(net.parameters(), lr=float(hp["learning_rate"]))
     log: dict[str, list[float]] = {"action_mse": [], "phase_accuracy": [], "leg_accuracy": []}
@@ -225,7 +233,7 @@ def fit_sequence(
         order = rng.permutation(len(segs))
         sums = np.zeros(4)  # squared error, phase right, leg right, steps
         for g in range(0, len(segs), hp["streams"]):
-            batch = _batch(demos, [segs[j] for j in order[g : g + hp["streams"]]], normalisers)
+            batch = _batch(net, demos, [segs[j] for j in order[g : g + hp["streams"]]])
             hidden = None
             for t in range(0, batch["obs"].shape[1], hp["chunk"]):
                 part = {k: v[:, t : t + hp["chunk"]] for k, v in batch.items()}
@@ -261,7 +269,7 @@ def _chunk_loss(net: Any, part: dict[str, Any], hidden: Any, hp: dict[str, Any])
     out = net(part["obs"], hidden)
     mask = part["mask"]
     valid = mask.sum().clamp(min=1.0)
-    err = ((out["delta"] - part["target"]) ** 2).mean(dim=-1)
+    err = ((out["target"] - part["target"]) ** 2).mean(dim=-1)
     mse = (err * mask).sum() / valid
     loss = mse
     counts = np.array([float(mse.detach()) * float(valid), 0.0, 0.0, float(mask.sum())])
