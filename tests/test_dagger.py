@@ -267,3 +267,50 @@ def test_imitate_cli_with_a_missing_dataset_is_one_line(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert proc.stderr.strip().count("\n") == 0 and "bert/none-v0" in proc.stderr
+
+
+def test_a_dataset_is_iteration_zeros_data(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With ``dataset`` iteration 0 fits on the datasets' episodes (no roll-out) and iteration
+    1 adds its roll-out to them."""
+    from policies.learning import sequence
+
+    env = make_suite_env(terrain="flat", time_limit=TIME_LIMIT)
+    tel: list[tuple[int, int]] = []
+    obs, labels, _ = dagger.rollout(env, CrawlPolicy(), None, 1.0, np.random.default_rng(0), 1, tel)
+    env.close()
+    phase, leg = np.array(tel).T
+    demo = sequence.Demonstration(obs, labels, phase, leg)
+    asked = []
+    monkeypatch.setattr(
+        sequence, "load_demonstrations", lambda ids: (asked.append(ids) or [demo, demo], {})
+    )
+    _, stats = dagger.train_dagger(
+        suite="smoke",
+        iterations=2,
+        episodes=1,
+        time_limit=TIME_LIMIT,
+        learner="gru",
+        dataset=["bert/a-v0", "bert/b-v0"],
+        epochs=1,
+        hidden=8,
+        head=8,
+    )
+    assert asked == [["bert/a-v0", "bert/b-v0"]]
+    assert [s.samples for s in stats] == [2 * STEPS, 3 * STEPS]
+    assert np.isnan(stats[0].distance) and stats[0].learner_share == 0.0
+    assert np.isfinite(stats[1].distance)
+
+
+def test_imitate_cli_trains_a_recurrent_learner_with_its_target(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = _cli(
+        *("--learner", "gru", "--target", "motor", "--suite", "smoke", "--iterations", "1"),
+        *("--episodes", "1", "--time-limit", "1", "--epochs", "1", "--out", str(out)),
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    model, sidecar = saved.load_model(out / "model.zip")
+    assert sidecar["algo"] == "sequence" and sidecar["env_id"] == "BertCrawl-v0"
+    assert model.config.learner == "gru" and model.config.target == "motor"
+    proc = _cli("--target", "motor", "--out", str(tmp_path / "bc"), cwd=tmp_path)
+    assert proc.returncode == 2 and "--target is for the gru and phase" in proc.stderr

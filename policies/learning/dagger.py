@@ -10,8 +10,9 @@
 ``learner`` is ``"bc"`` (an SB3 PPO actor, :mod:`policies.learning.bc`) or one of the recurrent
 learners of :mod:`policies.sequence` (``"gru"``, ``"phase"``; :mod:`policies.learning.sequence`),
 whose GRU state the roll-outs carry across steps and which the loop refits on whole episodes,
-with the expert's phase and selected leg recorded beside its actions. ``dataset`` (a Minari id):
-iteration 0 fits on the dataset's episodes instead of rolling the expert out.
+with the expert's phase and selected leg recorded beside its actions. ``dataset`` (Minari ids):
+iteration 0 fits on the datasets' episodes instead of rolling the expert out (a medium tier's
+episodes with the expert's clean actions as labels, ``infos["expert_action"]``).
 
 Iteration ``i`` rolls out the mixture policy that executes the expert's action with probability
 ``beta_i = beta0 * decay**i`` and the learner's otherwise (iteration 0, ``beta = 1``, is
@@ -152,7 +153,7 @@ def train_dagger(
     progress: bool = False,
     motor_delta: float | None = None,
     learner: str = "bc",
-    dataset: str | None = None,
+    dataset: str | list[str] | None = None,
     **fit_overrides: Any,
 ) -> tuple[Any, list[IterationStats]]:
     """Run DAgger; returns the final learner (saved with :func:`save_learner`) and one
@@ -160,7 +161,7 @@ def train_dagger(
     ``history`` the observations a BC learner sees (default :data:`DEFAULT_HISTORY`; a sequence
     learner sees one, its GRU the rest). ``motor_delta`` (rad per unit, BC only): the learner's
     action changes the motor angles it sees (:class:`bert_gym.wrappers.MotorDeltaAction`)
-    instead of setting them. ``dataset``: a Minari dataset id whose episodes are iteration 0's
+    instead of setting them. ``dataset``: Minari dataset ids whose episodes are iteration 0's
     data, in place of expert roll-outs.
 
     ``fit_overrides`` go to :func:`policies.learning.bc.fit_bc` or
@@ -227,7 +228,7 @@ def train_dagger(
 
 
 def _check_learner(
-    learner: str, history: int | None, motor_delta: float | None, dataset: str | None
+    learner: str, history: int | None, motor_delta: float | None, dataset: Any
 ) -> int:
     """The history the learner sees; ValueError naming an argument that does not fit it."""
     if learner not in LEARNERS:
@@ -325,9 +326,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--dataset",
+        nargs="+",
         default=None,
-        help="Minari dataset id: iteration 0 fits on its episodes (gru, phase; "
+        help="Minari dataset ids: iteration 0 fits on their episodes (gru, phase; "
         "MINARI_DATASETS_PATH)",
+    )
+    parser.add_argument(
+        "--target",
+        choices=sequence.TARGETS,
+        default=None,
+        help="gru, phase: the output, motor angles (absolute, the default) or their change "
+        "from the measured ones (motor)",
     )
     parser.add_argument(
         "--history",
@@ -363,12 +372,19 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)
     out = Path(args.out)
     try:
-        epochs = {} if args.epochs is None else {"epochs": check_int("--epochs", args.epochs, 1)}
+        fit: dict[str, Any] = {}  # the fit's settings from the command line
+        if args.epochs is not None:
+            fit["epochs"] = check_int("--epochs", args.epochs, 1)
         check_folder(out, "--out")  # before the roll-outs, not after them
         if args.dataset is not None:
             from policies.learning.collect import check_dataset_id
 
-            check_dataset_id(args.dataset)
+            for dataset_id in args.dataset:
+                check_dataset_id(dataset_id)
+        if args.target is not None:
+            if args.learner == "bc":
+                raise UsageError("--target is for the gru and phase learners (bc: --motor-delta)")
+            fit["target"] = args.target
         model, stats = train_dagger(
             suite=args.suite,
             iterations=args.iterations,
@@ -381,7 +397,7 @@ def run(args: argparse.Namespace) -> int:
             motor_delta=args.motor_delta,
             learner=args.learner,
             dataset=args.dataset,
-            **epochs,
+            **fit,
         )
     except (UsageError, ValueError, FileNotFoundError) as err:  # FileNotFoundError: --dataset
         sys.stderr.write(f"bert-crawl imitate: error: {err}\n")

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.sequence import LEARNERS, SequenceConfig, SequenceNet, SequencePolicy
+from policies.sequence import LEARNERS, TARGETS, SequenceConfig, SequenceNet, SequencePolicy
 
 SEQUENCE_DEFAULTS: dict[str, Any] = {
     "hidden": 128,
@@ -50,6 +50,7 @@ SEQUENCE_DEFAULTS: dict[str, Any] = {
     "grad_clip": 1.0,  # max gradient norm
     "target": "absolute",  # policies.sequence.TARGETS
 }
+__all__ = ["SEQUENCE_DEFAULTS", "TARGETS", "Demonstration", "fit_sequence", "train_sequence"]
 ENV_ID = "BertCrawl-v0"  # env of a sequence policy (it sees the plain observation)
 MIN_STD = 1e-4  # floor of the normalisers' spread (a constant input such as the command)
 
