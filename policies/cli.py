@@ -4,7 +4,7 @@
     bert-crawl bench                           env, expert and terrain speed, side by side
     bert-crawl collect ...                     Minari dataset of expert crossings
     bert-crawl train ...                       residual (or plain) RL with stable-baselines3
-    bert-crawl imitate ...                     DAgger / BC of the expert
+    bert-crawl imitate ...                     BC, GRU or phase student of the expert, DAgger
     bert-crawl terrain KIND|ENTRY --out f.png  render a terrain or a suite
 
 Every subcommand has ``--help``. Each lives in its own module, which provides
@@ -31,7 +31,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("policies.evaluation.bench", "benchmark env, expert and terrain regeneration speed"),
     "collect": ("policies.learning.collect", "Minari dataset of expert crossings, in tiers"),
     "train": ("policies.learning.train", "train a residual or plain policy with stable-baselines3"),
-    "imitate": ("policies.learning.dagger", "DAgger (BC first) with the expert as the labeller"),
+    "imitate": (
+        "policies.learning.dagger",
+        "BC, recurrent BC or a phase student from datasets or roll-outs, then DAgger",
+    ),
     "terrain": ("policies.terrain_cli", "render a terrain kind, suite entry or suite to PNG"),
     "robustness": (
         "policies.evaluation.robustness",

@@ -314,3 +314,33 @@ def test_imitate_cli_trains_a_recurrent_learner_with_its_target(tmp_path: Path) 
     assert model.config.learner == "gru" and model.config.target == "motor"
     proc = _cli("--target", "motor", "--out", str(tmp_path / "bc"), cwd=tmp_path)
     assert proc.returncode == 2 and "--target is for the gru and phase" in proc.stderr
+
+
+def test_one_iteration_on_a_dataset_is_the_plain_fit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``imitate --iterations 1 --dataset ...`` fits exactly what
+    :func:`policies.learning.sequence.fit_sequence` fits on the same episodes (same seed)."""
+    import torch
+
+    from policies.learning import sequence
+
+    env = make_suite_env(terrain="flat", time_limit=TIME_LIMIT)
+    tel: list[tuple[int, int]] = []
+    obs, labels, _ = dagger.rollout(env, CrawlPolicy(), None, 1.0, np.random.default_rng(0), 2, tel)
+    env.close()
+    phase, leg = np.array(tel).T
+    demos = [sequence.Demonstration(obs, labels, phase, leg)]
+    monkeypatch.setattr(sequence, "load_demonstrations", lambda ids: (demos, {}))
+    tiny = {"epochs": 2, "hidden": 8, "head": 8, "segment": 20, "chunk": 10}
+    model, _ = dagger.train_dagger(
+        suite="smoke",
+        iterations=1,
+        episodes=1,
+        time_limit=TIME_LIMIT,
+        learner="phase",
+        dataset=["bert/a-v0"],
+        **tiny,
+    )
+    direct = sequence.fit_sequence(demos, "phase", seed=0, time_limit=TIME_LIMIT, **tiny)
+    ours, theirs = model.net.state_dict(), direct.net.state_dict()
+    assert ours.keys() == theirs.keys()
+    assert all(torch.equal(ours[k], theirs[k]) for k in ours)
