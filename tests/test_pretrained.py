@@ -46,3 +46,46 @@ def test_shipped_model_crosses_the_smoke_courses(name: str, tmp_path: Path) -> N
     episodes = json.loads((out / "summary.json").read_text())["episodes"]
     assert len(episodes) == 2 and all(e["success"] for e in episodes)
     assert all(e["sm_min"] > 0.01 for e in episodes)
+
+
+PHASE_STUDENT = PRETRAINED / "phase_student.zip"  # the learned policy with no expert inside
+
+
+def _expert_unavailable(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Any construction or call of the thesis controller fails the test."""
+    from policies.crawl.gait import CrawlController
+    from policies.crawl.policy import CrawlPolicy
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the expert ran")
+
+    monkeypatch.setattr(CrawlPolicy, "__init__", refuse)
+    monkeypatch.setattr(CrawlPolicy, "predict", refuse)
+    monkeypatch.setattr(CrawlController, "act", refuse)
+
+
+def test_phase_student_runs_on_the_plain_env() -> None:
+    """Its sidecar names ``BertCrawl-v0`` (no residual env, no expert inside) and the model is
+    the recurrent phase student."""
+    from policies.sequence import SequencePolicy
+
+    model, meta = saved.load_model(PHASE_STUDENT)
+    assert meta["algo"] == "sequence" and meta["env_id"] == "BertCrawl-v0"
+    assert isinstance(model, SequencePolicy)
+    assert model.config.learner == "phase" and model.config.target == "motor"
+    assert model.training_log["episodes"] == 14  # 7 expert and 7 medium-tier crossings
+
+
+def test_phase_student_walks_with_the_expert_unavailable(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """``bert-crawl evaluate --policy`` runs it with every entry to the expert refusing: it
+    walks 0.15 m on both smoke courses, without a fall and with every lift-off at SM >= 2 cm."""
+    _expert_unavailable(monkeypatch)
+    out = tmp_path / "eval"
+    argv = ["evaluate", "--suite", "smoke", "--policy", str(PHASE_STUDENT), "--goal", "0.15"]
+    code = cli.main(argv + ["--time-limit", "60", "--workers", "1", "--out", str(out)])
+    assert code == 0
+    episodes = json.loads((out / "summary.json").read_text())["episodes"]
+    assert len(episodes) == 2 and all(e["success"] and not e["fall"] for e in episodes)
+    assert all(e["liftoffs"] > 0 and e["sm_min"] >= 0.02 for e in episodes)
