@@ -37,6 +37,8 @@ import numpy as np
 
 from policies.sequence import LEARNERS, TARGETS, SequenceConfig, SequenceNet, SequencePolicy
 
+__all__ = ["SEQUENCE_DEFAULTS", "TARGETS", "Demonstration", "fit_sequence", "train_sequence"]
+
 SEQUENCE_DEFAULTS: dict[str, Any] = {
     "hidden": 128,
     "head": 128,
@@ -50,7 +52,6 @@ SEQUENCE_DEFAULTS: dict[str, Any] = {
     "grad_clip": 1.0,  # max gradient norm
     "target": "absolute",  # policies.sequence.TARGETS
 }
-__all__ = ["SEQUENCE_DEFAULTS", "TARGETS", "Demonstration", "fit_sequence", "train_sequence"]
 ENV_ID = "BertCrawl-v0"  # env of a sequence policy (it sees the plain observation)
 MIN_STD = 1e-4  # floor of the normalisers' spread (a constant input such as the command)
 
