@@ -187,3 +187,160 @@ def test_imitate_checks_its_out_before_the_roll_outs(
     err = capsys.readouterr().err
     assert "--out" in err and len(err.strip().splitlines()) == 1
     assert (tmp_path / "file").read_text() == "mine"
+
+
+class _StatefulProbe:
+    """A learner that answers the expert's reset pose and counts its calls in its state."""
+
+    def __init__(self) -> None:
+        self.seen: list[tuple[object, bool]] = []
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        self.seen.append((None if state is None else int(state), bool(episode_start[0])))
+        count = 0 if state is None or episode_start[0] else int(state)
+        return np.asarray(obs[:8], dtype=np.float32), count + 1
+
+
+def test_roll_outs_carry_a_recurrent_state_and_record_the_expert_phase_and_leg() -> None:
+    """The mixture roll-out hands the learner its own state back at every step (a fresh
+    episode flagged once), and the expert's (phase, selected leg) of every label are those of
+    its telemetry."""
+    env = make_suite_env(terrain="flat", time_limit=TIME_LIMIT)
+    probe, tel = _StatefulProbe(), []
+    expert = CrawlPolicy()
+    obs, _, _ = dagger.rollout(env, expert, probe, 0.0, np.random.default_rng(0), 3, tel)
+    env.close()
+    assert probe.seen[0] == (None, True)
+    assert probe.seen[1:] == [(t, False) for t in range(1, STEPS)]
+    assert len(tel) == len(obs) == STEPS
+    replay, phases = CrawlPolicy(), []
+    for o in obs:
+        replay.predict(o)
+        phases.append((int(replay.telemetry[0].phase), int(replay.telemetry[0].selected_leg)))
+    assert tel == phases
+
+
+def test_dagger_refits_a_phase_student_on_whole_episodes(tmp_path: Path) -> None:
+    """DAgger with a sequence learner: episodes of one observation each, the phase and leg
+    labels beside the actions, and a model that evaluates on the plain env."""
+    model, stats = dagger.train_dagger(
+        suite="smoke",
+        iterations=2,
+        episodes=1,
+        time_limit=TIME_LIMIT,
+        learner="phase",
+        epochs=1,
+        hidden=8,
+        head=8,
+    )
+    assert [s.samples for s in stats] == [STEPS, 2 * STEPS]
+    assert 0.25 <= stats[1].learner_share <= 0.75 and np.isfinite(stats[1].new_state_rms)
+    assert model.training_log["episodes"] == 2 and model.training_log["phase_accuracy"][0] > 0
+    path = dagger.save_learner(model, tmp_path / "phase")
+    summary = ev.evaluate(
+        "smoke", policy=str(path), time_limit=TIME_LIMIT, workers=1, out=tmp_path / "e", plots=False
+    )
+    assert summary["config"]["env_id"] == "BertCrawl-v0"
+    assert all(e["sim_time"] == pytest.approx(TIME_LIMIT) for e in summary["episodes"])
+
+
+def test_sequence_learners_refuse_a_history_and_bc_a_dataset() -> None:
+    with pytest.raises(ValueError, match="history must be 1 and motor_delta None"):
+        dagger.train_dagger(learner="gru", history=3)
+    with pytest.raises(ValueError, match="history must be 1 and motor_delta None"):
+        dagger.train_dagger(learner="phase", motor_delta=0.25)
+    with pytest.raises(ValueError, match="dataset needs a sequence learner"):
+        dagger.train_dagger(learner="bc", dataset="bert/x-v0")
+    with pytest.raises(ValueError, match="learner must be one of"):
+        dagger.train_dagger(learner="lstm")
+
+
+def test_imitate_cli_with_a_missing_dataset_is_one_line(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "policies.cli", "imitate", "--learner", "gru"]
+        + ["--dataset", "bert/none-v0", "--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+        env={**os.environ, "MINARI_DATASETS_PATH": str(tmp_path / "minari")},
+    )
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert proc.stderr.strip().count("\n") == 0 and "bert/none-v0" in proc.stderr
+
+
+def test_a_dataset_is_iteration_zeros_data(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With ``dataset`` iteration 0 fits on the datasets' episodes (no roll-out) and iteration
+    1 adds its roll-out to them."""
+    from policies.learning import sequence
+
+    env = make_suite_env(terrain="flat", time_limit=TIME_LIMIT)
+    tel: list[tuple[int, int]] = []
+    obs, labels, _ = dagger.rollout(env, CrawlPolicy(), None, 1.0, np.random.default_rng(0), 1, tel)
+    env.close()
+    phase, leg = np.array(tel).T
+    demo = sequence.Demonstration(obs, labels, phase, leg)
+    asked = []
+    monkeypatch.setattr(
+        sequence, "load_demonstrations", lambda ids: (asked.append(ids) or [demo, demo], {})
+    )
+    _, stats = dagger.train_dagger(
+        suite="smoke",
+        iterations=2,
+        episodes=1,
+        time_limit=TIME_LIMIT,
+        learner="gru",
+        dataset=["bert/a-v0", "bert/b-v0"],
+        epochs=1,
+        hidden=8,
+        head=8,
+    )
+    assert asked == [["bert/a-v0", "bert/b-v0"]]
+    assert [s.samples for s in stats] == [2 * STEPS, 3 * STEPS]
+    assert np.isnan(stats[0].distance) and stats[0].learner_share == 0.0
+    assert np.isfinite(stats[1].distance)
+
+
+def test_imitate_cli_trains_a_recurrent_learner_with_its_target(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = _cli(
+        *("--learner", "gru", "--target", "motor", "--suite", "smoke", "--iterations", "1"),
+        *("--episodes", "1", "--time-limit", "1", "--epochs", "1", "--out", str(out)),
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    model, sidecar = saved.load_model(out / "model.zip")
+    assert sidecar["algo"] == "sequence" and sidecar["env_id"] == "BertCrawl-v0"
+    assert model.config.learner == "gru" and model.config.target == "motor"
+    proc = _cli("--target", "motor", "--out", str(tmp_path / "bc"), cwd=tmp_path)
+    assert proc.returncode == 2 and "--target is for the gru and phase" in proc.stderr
+
+
+def test_one_iteration_on_a_dataset_is_the_plain_fit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``imitate --iterations 1 --dataset ...`` fits exactly what
+    :func:`policies.learning.sequence.fit_sequence` fits on the same episodes (same seed)."""
+    import torch
+
+    from policies.learning import sequence
+
+    env = make_suite_env(terrain="flat", time_limit=TIME_LIMIT)
+    tel: list[tuple[int, int]] = []
+    obs, labels, _ = dagger.rollout(env, CrawlPolicy(), None, 1.0, np.random.default_rng(0), 2, tel)
+    env.close()
+    phase, leg = np.array(tel).T
+    demos = [sequence.Demonstration(obs, labels, phase, leg)]
+    monkeypatch.setattr(sequence, "load_demonstrations", lambda ids: (demos, {}))
+    tiny = {"epochs": 2, "hidden": 8, "head": 8, "segment": 20, "chunk": 10}
+    model, _ = dagger.train_dagger(
+        suite="smoke",
+        iterations=1,
+        episodes=1,
+        time_limit=TIME_LIMIT,
+        learner="phase",
+        dataset=["bert/a-v0"],
+        **tiny,
+    )
+    direct = sequence.fit_sequence(demos, "phase", seed=0, time_limit=TIME_LIMIT, **tiny)
+    ours, theirs = model.net.state_dict(), direct.net.state_dict()
+    assert ours.keys() == theirs.keys()
+    assert all(torch.equal(ours[k], theirs[k]) for k in ours)
