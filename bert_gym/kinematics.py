@@ -27,20 +27,30 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import NamedTuple, TypeVar
 
 import numpy as np
 
 from bert_gym import robot as bert
+from bert_gym.attitude import roll_pitch_from_gravity as roll_pitch_from_gravity
+from bert_gym.attitude import rot_x as rot_x
+from bert_gym.attitude import rot_y as rot_y
+from bert_gym.attitude import trunk_rotation as trunk_rotation
+from bert_gym.attitude import trunk_rotation_rows as trunk_rotation_rows
 from bert_gym.robot import THESIS, Robot
+from bert_gym.support import (  # re-exported: the support polygon of eqs. 2.1-2.6
+    SupportQuadrilateral as SupportQuadrilateral,
+)
 from bert_gym.support import cross as cross  # re-exported (the planner's eqs. 4.4, Alg. 2)
+from bert_gym.support import diagonal_intersection as diagonal_intersection
+from bert_gym.support import diagonal_intersection_values as diagonal_intersection_values
 from bert_gym.support import length
+from bert_gym.support import quadrilateral_feet as quadrilateral_feet
+from bert_gym.support import side_lengths as side_lengths
 from bert_gym.support import stability_margin as stability_margin  # re-exported (Def. 4.3)
+from bert_gym.support import support_quadrilateral as support_quadrilateral
 
-_SHOULDERS = bert.SHOULDER_POSITIONS
-_KNEE_SIGN = np.asarray(bert.KNEE_INSIDE_SIGN, dtype=float)
-_SHOULDERS_XYZ: tuple[tuple[float, float, float], ...] = tuple(map(tuple, _SHOULDERS.tolist()))
-_LEGS_Y_MOMENT = sum((bert.M_THIGH + bert.M_SHANK) * y for _, y, _ in _SHOULDERS_XYZ)  # kg m
 _Num = TypeVar("_Num", float, np.ndarray)  # a formula written once for floats and for arrays
 _Rows = tuple[tuple[float, float, float], ...]  # a rotation matrix as rows of floats
 _Jac = tuple[_Num, _Num, _Num, _Num]  # a leg's 2x2 Jacobian [[j0, j1], [j2, j3]]
@@ -62,8 +72,67 @@ class LegLengths(NamedTuple):
         return cls(l1, l2, l1**2, l2**2, 2.0 * l1 * l2)
 
 
-_LEGS = LegLengths.of(THESIS)  # the nominal robot's: every function's default
+class RobotConstants(NamedTuple):
+    """What the formulas of this module read of a robot, computed once per robot
+    (:func:`constants`): its leg lengths, shoulders (Tab. 2.1), masses (§1.3), foot radius,
+    spring stiffness (§1.3) and knee signs (Tab. 2.3)."""
+
+    legs: LegLengths
+    shoulders: np.ndarray  # (4, 3) m in B, read-only
+    shoulders_xyz: tuple[tuple[float, float, float], ...]  # the same as Python floats
+    shoulder_joints: tuple[tuple[float, float, float, int], ...]  # and the index of each q1
+    trunk_moment: tuple[float, float, float]  # kg m: trunk mass times its com_offset
+    legs_y_moment: float  # kg m: the legs' masses times their shoulders' y, plus the trunk's
+    thigh_mass: float  # kg
+    shank_mass: float  # kg
+    total_mass: float  # kg
+    foot_radius: float  # m
+    spring_stiffness: float  # Nm/rad
+    knee_signs: np.ndarray  # (4,), the sign of q2 - q1 per leg, read-only
+
+    @classmethod
+    def of(cls, robot: Robot) -> RobotConstants:
+        """The constants of ``robot``."""
+        shoulders = np.array(robot.shoulder_positions)
+        shoulders.setflags(write=False)
+        xyz = tuple(map(tuple, shoulders.tolist()))
+        joints = tuple((*p, 2 * i) for i, p in enumerate(xyz))
+        trunk = tuple(robot.trunk_mass * c for c in robot.com_offset)
+        legs_y = sum((robot.thigh_mass + robot.shank_mass) * y for _, y, _ in xyz)
+        if trunk[1] != 0.0:  # the thesis' trunk has its CoM at B: its sum stays as it was
+            legs_y += trunk[1]
+        signs = np.asarray(robot.knee_signs, dtype=float)
+        signs.setflags(write=False)
+        return cls(
+            LegLengths.of(robot),
+            shoulders,
+            xyz,
+            joints,
+            trunk,
+            legs_y,
+            robot.thigh_mass,
+            robot.shank_mass,
+            robot.total_mass,
+            robot.foot_radius,
+            robot.spring_stiffness,
+            signs,
+        )
+
+
+_NOMINAL = RobotConstants.of(THESIS)  # the nominal robot's: every function's default
+_of_robot = lru_cache(maxsize=64)(RobotConstants.of)
+
+
+def constants(robot: Robot = THESIS) -> RobotConstants:
+    """:class:`RobotConstants` of ``robot``: the nominal robot's at no cost, any other's
+    computed once (cached on the robot, a frozen hashable value)."""
+    return _NOMINAL if robot is THESIS else _of_robot(robot)
+
+
+_LEGS = _NOMINAL.legs
 _L1, _L2 = _LEGS.l1, _LEGS.l2
+_SHOULDERS = _NOMINAL.shoulders
+_KNEE_SIGN = _NOMINAL.knee_signs
 
 
 def _as_legs(q: np.ndarray) -> np.ndarray:
@@ -74,55 +143,6 @@ def _as_legs(q: np.ndarray) -> np.ndarray:
     if q.shape[-2:] == (bert.N_LEGS, 2):
         return q
     raise ValueError(f"joint angles must have shape (..., 8) or (..., 4, 2), got {q.shape}")
-
-
-# --- rotations (thesis Tab. 2.1) -----------------------------------------------------------
-def rot_x(angle: float | np.ndarray) -> np.ndarray:
-    """Rotation matrix about x by ``angle`` rad, shape ``(..., 3, 3)``."""
-    c, s = np.cos(angle), np.sin(angle)
-    o, z = np.ones_like(c), np.zeros_like(c)
-    return np.stack([o, z, z, z, c, -s, z, s, c], axis=-1).reshape(np.shape(c) + (3, 3))
-
-
-def rot_y(angle: float | np.ndarray) -> np.ndarray:
-    """Rotation matrix about y by ``angle`` rad, shape ``(..., 3, 3)``."""
-    c, s = np.cos(angle), np.sin(angle)
-    o, z = np.ones_like(c), np.zeros_like(c)
-    return np.stack([c, z, s, z, o, z, -s, z, c], axis=-1).reshape(np.shape(c) + (3, 3))
-
-
-def trunk_rotation(roll: float, pitch: float) -> np.ndarray:
-    """Trunk attitude ``R_x(roll) R_y(pitch)`` of thesis Tab. 2.1 (heading frame <- body)."""
-    if np.ndim(roll) == 0 and np.ndim(pitch) == 0:  # the controller's hot path: scalars
-        return np.array(trunk_rotation_rows(roll, pitch))
-    return rot_x(roll) @ rot_y(pitch)
-
-
-def trunk_rotation_rows(roll: float, pitch: float) -> tuple[tuple[float, float, float], ...]:
-    """:func:`trunk_rotation` of scalar angles (rad) as three rows of Python floats."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    return ((cp, 0.0, sp), (sr * sp, cr, -sr * cp), (-cr * sp, sr, cr * cp))
-
-
-def roll_pitch_from_gravity(gravity_body: np.ndarray) -> tuple[float, float]:
-    """Roll and pitch (rad) of the Tab. 2.1 convention from the up direction seen in B.
-
-    ``gravity_body`` is the world's +z axis expressed in the body frame (what an IMU's
-    accelerometer reads at rest, normalised). With ``R = R_z(yaw) R_x(roll) R_y(pitch)`` it is
-    ``[-sin(pitch) cos(roll), sin(roll), cos(pitch) cos(roll)]``, independent of yaw.
-    """
-    if isinstance(gravity_body, list):  # the env's readings: floats already
-        gx, gy, gz = gravity_body
-    else:
-        gx, gy, gz = np.asarray(gravity_body, dtype=float).tolist()  # scalar math: ~1 us a call
-    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if norm == 0.0:  # no direction at all: undefined, as 0/0
-        return math.nan, math.nan
-    s = gy / norm
-    roll = math.asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s)  # min(max()), cheaper
-    pitch = math.atan2(-gx / norm, gz / norm)
-    return roll, pitch
 
 
 # --- formulas, written once for arrays and for Python floats --------------------------------
@@ -140,9 +160,9 @@ def _foot_xz(
     return -l1 * s1 - l2 * s2, -l1 * c1 - l2 * c2
 
 
-def _knee_xz(s1: _Num, c1: _Num) -> tuple[_Num, _Num]:
-    """Tab. 2.2: the knee ``(x, z)`` relative to its shoulder in B, m."""
-    return -_L1 * s1, -_L1 * c1
+def _knee_xz(s1: _Num, c1: _Num, l1: float = _L1) -> tuple[_Num, _Num]:
+    """Tab. 2.2: the knee ``(x, z)`` relative to its shoulder in B, m (thigh ``l1`` m)."""
+    return -l1 * s1, -l1 * c1
 
 
 def _jacobian(s1: _Num, c1: _Num, s2: _Num, c2: _Num, l1: float = _L1, l2: float = _L2) -> _Jac:
@@ -174,12 +194,16 @@ def _gravity_torques(
     return tau1, -(0.5 * m2) * (dq2x * gx + dq2z * gz)
 
 
-def _moments(sx: _Num, sz: _Num, s1: _Num, c1: _Num, s2: _Num, c2: _Num) -> tuple[_Num, _Num]:
-    """Thigh and shank masses times their midpoints (§1.3), x and z in B, kg m; shoulder sx, sz."""
-    kx, kz = _knee_xz(s1, c1)
-    fx, fz = _foot_xz(s1, c1, s2, c2)
-    mx = bert.M_THIGH * (sx + 0.5 * kx) + bert.M_SHANK * (sx + 0.5 * (kx + fx))
-    return mx, bert.M_THIGH * (sz + 0.5 * kz) + bert.M_SHANK * (sz + 0.5 * (kz + fz))
+def _moments(
+    sx: _Num, sz: _Num, s1: _Num, c1: _Num, s2: _Num, c2: _Num, c: RobotConstants = _NOMINAL
+) -> tuple[_Num, _Num]:
+    """Thigh and shank masses times their midpoints (§1.3), x and z in B, kg m; shoulder sx, sz;
+    the robot's constants ``c``."""
+    m1, m2, legs = c.thigh_mass, c.shank_mass, c.legs
+    kx, kz = _knee_xz(s1, c1, legs.l1)
+    fx, fz = _foot_xz(s1, c1, s2, c2, legs.l1, legs.l2)
+    mx = m1 * (sx + 0.5 * kx) + m2 * (sx + 0.5 * (kx + fx))
+    return mx, m1 * (sz + 0.5 * kz) + m2 * (sz + 0.5 * (kz + fz))
 
 
 def _leg_ik(
@@ -203,34 +227,39 @@ def _transposed_solve(j: _Jac, t1: _Num, t2: _Num) -> tuple[_Num, _Num]:
 
 
 # --- forward kinematics (thesis Tab. 2.1-2.2) ---------------------------------------------
-def leg_fk(q1: np.ndarray | float, q2: np.ndarray | float) -> np.ndarray:
-    """Foot centre relative to its shoulder in B, ``(..., 2)`` as ``[x, z]`` in m (Tab. 2.2)."""
-    return np.stack(_foot_xz(np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2)), axis=-1)
+def leg_fk(q1: np.ndarray | float, q2: np.ndarray | float, robot: Robot = THESIS) -> np.ndarray:
+    """Foot centre relative to its shoulder in B, ``(..., 2)`` as ``[x, z]`` in m (Tab. 2.2),
+    on ``robot``'s legs."""
+    legs = constants(robot).legs
+    xz = _foot_xz(np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2), legs.l1, legs.l2)
+    return np.stack(xz, axis=-1)
 
 
-def knee_fk(q1: np.ndarray | float) -> np.ndarray:
+def knee_fk(q1: np.ndarray | float, robot: Robot = THESIS) -> np.ndarray:
     """Knee relative to its shoulder in B, ``(..., 2)`` as ``[x, z]`` in m (Tab. 2.2)."""
-    return np.stack(_knee_xz(np.sin(q1), np.cos(q1)), axis=-1)
+    return np.stack(_knee_xz(np.sin(q1), np.cos(q1), constants(robot).legs.l1), axis=-1)
 
 
-def _planar_to_body(xz: np.ndarray) -> np.ndarray:
-    """Leg-plane ``(..., 4, 2)`` vectors to body-frame points ``(..., 4, 3)`` at the shoulders."""
-    out = np.broadcast_to(_SHOULDERS, xz.shape[:-1] + (3,)).copy()
+def _planar_to_body(xz: np.ndarray, shoulders: np.ndarray = _SHOULDERS) -> np.ndarray:
+    """Leg-plane ``(..., 4, 2)`` vectors to body-frame points ``(..., 4, 3)`` at the shoulders
+    ``(4, 3)`` (m in B)."""
+    out = np.broadcast_to(shoulders, xz.shape[:-1] + (3,)).copy()
     out[..., 0] += xz[..., 0]
     out[..., 2] += xz[..., 1]
     return out
 
 
-def feet_body(q: np.ndarray) -> np.ndarray:
-    """Foot centres in the body frame, ``(..., 4, 3)`` m, from joint angles (Tab. 2.1-2.2)."""
+def feet_body(q: np.ndarray, robot: Robot = THESIS) -> np.ndarray:
+    """Foot centres in the body frame, ``(..., 4, 3)`` m, from joint angles (Tab. 2.1-2.2), on
+    ``robot``'s legs and shoulders."""
     ql = _as_legs(q)
-    return _planar_to_body(leg_fk(ql[..., 0], ql[..., 1]))
+    return _planar_to_body(leg_fk(ql[..., 0], ql[..., 1], robot), constants(robot).shoulders)
 
 
-def knees_body(q: np.ndarray) -> np.ndarray:
+def knees_body(q: np.ndarray, robot: Robot = THESIS) -> np.ndarray:
     """Knee positions in the body frame, ``(..., 4, 3)`` m."""
     ql = _as_legs(q)
-    return _planar_to_body(knee_fk(ql[..., 0]))
+    return _planar_to_body(knee_fk(ql[..., 0], robot), constants(robot).shoulders)
 
 
 def _trig(q: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -245,50 +274,74 @@ def leg_trig_values(q: list[float]) -> list[tuple[float, float, float, float]]:
     return [(sin(a), cos(a), sin(b), cos(b)) for a, b in zip(q[0::2], q[1::2], strict=True)]
 
 
-def leg_jacobian(q1: np.ndarray | float, q2: np.ndarray | float) -> np.ndarray:
+def leg_jacobian(
+    q1: np.ndarray | float, q2: np.ndarray | float, robot: Robot = THESIS
+) -> np.ndarray:
     """``d[x, z]/d[q1, q2]`` of :func:`leg_fk`, shape ``(..., 2, 2)``, m/rad.
 
     In the ``(q1, q2)`` coordinates of the belt coupling the Jacobian is the one of two
     independent links; it is singular only when thigh and shank are collinear (§4.3, cond. 1).
     """
-    j = _jacobian(np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2))
+    legs = constants(robot).legs
+    j = _jacobian(np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2), legs.l1, legs.l2)
     return np.stack(j, axis=-1).reshape(np.shape(j[0]) + (2, 2))
 
 
-def sole_jacobians(q: np.ndarray, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
+def sole_jacobians(
+    q: np.ndarray, roll: float = 0.0, pitch: float = 0.0, robot: Robot = THESIS
+) -> np.ndarray:
     """Jacobians ``(4, 2, 2)`` of the feet's *contact points* in B, m/rad.
 
     A ground force acts at the sole, ``r`` below the foot centre along gravity, not at the
     centre. That material point of the spherical foot turns with the shank angle ``q2``, which
     adds ``r (d_z, -d_x)`` to the ``q2`` column, ``d`` being the downward unit vector in B.
     Without it a tangential force ``f_x`` would be mistaken for ``r f_x`` of shank torque.
+    ``robot``'s legs and foot radius.
     """
-    j = _sole_jacobian(_jacobian(*_trig(q)), trunk_rotation_rows(roll, pitch))
+    c = constants(robot)
+    j = _jacobian(*_trig(q), c.legs.l1, c.legs.l2)
+    j = _sole_jacobian(j, trunk_rotation_rows(roll, pitch), c.foot_radius)
     return np.stack(j, axis=-1).reshape(j[0].shape + (2, 2))
 
 
-def feet_heading(q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
-    """Foot centres in the heading frame (origin B, z up), ``(4, 3)`` m, from sensors (§4.4.2)."""
-    return feet_body(q) @ trunk_rotation(roll, pitch).T
+def feet_heading(q: np.ndarray, roll: float, pitch: float, robot: Robot = THESIS) -> np.ndarray:
+    """Foot centres in the heading frame (origin B, z up), ``(4, 3)`` m, from sensors (§4.4.2),
+    on ``robot``'s legs and shoulders."""
+    return feet_body(q, robot) @ trunk_rotation(roll, pitch).T
 
 
-def center_of_mass_body(q: np.ndarray) -> np.ndarray:
-    """Centre of gravity of the whole robot in B, ``(..., 3)`` m (masses of thesis §1.3).
+def center_of_mass_body(q: np.ndarray, robot: Robot = THESIS) -> np.ndarray:
+    """Centre of gravity of the whole robot in B, ``(..., 3)`` m (masses of thesis §1.3, or
+    ``robot``'s).
 
-    The trunk's centre is B itself; each thigh and shank has its mass at its midpoint.
+    The trunk's centre of mass is B shifted by its ``com_offset`` (B itself for the thesis'
+    Bert); each thigh and shank has its mass at its midpoint.
     """
-    mx, mz = _moments(_SHOULDERS[:, 0], _SHOULDERS[:, 2], *_trig(q))
-    my = np.full(mx.shape[:-1], _LEGS_Y_MOMENT)
-    return np.stack([mx.sum(axis=-1), my, mz.sum(axis=-1)], axis=-1) / bert.M_TOTAL
+    c = constants(robot)
+    shoulders = c.shoulders
+    mx, mz = _moments(shoulders[:, 0], shoulders[:, 2], *_trig(q), c)
+    my = np.full(mx.shape[:-1], c.legs_y_moment)
+    mx, mz = mx.sum(axis=-1), mz.sum(axis=-1)
+    tx, _, tz = c.trunk_moment
+    if tx != 0.0 or tz != 0.0:
+        mx, mz = mx + tx, mz + tz
+    return np.stack([mx, my, mz], axis=-1) / c.total_mass
 
 
-def center_of_mass_values(trig: Sequence[tuple[float, ...]]) -> tuple[float, float, float]:
+def center_of_mass_values(
+    trig: Sequence[tuple[float, ...]], robot: Robot = THESIS
+) -> tuple[float, float, float]:
     """:func:`center_of_mass_body` in Python floats (m) from :func:`leg_trig_values`."""
+    c = constants(robot)
     mx = mz = 0.0
-    for (sx, _, sz), (s1, c1, s2, c2) in zip(_SHOULDERS_XYZ, trig, strict=True):
-        x, z = _moments(sx, sz, s1, c1, s2, c2)
+    for (sx, _, sz), (s1, c1, s2, c2) in zip(c.shoulders_xyz, trig, strict=True):
+        x, z = _moments(sx, sz, s1, c1, s2, c2, c)
         mx, mz = mx + x, mz + z
-    return mx / bert.M_TOTAL, _LEGS_Y_MOMENT / bert.M_TOTAL, mz / bert.M_TOTAL
+    tx, _, tz = c.trunk_moment
+    if tx != 0.0 or tz != 0.0:
+        mx, mz = mx + tx, mz + tz
+    m = c.total_mass
+    return mx / m, c.legs_y_moment / m, mz / m
 
 
 def leg_gravity_torques(
@@ -322,7 +375,7 @@ def leg_ik(
 
     ``(x, z)`` is the foot centre relative to the shoulder in B, m. ``knee_sign`` selects the
     branch of eq. 2.9: the sign of the knee angle ``q2 - q1``; knee-inside is ``-1`` for front
-    legs and ``+1`` for rear legs (:data:`bert_gym.bert.KNEE_INSIDE_SIGN`; Tab. 2.3 prints the
+    legs and ``+1`` for rear legs (:attr:`bert_gym.robot.Robot.knee_signs`; Tab. 2.3 prints the
     opposite sign, see ``docs/thesis-notes.md``). This is eqs. 2.9-2.15 written in the body
     frame, which equals the thesis' world-frame form at zero roll.
 
@@ -330,34 +383,40 @@ def leg_ik(
     stretches straight towards them); check :func:`leg_reach` beforehand where that matters.
     """
     x, z, sign = (np.asarray(v, dtype=float) for v in (x, z, knee_sign))
-    legs = _LEGS if robot is THESIS else LegLengths.of(robot)
-    return np.stack(_leg_ik(x, z, sign, _ARRAYS, legs), axis=-1)
+    return np.stack(_leg_ik(x, z, sign, _ARRAYS, constants(robot).legs), axis=-1)
 
 
-def leg_ik_value(x: float, z: float, knee_sign: float) -> tuple[float, float]:
+def leg_ik_value(
+    x: float, z: float, knee_sign: float, robot: Robot = THESIS
+) -> tuple[float, float]:
     """:func:`leg_ik` of one leg in Python floats: ``(q1, q2)``, rad."""
-    return _leg_ik(x, z, knee_sign, _FLOATS)
+    legs = _LEGS if robot is THESIS else _of_robot(robot).legs  # constants(), inline: hot
+    return _leg_ik(x, z, knee_sign, _FLOATS, legs)
 
 
 def feet_ik(
     feet_rel_body: np.ndarray, knee_signs: np.ndarray | None = None, robot: Robot = THESIS
 ) -> np.ndarray:
     """Joint angles ``(8,)`` that put the four foot centres at ``feet_rel_body`` (``(4, 3)``, B)
-    on ``robot``'s legs and shoulders.
+    on ``robot``'s legs and shoulders, its knees as ``knee_signs`` says (default
+    ``robot.knee_signs``, Tab. 2.3).
 
     Only the x and z components relative to each shoulder are used: the legs are planar (§2.1).
     """
-    signs = _KNEE_SIGN if knee_signs is None else np.asarray(knee_signs, dtype=float)
-    shoulders = _SHOULDERS if robot is THESIS else np.array(robot.shoulder_positions)
+    c = constants(robot)
+    signs = c.knee_signs if knee_signs is None else np.asarray(knee_signs, dtype=float)
+    shoulders = c.shoulders
     rel = np.asarray(feet_rel_body, dtype=float) - shoulders
     q = leg_ik(rel[..., 0], rel[..., 2], signs, robot)
     return q.reshape(rel.shape[:-2] + (bert.N_JOINTS,))
 
 
 # --- statics (thesis eqs. 3.11, 4.5) -------------------------------------------------------
-def spring_torques(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Spring torques ``K (theta - q)`` on the output shafts, Nm (eq. 3.11; ``K = k I``)."""
-    return bert.SPRING_STIFFNESS * (np.asarray(theta, dtype=float) - np.asarray(q, dtype=float))
+def spring_torques(theta: np.ndarray, q: np.ndarray, robot: Robot = THESIS) -> np.ndarray:
+    """Spring torques ``K (theta - q)`` on the output shafts, Nm (eq. 3.11; ``K = k I``, ``k``
+    the spring stiffness of ``robot``)."""
+    k = constants(robot).spring_stiffness
+    return k * (np.asarray(theta, dtype=float) - np.asarray(q, dtype=float))
 
 
 def motor_angles(
@@ -374,7 +433,7 @@ def motor_angles(
 
 
 def foot_forces_from_torques(
-    q: np.ndarray, tau: np.ndarray, roll: float = 0.0, pitch: float = 0.0
+    q: np.ndarray, tau: np.ndarray, roll: float = 0.0, pitch: float = 0.0, robot: Robot = THESIS
 ) -> np.ndarray:
     """Ground forces on the feet, ``(4, 2)`` ``[f_x, f_z]`` in B, N, from shaft torques (eq. 4.5).
 
@@ -382,27 +441,34 @@ def foot_forces_from_torques(
     the Jacobian of the contact point (:func:`sole_jacobians`; trunk attitude in rad). Eq. 4.5
     writes ``f = J^-T K (theta - q)`` for the force the leg exerts; we return the ground
     reaction, which is positive along z when the foot is pressed down. Subtract
-    :func:`leg_gravity_torques` from ``tau`` first for the legs' own weight.
+    :func:`leg_gravity_torques` from ``tau`` first for the legs' own weight. ``robot``'s legs
+    and foot radius.
     """
-    j = _sole_jacobian(_jacobian(*_trig(q)), trunk_rotation_rows(roll, pitch))
+    c = constants(robot)
+    j = _jacobian(*_trig(q), c.legs.l1, c.legs.l2)
+    j = _sole_jacobian(j, trunk_rotation_rows(roll, pitch), c.foot_radius)
     tau_l = _as_legs(tau)
     return np.stack(_transposed_solve(j, -tau_l[..., 0], -tau_l[..., 1]), axis=-1)
 
 
-def ground_forces(theta: np.ndarray, q: np.ndarray, roll: float, pitch: float) -> np.ndarray:
+def ground_forces(
+    theta: np.ndarray, q: np.ndarray, roll: float, pitch: float, robot: Robot = THESIS
+) -> np.ndarray:
     """Eq. 4.5 from Bert's encoders and IMU: ground reaction on each foot, ``(4, 3)`` N in the
     heading frame (z up; y is 0, the legs are planar). The spring torques ``K (theta - q)``
     less the legs' own weight (:func:`leg_gravity_torques`) through the contact-point Jacobians
     (:func:`foot_forces_from_torques`); used for the contact detection of §4.4.6 (at every tick
-    of a swing: Python floats, a few us)."""
+    of a swing: Python floats, a few us). ``robot``'s springs, legs, masses and feet."""
+    c = constants(robot)
+    l1, l2, m1, m2, r = c.legs.l1, c.legs.l2, c.thigh_mass, c.shank_mass, c.foot_radius
     rows = trunk_rotation_rows(float(roll), float(pitch))
     (r00, _, r02), (r10, _, r12), (r20, _, r22) = rows
-    k, trig = spring_torques(theta, q).tolist(), leg_trig_values(np.asarray(q).tolist())
+    k, trig = spring_torques(theta, q, robot).tolist(), leg_trig_values(np.asarray(q).tolist())
     out = []
     for trig_leg, k1, k2 in zip(trig, k[0::2], k[1::2], strict=True):
-        j = _jacobian(*trig_leg)
-        g1, g2 = _gravity_torques(j, rows)
-        fx, fz = _transposed_solve(_sole_jacobian(j, rows), g1 - k1, g2 - k2)
+        j = _jacobian(*trig_leg, l1, l2)
+        g1, g2 = _gravity_torques(j, rows, m1, m2)
+        fx, fz = _transposed_solve(_sole_jacobian(j, rows, r), g1 - k1, g2 - k2)
         out += (r00 * fx + r02 * fz, r10 * fx + r12 * fz, r20 * fx + r22 * fz)  # to heading
     return np.array(out).reshape(bert.N_LEGS, 3)
 
@@ -425,110 +491,35 @@ def torques_from_foot_forces(
 
 
 def equilibrium_torque_values(
-    trig: Sequence[tuple[float, ...]], forces_body: list[tuple[float, float]], rows: _Rows
+    trig: Sequence[tuple[float, ...]],
+    forces_body: list[tuple[float, float]],
+    rows: _Rows,
+    robot: Robot = THESIS,
 ) -> list[float]:
     """:func:`torques_from_foot_forces` plus :func:`leg_gravity_torques` (eq. 3.2's ``-J^T lambda
     + dU_g/dq``, 8 floats, Nm) for the joint angles of ``trig`` (:func:`leg_trig_values`), forces
-    ``[f_x, f_z]`` on each sole in B (N) and the attitude ``rows`` (:func:`trunk_rotation_rows`)."""
+    ``[f_x, f_z]`` on each sole in B (N) and the attitude ``rows`` (:func:`trunk_rotation_rows`),
+    on ``robot``'s legs, masses and feet."""
+    c = constants(robot)
+    l1, l2, m1, m2, r = c.legs.l1, c.legs.l2, c.thigh_mass, c.shank_mass, c.foot_radius
     tau = []
     for trig_leg, (fx, fz) in zip(trig, forces_body, strict=True):
-        j = _jacobian(*trig_leg)
-        t1, t2 = _joint_torques(_sole_jacobian(j, rows), fx, fz)
-        g1, g2 = _gravity_torques(j, rows)
+        j = _jacobian(*trig_leg, l1, l2)
+        t1, t2 = _joint_torques(_sole_jacobian(j, rows, r), fx, fz)
+        g1, g2 = _gravity_torques(j, rows, m1, m2)
         tau += (t1 + g1, t2 + g2)
     return tau
-
-
-# --- support polygon (thesis eqs. 2.1-2.6) -------------------------------------------------
-class SupportQuadrilateral(NamedTuple):
-    """Support-polygon parameters of thesis §2.2 for feet projections Fr, Fl, Rl, Rr.
-
-    ``origin`` is W, the intersection of the diagonals Fr-Rl and Fl-Rr (m, ``(2,)``);
-    ``p`` the distances from W to each foot (eq. 2.3); ``d`` the side lengths
-    ``d1 = |Fr Fl|, d2 = |Fl Rl|, d3 = |Rl Rr|, d4 = |Rr Fr|`` (eq. 2.1); ``gamma`` the
-    directions of the rays W->Fr and W->Fl from +x (rad, eq. 2.4; see docs/thesis-notes.md for
-    the sign convention); ``alpha`` the angles at W opposite each side (eq. 2.1).
-    """
-
-    origin: np.ndarray
-    p: np.ndarray
-    d: np.ndarray
-    gamma: np.ndarray
-    alpha: np.ndarray
-
-
-def diagonal_intersection(feet_xy: np.ndarray) -> np.ndarray:
-    """Intersection W of the diagonals Fr-Rl and Fl-Rr, ``(2,)`` m (thesis §2.1-2.2).
-
-    Raises ``ValueError`` when the diagonals are parallel (degenerate quadrilateral).
-    """
-    f = np.asarray(feet_xy, dtype=float)[:, :2].tolist()
-    return np.array(diagonal_intersection_values(f))
-
-
-def diagonal_intersection_values(f: list[list[float]]) -> tuple[float, float]:
-    """:func:`diagonal_intersection` of four ``[x, y, ...]`` float sequences, as ``(x, y)`` (m)."""
-    a, b, c, d = f  # indexed: star-unpacking four points costs 0.4 us
-    x0, y0, x1, y1, x2, y2, x3, y3 = a[0], a[1], b[0], b[1], c[0], c[1], d[0], d[1]
-    ux, uy = x2 - x0, y2 - y0  # Fr -> Rl
-    vx, vy = x3 - x1, y3 - y1  # Fl -> Rr
-    det = ux * (-vy) - uy * (-vx)
-    if abs(det) < 1e-12:
-        raise ValueError("support quadrilateral is degenerate: its diagonals are parallel")
-    rx, ry = x1 - x0, y1 - y0
-    s = (rx * (-vy) - ry * (-vx)) / det
-    return x0 + s * ux, y0 + s * uy
-
-
-def side_lengths(feet_xy: np.ndarray) -> np.ndarray:
-    """Side lengths ``[d1, d2, d3, d4]`` (m) of the feet quadrilateral Fr-Fl-Rl-Rr (eq. 2.1)."""
-    f = np.asarray(feet_xy, dtype=float)[..., :2]
-    e = np.roll(f, -1, axis=-2) - f
-    return length(e[..., 0], e[..., 1])
-
-
-def _angle(u: np.ndarray, v: np.ndarray) -> float:
-    """Angle between two vectors, eq. 2.2."""
-    return float(np.arccos(np.clip(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)), -1.0, 1.0)))
-
-
-def support_quadrilateral(feet_xy: np.ndarray) -> SupportQuadrilateral:
-    """Parameters of the support quadrilateral, eqs. 2.1-2.3 (law of sines around W)."""
-    f = np.asarray(feet_xy, dtype=float)[:, :2]
-    w = diagonal_intersection(f)
-    d = side_lengths(f)
-    rays = f - w
-    alpha = np.array([_angle(rays[i], rays[(i + 1) % 4]) for i in range(4)])
-    p = np.empty(4)
-    for i in range(4):  # eq. 2.3: p_i = d_i sin(beta) / sin(alpha_i), beta at foot i+1
-        j = (i + 1) % 4
-        beta = _angle(f[i] - f[j], w - f[j])
-        p[i] = d[i] * np.sin(beta) / np.sin(alpha[i])
-    gamma = np.arctan2(rays[:2, 1], rays[:2, 0])
-    return SupportQuadrilateral(w, p, d, gamma, alpha)
-
-
-def quadrilateral_feet(origin: np.ndarray, gamma: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Feet projections ``(4, 2)`` from W, the diagonal directions and distances (eq. 2.4).
-
-    Fr lies at angle ``gamma[0]``, Rl opposite it at ``gamma[0] + pi``; Fl at ``gamma[1]``, Rr
-    opposite at ``gamma[1] + pi`` (the thesis' ``R_z(pi + gamma_2)`` with its sign made
-    consistent, see docs/thesis-notes.md).
-    """
-    ang = np.array([gamma[0], gamma[1], gamma[0] + np.pi, gamma[1] + np.pi])
-    return np.asarray(origin, dtype=float) + np.asarray(p)[:, None] * np.stack(
-        [np.cos(ang), np.sin(ang)], axis=-1
-    )
 
 
 # --- task coordinates (thesis §3.1) --------------------------------------------------------
 TASK_COORDINATE_NAMES: tuple[str, ...] = ("x_b", "z_b", "roll", "pitch", "d1", "d2", "d3", "d4")
 
 
-def soles(feet: np.ndarray) -> np.ndarray:
-    """Lowest points of the spherical feet, ``(..., 4, 3)``: foot centres minus r along z."""
+def soles(feet: np.ndarray, robot: Robot = THESIS) -> np.ndarray:
+    """Lowest points of the spherical feet, ``(..., 4, 3)``: foot centres minus ``robot``'s foot
+    radius r along z."""
     out = np.array(feet, dtype=float)
-    out[..., 2] -= bert.FOOT_RADIUS
+    out[..., 2] -= constants(robot).foot_radius
     return out
 
 
@@ -549,19 +540,6 @@ def task_coordinates(q: np.ndarray, roll: float, pitch: float, robot: Robot = TH
     return np.array(values)
 
 
-_SoleGeometry = tuple[float, float, float, tuple[tuple[float, float, float, int], ...]]
-
-
-def _sole_geometry(robot: Robot) -> _SoleGeometry:
-    """``(l1, l2, foot radius, ((x, y, z, index of q1) of each shoulder))`` of ``robot``: what
-    :func:`task_coordinate_values` reads, in one tuple (m)."""
-    shoulders = tuple((*xyz, 2 * i) for i, xyz in enumerate(robot.shoulder_positions))
-    return robot.thigh_length, robot.shank_length, robot.foot_radius, shoulders
-
-
-_THESIS_SOLES = _sole_geometry(THESIS)  # the nominal robot's, computed once
-
-
 def task_coordinate_values(
     q: list[float], roll: float, pitch: float, robot: Robot = THESIS
 ) -> list[float]:
@@ -572,9 +550,10 @@ def task_coordinate_values(
     result to those functions within 1e-12."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = trunk_rotation_rows(roll, pitch)
     sin, cos = math.sin, math.cos
-    l1, l2, r, shoulders = _THESIS_SOLES if robot is THESIS else _sole_geometry(robot)
+    c = constants(robot)
+    (l1, l2, *_), r = c.legs, c.foot_radius
     xs, ys, zs = [], [], []  # soles in the heading frame: feet_heading, then soles
-    for sx, sy, sz, i in shoulders:
+    for sx, sy, sz, i in c.shoulder_joints:
         q1, q2 = q[i], q[i + 1]
         x, z = _foot_xz(sin(q1), cos(q1), sin(q2), cos(q2), l1, l2)
         bx, bz = sx + x, sz + z  # _planar_to_body (by = sy)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TypeVar
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 
@@ -130,3 +130,85 @@ def _polygon_margin(px: float, py: float, ring: Sequence[Sequence[float]]) -> fl
         return min(signed)
     edges = zip(ring, [*ring[1:], ring[0]], strict=True)
     return -min(_segment_distance((px, py), a, b) for a, b in edges)
+
+
+# --- support polygon (thesis eqs. 2.1-2.6) -------------------------------------------------
+class SupportQuadrilateral(NamedTuple):
+    """Support-polygon parameters of thesis §2.2 for feet projections Fr, Fl, Rl, Rr.
+
+    ``origin`` is W, the intersection of the diagonals Fr-Rl and Fl-Rr (m, ``(2,)``);
+    ``p`` the distances from W to each foot (eq. 2.3); ``d`` the side lengths
+    ``d1 = |Fr Fl|, d2 = |Fl Rl|, d3 = |Rl Rr|, d4 = |Rr Fr|`` (eq. 2.1); ``gamma`` the
+    directions of the rays W->Fr and W->Fl from +x (rad, eq. 2.4; see docs/thesis-notes.md for
+    the sign convention); ``alpha`` the angles at W opposite each side (eq. 2.1).
+    """
+
+    origin: np.ndarray
+    p: np.ndarray
+    d: np.ndarray
+    gamma: np.ndarray
+    alpha: np.ndarray
+
+
+def diagonal_intersection(feet_xy: np.ndarray) -> np.ndarray:
+    """Intersection W of the diagonals Fr-Rl and Fl-Rr, ``(2,)`` m (thesis §2.1-2.2).
+
+    Raises ``ValueError`` when the diagonals are parallel (degenerate quadrilateral).
+    """
+    f = np.asarray(feet_xy, dtype=float)[:, :2].tolist()
+    return np.array(diagonal_intersection_values(f))
+
+
+def diagonal_intersection_values(f: list[list[float]]) -> tuple[float, float]:
+    """:func:`diagonal_intersection` of four ``[x, y, ...]`` float sequences, as ``(x, y)`` (m)."""
+    a, b, c, d = f  # indexed: star-unpacking four points costs 0.4 us
+    x0, y0, x1, y1, x2, y2, x3, y3 = a[0], a[1], b[0], b[1], c[0], c[1], d[0], d[1]
+    ux, uy = x2 - x0, y2 - y0  # Fr -> Rl
+    vx, vy = x3 - x1, y3 - y1  # Fl -> Rr
+    det = ux * (-vy) - uy * (-vx)
+    if abs(det) < 1e-12:
+        raise ValueError("support quadrilateral is degenerate: its diagonals are parallel")
+    rx, ry = x1 - x0, y1 - y0
+    s = (rx * (-vy) - ry * (-vx)) / det
+    return x0 + s * ux, y0 + s * uy
+
+
+def side_lengths(feet_xy: np.ndarray) -> np.ndarray:
+    """Side lengths ``[d1, d2, d3, d4]`` (m) of the feet quadrilateral Fr-Fl-Rl-Rr (eq. 2.1)."""
+    f = np.asarray(feet_xy, dtype=float)[..., :2]
+    e = np.roll(f, -1, axis=-2) - f
+    return length(e[..., 0], e[..., 1])
+
+
+def _angle(u: np.ndarray, v: np.ndarray) -> float:
+    """Angle between two vectors, eq. 2.2."""
+    return float(np.arccos(np.clip(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)), -1.0, 1.0)))
+
+
+def support_quadrilateral(feet_xy: np.ndarray) -> SupportQuadrilateral:
+    """Parameters of the support quadrilateral, eqs. 2.1-2.3 (law of sines around W)."""
+    f = np.asarray(feet_xy, dtype=float)[:, :2]
+    w = diagonal_intersection(f)
+    d = side_lengths(f)
+    rays = f - w
+    alpha = np.array([_angle(rays[i], rays[(i + 1) % 4]) for i in range(4)])
+    p = np.empty(4)
+    for i in range(4):  # eq. 2.3: p_i = d_i sin(beta) / sin(alpha_i), beta at foot i+1
+        j = (i + 1) % 4
+        beta = _angle(f[i] - f[j], w - f[j])
+        p[i] = d[i] * np.sin(beta) / np.sin(alpha[i])
+    gamma = np.arctan2(rays[:2, 1], rays[:2, 0])
+    return SupportQuadrilateral(w, p, d, gamma, alpha)
+
+
+def quadrilateral_feet(origin: np.ndarray, gamma: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Feet projections ``(4, 2)`` from W, the diagonal directions and distances (eq. 2.4).
+
+    Fr lies at angle ``gamma[0]``, Rl opposite it at ``gamma[0] + pi``; Fl at ``gamma[1]``, Rr
+    opposite at ``gamma[1] + pi`` (the thesis' ``R_z(pi + gamma_2)`` with its sign made
+    consistent, see docs/thesis-notes.md).
+    """
+    ang = np.array([gamma[0], gamma[1], gamma[0] + np.pi, gamma[1] + np.pi])
+    return np.asarray(origin, dtype=float) + np.asarray(p)[:, None] * np.stack(
+        [np.cos(ang), np.sin(ang)], axis=-1
+    )
