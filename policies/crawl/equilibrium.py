@@ -40,20 +40,54 @@ from typing import NamedTuple
 import numpy as np
 
 from bert_gym import kinematics as kin
-from bert_gym import robot
+from bert_gym import robot as bert
 
-_WEIGHT = robot.M_TOTAL * robot.GRAVITY
-_R = robot.FOOT_RADIUS
 _TANGENTIAL_WEIGHT = 1.0  # cost of tangential force components (x, y)
 _NORMAL_WEIGHT = 1e-6  # tiny cost on normal components: keeps the KKT system regular
 
 _Floats = tuple[float, ...]
 _Feet = tuple[tuple[float, ...], ...] | list[tuple[float, ...]]
-_SHOULDER_Y_MEAN = float(np.mean(robot.SHOULDER_POSITIONS[:, 1]))
-_LEGS = [
-    (*xyz, float(sign))
-    for xyz, sign in zip(robot.SHOULDER_POSITIONS.tolist(), robot.KNEE_INSIDE_SIGN, strict=True)
-]  # shoulder x, y, z (m in B) and knee sign per leg
+
+
+class Statics(NamedTuple):
+    """What the virtual equilibrium reads of a robot (:func:`statics`): its weight ``M g`` (N),
+    foot radius (m), the mean of its shoulders' y (m in B), each leg's shoulder ``x, y, z`` (m
+    in B) with its knee sign (Tab. 2.3) and the legs' reach ``l1 + l2`` (m)."""
+
+    weight: float
+    foot_radius: float
+    shoulder_y_mean: float
+    legs: tuple[tuple[float, float, float, float], ...]
+    reach: float
+
+    @classmethod
+    def of(cls, robot: bert.Robot) -> Statics:
+        """The statics of ``robot``."""
+        shoulders = np.array(robot.shoulder_positions)
+        legs = tuple(
+            (*xyz, float(sign))
+            for xyz, sign in zip(shoulders.tolist(), robot.knee_signs, strict=True)
+        )
+        return cls(
+            robot.total_mass * bert.GRAVITY,
+            robot.foot_radius,
+            float(np.mean(shoulders[:, 1])),
+            legs,
+            robot.thigh_length + robot.shank_length,
+        )
+
+
+_NOMINAL = Statics.of(bert.THESIS)
+_statics_of = lru_cache(maxsize=64)(Statics.of)
+
+
+def statics(robot: bert.Robot = bert.THESIS) -> Statics:
+    """:class:`Statics` of ``robot``: the nominal robot's at no cost, any other's computed once."""
+    return _NOMINAL if robot is bert.THESIS else _statics_of(robot)
+
+
+_WEIGHT = _NOMINAL.weight
+_R = _NOMINAL.foot_radius
 
 # Status codes of a solution
 OK = 0
@@ -110,22 +144,28 @@ def load_coordinate(normal_forces: np.ndarray, leg: int) -> float:
 
 
 def rolled_feet(
-    anchors: np.ndarray, anchor_psi: np.ndarray, q: np.ndarray, pitch: float
+    anchors: np.ndarray,
+    anchor_psi: np.ndarray,
+    q: np.ndarray,
+    pitch: float,
+    robot: bert.Robot = bert.THESIS,
 ) -> np.ndarray:
     """Foot centres after rolling: a sphere rolling without slip moves its centre by ``r`` times
     the change of its absolute angle about y, ``psi = q2 + pitch`` (``anchors`` are the centres
-    at shank angles ``anchor_psi``)."""
+    at shank angles ``anchor_psi``; ``r`` the foot radius of ``robot``)."""
+    r = statics(robot).foot_radius
     out = np.array(anchors, dtype=float)
     psi0, q2 = np.asarray(anchor_psi).tolist(), np.asarray(q, dtype=float)[1::2].tolist()
     out[:, 0] = [
-        _rolled_x(f[0], a, b, pitch) for f, a, b in zip(out.tolist(), psi0, q2, strict=True)
+        _rolled_x(f[0], a, b, pitch, r) for f, a, b in zip(out.tolist(), psi0, q2, strict=True)
     ]
     return out
 
 
-def _rolled_x(x: float, anchor_psi: float, q2: float, pitch: float) -> float:
-    """:func:`rolled_feet` of one foot: the x of its centre (m) at shank angle ``q2`` (rad)."""
-    return x + _R * (q2 + pitch - anchor_psi)
+def _rolled_x(x: float, anchor_psi: float, q2: float, pitch: float, r: float = _R) -> float:
+    """:func:`rolled_feet` of one foot: the x of its centre (m) at shank angle ``q2`` (rad), foot
+    radius ``r`` (m)."""
+    return x + r * (q2 + pitch - anchor_psi)
 
 
 class Placement(NamedTuple):
@@ -149,6 +189,7 @@ def place_legs(
     anchor_psi: np.ndarray | None = None,
     rolling: np.ndarray | None = None,
     iterations: int = 3,
+    robot: bert.Robot = bert.THESIS,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
     """Joint angles that put the foot centres at ``feet`` (4, 3; F) with the trunk at ``pose``.
 
@@ -156,9 +197,10 @@ def place_legs(
     ``rolling``) and whether every foot was within reach. B's y is the least-squares fit of
     the planar legs to the feet's y (the legs have no lateral joint, §2.1). Each leg is solved
     in closed form (eqs. 2.7-2.15); the rolling correction is a fixed point of a few
-    iterations (its gain, r / leg length, is below 0.1). Computed by :func:`placement`.
+    iterations (its gain, r / leg length, is below 0.1). Computed by :func:`placement`, on
+    ``robot``'s legs, shoulders, knees and feet.
     """
-    p = placement(pose, feet, anchor_psi, rolling, iterations)
+    p = placement(pose, feet, anchor_psi, rolling, iterations, robot)
     return np.array(p.q), np.array(p.body), np.array(p.feet), p.reachable
 
 
@@ -168,16 +210,18 @@ def placement(
     anchor_psi: np.ndarray | None = None,
     rolling: np.ndarray | None = None,
     iterations: int = 3,
+    robot: bert.Robot = bert.THESIS,
 ) -> Placement:
     """:func:`place_legs` and the centre of gravity there, in Python floats. The last few
-    results are kept (they are pure functions of the arguments): in Stance and Unload the pose
-    and the map stay as they are from tick to tick."""
+    results are kept (they are pure functions of the arguments, ``robot`` among them): in Stance
+    and Unload the pose and the map stay as they are from tick to tick."""
     return _placement(
         (pose.x, pose.z, pose.roll, pose.pitch),
         tuple(map(tuple, np.asarray(feet, dtype=float).tolist())),
-        (0.0,) * robot.N_LEGS if anchor_psi is None else tuple(np.asarray(anchor_psi).tolist()),
-        (False,) * robot.N_LEGS if rolling is None else _bools(rolling),
+        (0.0,) * bert.N_LEGS if anchor_psi is None else tuple(np.asarray(anchor_psi).tolist()),
+        (False,) * bert.N_LEGS if rolling is None else _bools(rolling),
         iterations,
+        None if robot is bert.THESIS else robot,  # hashing None is cheaper (every tick)
     )
 
 
@@ -193,13 +237,18 @@ def _placement(
     anchor_psi: _Floats,
     rolling: tuple[bool, ...],
     iterations: int,
+    robot: bert.Robot | None,
 ) -> Placement:
     """:func:`placement` of hashable arguments: pose ``(x, z, roll, pitch)``, the feet as
-    tuples, the anchors' shank angles, the rolling legs' flags."""
+    tuples, the anchors' shank angles, the rolling legs' flags, the robot (None: the thesis')."""
+    if robot is None:
+        robot = bert.THESIS
+    c = statics(robot)
+    r = c.foot_radius
     x_b, z_b, roll, pitch = pose
     rows = kin.trunk_rotation_rows(roll, pitch)
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
-    n = robot.N_LEGS
+    n = bert.N_LEGS
     # B's y, the least-squares fit of the planar legs (feet in B with the shoulders' y) to the
     # feet's y, is linear in the feet: the fit at their centroid. Rolling moves feet along x.
     y_mean, dz_mean = sum(f[1] for f in feet) / n, sum(f[2] for f in feet) / n - z_b
@@ -211,33 +260,37 @@ def _placement(
     for it in range(iterations if any(rolling) else 1):
         if it > 0:  # roll the stance feet with the shank angles of the last solution
             xs = [
-                _rolled_x(f[0], a, q2, pitch) if r else f[0]
-                for f, a, q2, r in zip(feet, anchor_psi, q[1::2], rolling, strict=True)
+                _rolled_x(f[0], a, q2, pitch, r) if rolls else f[0]
+                for f, a, q2, rolls in zip(feet, anchor_psi, q[1::2], rolling, strict=True)
             ]
         dx, dy = sum(xs) / n - x_b, y_mean - by
         rx, rz = dx * r00 + dy * r10 + dz_mean * r20, dx * r02 + dy * r12 + dz_mean * r22
-        by = y_mean - (r10 * rx + r11 * _SHOULDER_Y_MEAN + r12 * rz)
+        by = y_mean - (r10 * rx + r11 * c.shoulder_y_mean + r12 * rz)
         rel, q = [], []  # each foot relative to its shoulder in B, then eqs. 2.7-2.15
-        for x, (_, y, z), (sx, _, sz, sign) in zip(xs, feet, _LEGS, strict=True):
+        for x, (_, y, z), (sx, _, sz, sign) in zip(xs, feet, c.legs, strict=True):
             dx, dy, dz = x - x_b, y - by, z - z_b
             rx, rz = dx * r00 + dy * r10 + dz * r20 - sx, dx * r02 + dy * r12 + dz * r22 - sz
             rel.append((rx, rz))
-            q += ik(rx, rz, sign)
+            q += ik(rx, rz, sign, robot)
     trig = tuple(kin.leg_trig_values(q))
-    mx, my, mz = kin.center_of_mass_values(trig)  # in B, to F
+    mx, my, mz = kin.center_of_mass_values(trig, robot)  # in B, to F
     cog = (
         x_b + r00 * mx + r01 * my + r02 * mz,
         by + r10 * mx + r11 * my + r12 * mz,
         z_b + r20 * mx + r21 * my + r22 * mz,
     )
-    reach = robot.L_THIGH + robot.L_SHANK
+    reach = c.reach
     reachable = all(math.hypot(x, z) < reach for x, z in rel)
     target = tuple((x, f[1], f[2]) for x, f in zip(xs, feet, strict=True))
     return Placement(tuple(q), (x_b, by, z_b), target, reachable, cog, trig)
 
 
 def contact_forces(
-    soles: np.ndarray, cog: np.ndarray, selected: int | None = None, a: float = 0.0
+    soles: np.ndarray,
+    cog: np.ndarray,
+    selected: int | None = None,
+    a: float = 0.0,
+    robot: bert.Robot = bert.THESIS,
 ) -> tuple[np.ndarray, bool]:
     """Ground forces (n, 3) at ``soles`` (n, 3) that hold the robot's weight at ``cog``.
 
@@ -246,25 +299,30 @@ def contact_forces(
     ``a sum(lambda) - (3 lambda_i - sum_{j != i} lambda_j) = 0``; among the solutions, the
     smallest tangential forces (no internal tension, §3.1): minimise ``f^T W f`` subject to
     ``A f = b``, i.e. ``f = W^-1 A^T (A W^-1 A^T)^-1 b``. Returns the forces and whether the
-    system was regular (``A`` of full row rank). Computed in Python floats
-    (:func:`contact_force_values`).
+    system was regular (``A`` of full row rank). The weight is ``robot``'s. Computed in Python
+    floats (:func:`contact_force_values`).
     """
     soles_l = np.asarray(soles, dtype=float).reshape(-1, 3).tolist()
     cog_l = np.asarray(cog, dtype=float).tolist()
-    forces, regular = contact_force_values(soles_l, cog_l, selected, a)
+    forces, regular = contact_force_values(soles_l, cog_l, selected, a, statics(robot).weight)
     return np.array(forces).reshape(len(soles_l), 3), regular
 
 
 def contact_force_values(
-    soles: list[list[float]], cog: list[float], selected: int | None = None, a: float = 0.0
+    soles: list[list[float]],
+    cog: list[float],
+    selected: int | None = None,
+    a: float = 0.0,
+    weight: float = _WEIGHT,
 ) -> tuple[list[list[float]], bool]:
-    """:func:`contact_forces` of Python floats, through the KKT system ``G mu = b`` with the Gram
-    matrix ``G = A W^-1 A^T`` in closed form. The rows of ``A``: the force sums (x, y, z), the
-    moments about the CoG (arm x f, arms ``soles - cog``) and the load row ``c``. The force
-    sums fix their multipliers given the others, which leaves the Schur complement ``S``: the
-    moment and load rows with the arms and ``c`` taken about their means over the feet (4x4;
-    3x3 without the load row). ``G``'s Cholesky factor is ``S``'s below the force sums'
-    ``sqrt(w n)``, so the regularity test is the one of the full ``G``."""
+    """:func:`contact_forces` of Python floats (the robot's ``weight`` in N), through the KKT
+    system ``G mu = b`` with the Gram matrix ``G = A W^-1 A^T`` in closed form. The rows of
+    ``A``: the force sums (x, y, z), the moments about the CoG (arm x f, arms ``soles - cog``)
+    and the load row ``c``. The force sums fix their multipliers given the others, which leaves
+    the Schur complement ``S``: the moment and load rows with the arms and ``c`` taken about
+    their means over the feet (4x4; 3x3 without the load row). ``G``'s Cholesky factor is
+    ``S``'s below the force sums' ``sqrt(w n)``, so the regularity test is the one of the full
+    ``G``."""
     cx, cy, cz = cog
     n = len(soles)
     c = [0.0] * n if selected is None else [a + 1.0] * n
@@ -288,7 +346,7 @@ def contact_force_values(
         (wt * czz + wn * cxx, -wt * cyz, -wn * ccx),
         (wt * (cxx + cyy), 0.0),
         wn * ccc if selected is not None else 1.0,
-        (-_WEIGHT * my, _WEIGHT * mx, 0.0, -_WEIGHT * mc),
+        (-weight * my, weight * mx, 0.0, -weight * mc),
         (math.sqrt(wt * n), math.sqrt(wn * n)),  # G's factor on the force sums
         4 if selected is not None else 3,
     )
@@ -296,7 +354,7 @@ def contact_force_values(
         return [[0.0, 0.0, 0.0] for _ in range(n)], False
     m3, m4, m5, m6 = mu
     m0, m1 = (sy * m5 - sz * m4) / n, (sz * m3 - sx * m5) / n
-    m2 = (_WEIGHT / wn - sy * m3 + sx * m4 - sc * m6) / n
+    m2 = (weight / wn - sy * m3 + sx * m4 - sc * m6) / n
     forces = [  # W^-1 A^T mu
         [
             wt * (m0 + z * m4 - y * m5),
@@ -364,7 +422,8 @@ def solve(
     anchor_psi: np.ndarray | None = None,
     selected: int | None = None,
     a: float = 0.0,
-    servo_kp: float | None = robot.SERVO_KP,
+    servo_kp: float | None = bert.SERVO_KP,
+    robot: bert.Robot = bert.THESIS,
 ) -> Solution:
     """Motor angles that make ``pose`` with feet at ``feet`` a static equilibrium.
 
@@ -374,15 +433,19 @@ def solve(
     framework (eq. 3.9), four the Four-Contact-Points framework with ``a`` on leg ``selected``
     (eq. 3.15). ``servo_kp`` adds the servo-compliance correction (None: ideal motors).
     Lifted legs get ``theta = q + K^-1 dU_g/dq`` (Remark 2 plus the legs' own weight).
-    Python floats throughout (a few tens of us).
+    Everything is ``robot``'s: its geometry, knees, masses, feet and springs (``servo_kp`` is the
+    caller's, so that ``actuation="ideal"`` can drop it). Python floats throughout (a few tens of
+    us).
     """
+    c = statics(robot)
+    r = c.foot_radius
     stance_t = tuple(np.asarray(stance, dtype=bool).tolist())
-    q, body, centres, reachable, cog, trig = placement(pose, feet, anchor_psi, stance_t)
+    q, body, centres, reachable, cog, trig = placement(pose, feet, anchor_psi, stance_t, 3, robot)
     idx = [i for i, on in enumerate(stance_t) if on]
-    soles = [(x, y, z - _R) for x, y, z in (centres[i] for i in idx)]
-    sel = idx.index(selected) if selected is not None and len(idx) == robot.N_LEGS else None
-    f_stance, regular = contact_force_values(soles, cog, sel, a)
-    forces: list[list[float]] = [[0.0, 0.0, 0.0]] * robot.N_LEGS
+    soles = [(x, y, z - r) for x, y, z in (centres[i] for i in idx)]
+    sel = idx.index(selected) if selected is not None and len(idx) == bert.N_LEGS else None
+    f_stance, regular = contact_force_values(soles, cog, sel, a, c.weight)
+    forces: list[list[float]] = [[0.0, 0.0, 0.0]] * bert.N_LEGS
     for i, f in zip(idx, f_stance, strict=True):
         forces[i] = f
     rows = kin.trunk_rotation_rows(pose.roll, pose.pitch)
@@ -390,11 +453,11 @@ def solve(
     f_body = [  # in B
         (fx * r00 + fy * r10 + fz * r20, fx * r02 + fy * r12 + fz * r22) for fx, fy, fz in forces
     ]
-    tau = kin.equilibrium_torque_values(trig, f_body, rows)
+    tau = kin.equilibrium_torque_values(trig, f_body, rows, robot)
     # one array holds the solution's vectors (views into it)
     flat = np.fromiter(chain(q, tau, *forces, *centres, cog, body), float, 46)
     q_arr, tau_arr = flat[:8], flat[8:16]
-    theta, command = kin.motor_angles(q_arr, tau_arr, servo_kp)
+    theta, command = kin.motor_angles(q_arr, tau_arr, servo_kp, robot)
     status = OK
     if not reachable:
         status = UNREACHABLE
@@ -402,5 +465,5 @@ def solve(
         status = SINGULAR
     elif any(f[2] < -1e-9 for f in f_stance):
         status = NEGATIVE_LOAD
-    f_arr, c_arr = flat[16:28].reshape(robot.N_LEGS, 3), flat[28:40].reshape(robot.N_LEGS, 3)
+    f_arr, c_arr = flat[16:28].reshape(bert.N_LEGS, 3), flat[28:40].reshape(bert.N_LEGS, 3)
     return Solution(q_arr, theta, command, tau_arr, f_arr, c_arr, flat[40:43], flat[43:46], status)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bert_gym import kinematics as kin
-from bert_gym import robot
+from bert_gym import robot as bert
 from policies.crawl import drift, overlap, planner
 from policies.crawl import equilibrium as ve
 from policies.crawl.command import PaceFollower
@@ -34,7 +34,7 @@ from policies.crawl.swing import SwingPlan, retry_plan, swing_point
 
 __all__ = ["CrawlController", "Error", "GaitParams", "Phase", "Telemetry"]
 
-_ALL = np.ones(robot.N_LEGS, dtype=bool)
+_ALL = np.ones(bert.N_LEGS, dtype=bool)
 LEVEL_PITCH = 1e-4  # rad: a planned trunk pitch at most this is level (no second, level try)
 
 
@@ -79,9 +79,22 @@ class CrawlController:
     changes only in Stance (all four feet down, no transition running), so a new command is
     followed from the next step on. Without ``follow_command`` the parameters stay as given
     and any command > 0 walks.
+
+    ``robot`` (a :class:`bert_gym.robot.Robot`, the thesis' Bert by default) is the robot the
+    controller's model is of: its kinematics, virtual equilibrium, planner and swing read its
+    geometry, knees, masses, feet and springs. The servo gain of the equilibrium's compliance
+    correction is ``params.servo_kp`` (``CrawlPolicy`` sets it from the robot).
     """
 
-    def __init__(self, params: GaitParams | None = None, pinned: Collection[str] = ()) -> None:
+    def __init__(
+        self,
+        params: GaitParams | None = None,
+        pinned: Collection[str] = (),
+        robot: bert.Robot = bert.THESIS,
+    ) -> None:
+        self.robot = robot
+        self._shoulders = kin.constants(robot).shoulders  # (4, 3) m in B
+        self._foot_radius = robot.foot_radius  # m
         self.base_params = GaitParams() if params is None else params
         self.pinned = frozenset(pinned)  # reset()'s PaceFollower checks them (ValueError)
         self.dt = 1.0 / self.base_params.control_frequency
@@ -112,6 +125,7 @@ class CrawlController:
             min(params.sm_min, params.sm_threshold),
             params.reach_fraction,
             params.joint_margin,
+            self.robot,
         )
 
     def _follow_command(self, command: float) -> bool:
@@ -141,8 +155,8 @@ class CrawlController:
         self._phase = Phase.INIT
         self._phase_t0 = 0.0
         self._started = False
-        self._feet = np.zeros((robot.N_LEGS, 3))
-        self._psi = np.zeros(robot.N_LEGS)
+        self._feet = np.zeros((bert.N_LEGS, 3))
+        self._psi = np.zeros(bert.N_LEGS)
         self._stance = _ALL.copy()
         self._selected = planner.FL
         self._a = 0.0
@@ -185,7 +199,7 @@ class CrawlController:
         """
         if not duration > 0:
             raise ValueError(f"duration must be > 0 s, got {duration!r}")
-        if leg is not None and leg not in range(robot.N_LEGS):
+        if leg is not None and leg not in range(bert.N_LEGS):
             raise ValueError(f"leg must be in 0..3 (Fr, Fl, Rl, Rr), got {leg!r}")
         if a is not None and not -1.0 <= a <= 1.0:
             raise ValueError(f"a must be in [-1, 1], got {a!r}")
@@ -224,7 +238,7 @@ class CrawlController:
         if self._friction_ff:  # ch. 6: the friction in the model
             p = self.params
             return out.command + drift.friction_feedforward(
-                out.q, s.q, p.model_friction, robot.SPRING_STIFFNESS, p.servo_kp
+                out.q, s.q, p.model_friction, self.robot.spring_stiffness, p.servo_kp
             )
         return out.command.copy()
 
@@ -321,7 +335,7 @@ class CrawlController:
         step = self._step
         assert step is not None and step.swing is not None
         leg = self._selected
-        point = swing_point(step.swing, elapsed, self.params)
+        point = swing_point(step.swing, elapsed, self.params, self.robot)
         self._feet[leg] = point.foot
         f_x, force = self._leg_force(s, leg)
         self.telemetry.contact_force = force
@@ -362,15 +376,15 @@ class CrawlController:
     # --- sensing ----------------------------------------------------------------------------
     def _body_estimate(self, s: _Sensors, legs: np.ndarray) -> np.ndarray:
         """B in F from the feet of ``legs`` that stand where the map says (§4.4.2, Fig. 4.14)."""
-        rel = kin.feet_heading(s.q, s.roll, s.pitch)
-        anchored = ve.rolled_feet(self._feet, self._psi, s.q, s.pitch)
+        rel = kin.feet_heading(s.q, s.roll, s.pitch, self.robot)
+        anchored = ve.rolled_feet(self._feet, self._psi, s.q, s.pitch, self.robot)
         return np.mean(anchored[legs] - rel[legs], axis=0)
 
     def _reestimated(self, s: _Sensors, legs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Stance re-estimation (§4.4.2): the map ``(feet, psi)`` with the feet of ``legs`` from
         kinematics and the IMU, placed in F through B as estimated from the other stance feet
         (or all of them); the map in use stays as it is (it is blended towards this one)."""
-        rel = kin.feet_heading(s.q, s.roll, s.pitch)
+        rel = kin.feet_heading(s.q, s.roll, s.pitch, self.robot)
         others = self._stance & ~legs
         body = self._body_estimate(s, others if others.any() else self._stance)
         feet, psi = self._feet.copy(), self._psi.copy()
@@ -381,7 +395,7 @@ class CrawlController:
     def _leg_force(self, s: _Sensors, leg: int) -> tuple[float, float]:
         """Ground force ``(f_x, f_z)`` on ``leg`` (N, heading frame) from its spring torques,
         eq. 4.5."""
-        f = kin.ground_forces(s.theta, s.q, s.roll, s.pitch)[leg]
+        f = kin.ground_forces(s.theta, s.q, s.roll, s.pitch, self.robot)[leg]
         return float(f[0]), float(f[2])
 
     # --- the map and the equilibrium ----------------------------------------------------------
@@ -403,7 +417,7 @@ class CrawlController:
         the diagonal intersection W of the mapped feet, z_b above their mean sole height."""
         feet = (self._feet if self._last is None else self._last.feet).tolist()  # rolled
         w_x, _ = kin.diagonal_intersection_values(feet)
-        ground = sum([f[2] for f in feet]) / robot.N_LEGS - robot.FOOT_RADIUS  # np.mean's sum
+        ground = sum([f[2] for f in feet]) / bert.N_LEGS - self._foot_radius  # np.mean's sum
         pose = self._pose
         return np.array([pose.x - w_x, pose.z - ground, pose.roll, pose.pitch])
 
@@ -423,6 +437,7 @@ class CrawlController:
             self._selected,
             self._a,
             self.params.servo_kp,
+            self.robot,
         )
 
     # --- entry actions and planning -------------------------------------------------------------
@@ -430,14 +445,14 @@ class CrawlController:
         """Init (§4.4.1): four feet down, a = 0, selected leg Fl; F has its origin under B at the
         mean sole height, and the trunk moves to the nominal height with zero attitude."""
         self._started = True
-        rel = kin.feet_heading(s.q, s.roll, s.pitch)
-        z_b = -float(np.mean(rel[:, 2] - robot.FOOT_RADIUS))
+        rel = kin.feet_heading(s.q, s.roll, s.pitch, self.robot)
+        z_b = -float(np.mean(rel[:, 2] - self._foot_radius))
         self._feet = np.array([0.0, 0.0, z_b]) + rel
         self._psi = s.q[1::2] + s.pitch
         self._stance = _ALL.copy()
         self._selected = planner.FL
         self._a = 0.0
-        ground = float(np.mean(self._feet[:, 2])) - robot.FOOT_RADIUS
+        ground = float(np.mean(self._feet[:, 2])) - self._foot_radius
         self._motion = Transition(
             ve.Pose(0.0, z_b, s.roll, s.pitch),
             ve.Pose(0.0, ground + self.params.body_height, 0.0, 0.0),
@@ -458,7 +473,14 @@ class CrawlController:
         """Alg. 1: the new leg's a^des is the load share it has now, so the motor angles do not
         move when the selection flags change (Figs. 4.15-4.16)."""
         current = ve.solve(
-            self._pose, self._feet, _ALL, self._psi, self._selected, self._a, self.params.servo_kp
+            self._pose,
+            self._feet,
+            _ALL,
+            self._psi,
+            self._selected,
+            self._a,
+            self.params.servo_kp,
+            self.robot,
         )
         self._a = ve.load_coordinate(current.forces[:, 2], new)
         self._selected = new
@@ -483,7 +505,7 @@ class CrawlController:
         levels = np.arange(p.sm_threshold, p.sm_min - planner.RANGE_END, -p.margin_step)
         lift = feet[leg].copy()
         offset = self._landing_offsets[leg] + extra
-        sx = robot.SHOULDER_POSITIONS[leg, 0]
+        sx = self._shoulders[leg, 0]
 
         def landing_at(scale: float, depth: float) -> Callable[[float, float], np.ndarray]:
             def landing(x: float, pitch_: float) -> np.ndarray:
@@ -514,6 +536,7 @@ class CrawlController:
                 p.reach_fraction,
                 p.joint_margin,
                 p.height_fraction,
+                self.robot,
             )
             if target is not None:
                 if k >= len(depths):  # not the first margin and pitch
@@ -530,14 +553,14 @@ class CrawlController:
         p = self.params
         leg = self._selected
         pose_to = ve.Pose(target.x, target.z, target.roll, target.pitch)
-        even = ve.solve(pose_to, feet, _ALL, psi, None, 0.0, p.servo_kp)
+        even = ve.solve(pose_to, feet, _ALL, psi, None, 0.0, p.servo_kp, self.robot)
         a_to = ve.load_coordinate(even.forces[:, 2], leg)
         distance = math.hypot(target.x - self._pose.x, target.z - self._pose.z)
         move = Transition(
             self._pose, pose_to, max(p.min_move_time, distance / p.cog_speed), self._a, a_to
         )
         lead = overlap.feasible_unload_lead(
-            move.pose_from, pose_to, feet, psi, leg, move.a_from, a_to, move.duration, p
+            move.pose_from, pose_to, feet, psi, leg, move.a_from, a_to, move.duration, p, self.robot
         )
         return StepPlan(target, move, lead)
 
@@ -557,7 +580,7 @@ class CrawlController:
         self._stance = _ALL.copy()
         self._stance[leg] = False
         rot = kin.trunk_rotation(self._pose.roll, self._pose.pitch)
-        shoulder = self._last.body + rot @ robot.SHOULDER_POSITIONS[leg]
+        shoulder = self._last.body + rot @ self._shoulders[leg]
         swing = SwingPlan(
             start,
             float(start[2] + p.step_height),
@@ -573,7 +596,7 @@ class CrawlController:
         moves there from the commanded swing point (a few mm below, where the ground stopped
         the foot) during Load, so that theta stays continuous at the framework switch."""
         leg = self._selected
-        legs = np.zeros(robot.N_LEGS, dtype=bool)
+        legs = np.zeros(bert.N_LEGS, dtype=bool)
         legs[leg] = True
         measured = self._reestimated(s, legs)
         self._psi[leg] = measured[1][leg]  # roll from the measured shank angle on

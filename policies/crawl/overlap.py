@@ -35,7 +35,7 @@ from typing import Final
 
 import numpy as np
 
-from bert_gym import robot
+from bert_gym import robot as bert
 from policies.crawl import equilibrium as ve
 from policies.crawl.hermite import quintic
 from policies.crawl.params import GaitParams
@@ -45,8 +45,7 @@ from policies.crawl.params import GaitParams
 MIN_SUPPORT_SHARE: Final[float] = 0.05
 _LEAD_STEPS: Final[int] = 10  # leads tried, from the whole one down in tenths
 _SAMPLES: Final[int] = 12  # ticks of the overlapped trajectory checked per lead
-_ALL = np.ones(robot.N_LEGS, dtype=bool)
-_WEIGHT = robot.M_TOTAL * robot.GRAVITY
+_ALL = np.ones(bert.N_LEGS, dtype=bool)
 
 
 def move_cog_load(
@@ -93,6 +92,7 @@ def feasible_unload_lead(
     a_to: float,
     move_time: float,
     params: GaitParams,
+    robot: bert.Robot = bert.THESIS,
 ) -> float:
     """The longest unload lead (s), at most ``unload_overlap * unload_time`` and ``move_time``,
     in tenths of it, that static stability permits: at :data:`_SAMPLES` instants of the
@@ -101,11 +101,13 @@ def feasible_unload_lead(
     selected exists and each other foot carries at least :data:`MIN_SUPPORT_SHARE` of the
     weight. 0 when none does, or ``unload_overlap`` is 0. After Move CoG the CoG is at its
     target (margin planned), where ``a`` from its value then to -1 is feasible as in the thesis.
+    The equilibria and the weight are ``robot``'s.
     """
     whole = min(params.unload_overlap * params.unload_time, move_time)
     if whole <= 0.0:
         return 0.0
-    others = [i for i in range(robot.N_LEGS) if i != leg]
+    others = [i for i in range(bert.N_LEGS) if i != leg]
+    least = MIN_SUPPORT_SHARE * ve.statics(robot).weight  # N
     start, end = pose_from.as_array(), pose_to.as_array()
     for k in range(_LEAD_STEPS, 0, -1):
         lead = whole * k / _LEAD_STEPS
@@ -113,8 +115,8 @@ def feasible_unload_lead(
         for t in np.linspace(move_time - lead, move_time, _SAMPLES).tolist():
             pose = ve.Pose(*map(float, quintic(t, 0.0, move_time, start, end)))
             _, a = move_cog_load(t, move_time, a_from, a_to, lead, params.unload_time)
-            sol = ve.solve(pose, feet, _ALL, psi, leg, a, params.servo_kp)
-            if not sol.ok or sol.forces[others, 2].min() < MIN_SUPPORT_SHARE * _WEIGHT:
+            sol = ve.solve(pose, feet, _ALL, psi, leg, a, params.servo_kp, robot)
+            if not sol.ok or sol.forces[others, 2].min() < least:
                 ok = False
                 break
         if ok:

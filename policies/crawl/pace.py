@@ -8,7 +8,7 @@ interpolated so that the planned speed equals the command, 0 (or less) standing 
 command clamped to the fastest pace that holds the margin.
 
 Natural frequencies (:func:`trunk_modes`, :func:`leg_modes`): a linearisation of the model of
-``bert_gym/robot.py`` (thesis §1.3, eq. 3.9). Each joint has a spring ``k`` in series with the
+``bert_gym/bert.py`` (thesis §1.3, eq. 3.9). Each joint has a spring ``k`` in series with the
 servo's position loop ``kp`` (``k_s = k kp / (k + kp)``). With the feet pinned, a small trunk
 motion ``g = (x, z, pitch)`` moves shoulder i by ``A_i g`` in its leg plane, and the leg
 resists with the Cartesian stiffness ``K_i = J_i^-T k_s J_i^-1`` (``J_i`` the leg Jacobian of
@@ -35,38 +35,43 @@ from typing import Any, Final
 import numpy as np
 
 from bert_gym import kinematics as kin
-from bert_gym import robot
+from bert_gym import robot as bert
 from policies.crawl.params import BOUNDS, GaitParams
 
 # --- natural frequencies -----------------------------------------------------------------------
 
 
-def series_stiffness(k: float = robot.SPRING_STIFFNESS, kp: float | None = robot.SERVO_KP) -> float:
+def series_stiffness(k: float = bert.SPRING_STIFFNESS, kp: float | None = bert.SERVO_KP) -> float:
     """Joint stiffness of the spring ``k`` in series with the servo gain ``kp`` (Nm/rad)."""
     return k if kp is None else k * kp / (k + kp)
 
 
-def nominal_leg(height: float) -> tuple[float, float]:
-    """``(q1, q2)`` (rad) of a front leg, knee inside, with its foot centre ``height`` m below
-    the shoulder (leg IK, eqs. 2.9-2.15). Rear legs mirror it (same stiffness)."""
-    q = kin.leg_ik(0.0, -height, robot.KNEE_INSIDE_SIGN[0])
+def nominal_leg(height: float, robot: bert.Robot = bert.THESIS) -> tuple[float, float]:
+    """``(q1, q2)`` (rad) of a front leg of ``robot`` (its knee as ``robot.knee_signs`` says) with
+    its foot centre ``height`` m below the shoulder (leg IK, eqs. 2.9-2.15). Rear legs mirror it
+    (same stiffness)."""
+    q = kin.leg_ik(0.0, -height, robot.knee_signs[0], robot)
     return float(q[0]), float(q[1])
 
 
-def _leg_plane_forces(g: np.ndarray, height: float, theta: np.ndarray, ratio: float) -> np.ndarray:
+def _leg_plane_forces(
+    g: np.ndarray, height: float, theta: np.ndarray, ratio: float, robot: bert.Robot = bert.THESIS
+) -> np.ndarray:
     """Net ground wrench ``[F_x, F_z, M_pitch]`` (N, N, Nm about B, world) on the trunk of pose
-    ``g = (x, z, pitch)`` (m, m, rad; 0 = nominal) with the feet pinned under the nominal
+    ``g = (x, z, pitch)`` (m, m, rad; 0 = nominal) with the feet pinned under ``robot``'s nominal
     shoulders ``height`` m below them and the motors at ``theta`` (8, rad). The motors give way
     by ``1 - ratio`` of each joint's motion (the servo in series with the spring)."""
     x, z, pitch = g
     c, s = math.cos(pitch), math.sin(pitch)
     rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # R_y(pitch)
     body = np.array([x, 0.0, z])
-    feet = robot.SHOULDER_POSITIONS + np.array([0.0, 0.0, -height])  # world, pinned
+    shoulders = kin.constants(robot).shoulders
+    feet = shoulders + np.array([0.0, 0.0, -height])  # world, pinned
     rel_body = (feet - body) @ rot  # rows: R^T (p - B)
-    q = kin.feet_ik(rel_body)
-    q0 = kin.feet_ik(robot.SHOULDER_POSITIONS + np.array([0.0, 0.0, -height]))
-    forces = kin.ground_forces(theta + (1.0 - ratio) * (q - q0), q, 0.0, pitch)  # heading frame
+    q = kin.feet_ik(rel_body, robot=robot)
+    q0 = kin.feet_ik(shoulders + np.array([0.0, 0.0, -height]), robot=robot)
+    motors = theta + (1.0 - ratio) * (q - q0)
+    forces = kin.ground_forces(motors, q, 0.0, pitch, robot)  # heading frame
     total = forces.sum(axis=0)
     arms = feet - body
     moment_y = float(np.sum(arms[:, 2] * forces[:, 0] - arms[:, 0] * forces[:, 2]))
@@ -74,11 +79,10 @@ def _leg_plane_forces(g: np.ndarray, height: float, theta: np.ndarray, ratio: fl
 
 
 def trunk_modes(
-    body_height: float = 0.14,
-    k: float = robot.SPRING_STIFFNESS,
-    kp: float | None = robot.SERVO_KP,
+    body_height: float = 0.14, robot: bert.Robot = bert.THESIS, actuation: str = "sea"
 ) -> dict[str, float]:
-    """Natural frequencies (Hz) of the trunk on its four leg springs, feet under the shoulders.
+    """Natural frequencies (Hz) of ``robot``'s trunk on its four leg springs, feet under the
+    shoulders.
 
     ``body_height`` (m): shoulders above the soles (``GaitParams.body_height``). Returns
     ``{"surge", "heave", "pitch", "roll"}``. Surge, heave and pitch: the planar model of the
@@ -87,30 +91,33 @@ def trunk_modes(
     CoG at B. Roll: the legs are planar (stiff sideways), so the trunk rocks about the ground
     line on the vertical leg stiffness ``k_z`` (from the heave row):
     ``K = 4 k_z (L_HH/2)^2 - m g h`` against ``I_roll + m h^2`` (``h``: B above the soles).
+    The joints are ``robot``'s springs ``k`` in series with its servos ``servo_kp``
+    (``actuation="ideal"``: the springs alone).
     """
-    if k != robot.SPRING_STIFFNESS:
-        raise ValueError("the model reads k from bert_gym.robot (eq. 4.5)")
-    height = body_height - robot.FOOT_RADIUS  # shoulder to foot centre
+    k, kp = robot.spring_stiffness, _servo_kp(robot, actuation)
+    height = body_height - robot.foot_radius  # shoulder to foot centre
     ratio = series_stiffness(k, kp) / k
-    feet_rel = robot.SHOULDER_POSITIONS + np.array([0.0, 0.0, -height])
-    q0 = kin.feet_ik(feet_rel)
-    weight = np.zeros((robot.N_LEGS, 2))
-    weight[:, 1] = robot.M_TOTAL * robot.GRAVITY / robot.N_LEGS  # f_z on every foot
-    tau = kin.torques_from_foot_forces(q0, weight) + kin.leg_gravity_torques(q0)
+    feet_rel = kin.constants(robot).shoulders + np.array([0.0, 0.0, -height])
+    q0 = kin.feet_ik(feet_rel, robot=robot)
+    weight = np.zeros((bert.N_LEGS, 2))
+    mass = robot.total_mass
+    weight[:, 1] = mass * bert.GRAVITY / bert.N_LEGS  # f_z on every foot
+    tau = kin.torques_from_foot_forces(q0, weight, robot=robot)
+    tau = tau + kin.leg_gravity_torques(q0, robot=robot)
     theta0 = q0 + tau / k
     steps = np.array([1e-5, 1e-5, 1e-4])
     stiffness = np.zeros((3, 3))
     for j in range(3):
         d = np.zeros(3)
         d[j] = steps[j]
-        plus = _leg_plane_forces(d, height, theta0, ratio)
-        minus = _leg_plane_forces(-d, height, theta0, ratio)
+        plus = _leg_plane_forces(d, height, theta0, ratio, robot)
+        minus = _leg_plane_forces(-d, height, theta0, ratio, robot)
         stiffness[:, j] = -(plus - minus) / (2 * steps[j])
-    m_leg = robot.M_THIGH + robot.M_SHANK
-    lx, ly, lz = robot.TRUNK_SIZE
-    mass = robot.M_TOTAL
-    i_pitch = robot.M_TRUNK * (lx**2 + lz**2) / 12 + 4 * m_leg * (robot.L_HS / 2) ** 2
-    i_roll = robot.M_TRUNK * (ly**2 + lz**2) / 12 + 4 * m_leg * (robot.L_HH / 2) ** 2
+    m_leg = robot.thigh_mass + robot.shank_mass
+    lx, ly, lz = robot.trunk_size
+    half_length, half_width = robot.body_length / 2, robot.body_width / 2
+    i_pitch = robot.trunk_mass * (lx**2 + lz**2) / 12 + 4 * m_leg * half_length**2
+    i_roll = robot.trunk_mass * (ly**2 + lz**2) / 12 + 4 * m_leg * half_width**2
     w2 = np.linalg.eigvals(np.linalg.solve(np.diag([mass, mass, i_pitch]), stiffness)).real
     hz = np.sqrt(np.maximum(w2, 0.0)) / (2 * math.pi)
     # name the modes by the axis that dominates each eigenvector's kinetic energy
@@ -118,34 +125,42 @@ def trunk_modes(
     energy = np.abs(vectors.real) ** 2 * np.array([mass, mass, i_pitch])[:, None]
     names = ("surge", "heave", "pitch")
     out = {names[int(np.argmax(energy[:, i]))]: float(hz[i]) for i in range(3)}
-    k_z = stiffness[1, 1] / robot.N_LEGS
-    h = height + robot.FOOT_RADIUS
-    k_roll = robot.N_LEGS * k_z * (robot.L_HH / 2) ** 2 - mass * robot.GRAVITY * h
+    k_z = stiffness[1, 1] / bert.N_LEGS
+    h = height + robot.foot_radius
+    k_roll = bert.N_LEGS * k_z * half_width**2 - mass * bert.GRAVITY * h
     out["roll"] = math.sqrt(max(k_roll, 0.0) / (i_roll + mass * h**2)) / (2 * math.pi)
     return {name: out.get(name, float("nan")) for name in ("surge", "heave", "pitch", "roll")}
 
 
 def leg_modes(
-    body_height: float = 0.14,
-    k: float = robot.SPRING_STIFFNESS,
-    kp: float | None = robot.SERVO_KP,
+    body_height: float = 0.14, robot: bert.Robot = bert.THESIS, actuation: str = "sea"
 ) -> dict[str, float]:
-    """Natural frequencies (Hz) of a swing leg on its two springs, trunk and servos held.
+    """Natural frequencies (Hz) of a swing leg of ``robot`` on its two springs, trunk and servos
+    held.
 
     Thigh and shank are uniform rods (masses of §1.3, the foot's mass in the shank) with the
     output shafts' armature; the coordinates are ``(q1, q2)`` of the belt coupling, each on its
-    own spring (``K = k_s I``). Returns ``{"leg_slow", "leg_fast"}``.
+    own spring (``K = k_s I``, the spring in series with the servo as in :func:`trunk_modes`).
+    Returns ``{"leg_slow", "leg_fast"}``.
     """
-    q1, q2 = nominal_leg(body_height - robot.FOOT_RADIUS)
-    l1, l2, m1, m2 = robot.L_THIGH, robot.L_SHANK, robot.M_THIGH, robot.M_SHANK
-    arm = robot.JOINT_ARMATURE
+    q1, q2 = nominal_leg(body_height - robot.foot_radius, robot)
+    l1, l2, m1, m2 = robot.thigh_length, robot.shank_length, robot.thigh_mass, robot.shank_mass
+    arm = robot.joint_armature
     m11 = m1 * l1**2 / 3 + m2 * l1**2 + arm
     m22 = m2 * l2**2 / 3 + arm
     m12 = m2 * l1 * l2 / 2 * math.cos(q1 - q2)
     inertia = np.array([[m11, m12], [m12, m22]])
-    w2 = np.linalg.eigvals(np.linalg.solve(inertia, series_stiffness(k, kp) * np.eye(2))).real
+    k_s = series_stiffness(robot.spring_stiffness, _servo_kp(robot, actuation))
+    w2 = np.linalg.eigvals(np.linalg.solve(inertia, k_s * np.eye(2))).real
     hz = np.sort(np.sqrt(w2)) / (2 * math.pi)
     return {"leg_slow": float(hz[0]), "leg_fast": float(hz[1])}
+
+
+def _servo_kp(robot: bert.Robot, actuation: str) -> float | None:
+    """``robot``'s servo gain (Nm/rad) under ``actuation`` ("sea"; "ideal": None, no servo)."""
+    if actuation not in ("sea", "ideal"):
+        raise ValueError(f"actuation must be 'sea' or 'ideal', got {actuation!r}")
+    return robot.servo_kp if actuation == "sea" else None
 
 
 def quintic_residual(duration: float, frequency: float, amplitude: float = 1.0) -> float:

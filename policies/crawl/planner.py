@@ -15,7 +15,7 @@ from functools import lru_cache
 import numpy as np
 
 from bert_gym import kinematics as kin
-from bert_gym import robot
+from bert_gym import robot as bert
 from policies.crawl import equilibrium as ve
 from policies.crawl.params import JOINT_MARGIN, MARGIN_STEP, REACH_FRACTION
 
@@ -86,25 +86,30 @@ def _support_margin(cog: _Point, soles: list[_Point], lifted: int) -> float:
     """Eq. 4.4 with Alg. 2: margin of ``cog`` in the triangle left when ``lifted`` is up,
     measured to the edge of Tab. 4.3; soles in leg order, m (Move CoG's secant evaluates it)."""
     a, b = CRITICAL_EDGE[lifted]
-    third = next(i for i in range(robot.N_LEGS) if i not in (lifted, a, b))
+    third = next(i for i in range(bert.N_LEGS) if i not in (lifted, a, b))
     return _triangle_margin(cog, soles[a], soles[b], soles[third])
 
 
 def cog_of(
-    pose: ve.Pose, feet: np.ndarray, anchor_psi: np.ndarray | None = None
+    pose: ve.Pose,
+    feet: np.ndarray,
+    anchor_psi: np.ndarray | None = None,
+    robot: bert.Robot = bert.THESIS,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Centre of gravity (3, m in F) and foot centres (4, 3) with the trunk at ``pose`` and the
-    feet anchored at ``feet``; with ``anchor_psi`` the feet roll as the legs move (§ rolling in
-    :mod:`policies.crawl.equilibrium`)."""
-    legs = _legs_at(pose, feet, anchor_psi)
+    """Centre of gravity (3, m in F) and foot centres (4, 3) of ``robot`` with the trunk at
+    ``pose`` and the feet anchored at ``feet``; with ``anchor_psi`` the feet roll as the legs
+    move (§ rolling in :mod:`policies.crawl.equilibrium`)."""
+    legs = _legs_at(pose, feet, anchor_psi, robot)
     return np.array(legs.cog), np.array(legs.feet)
 
 
-def _legs_at(pose: ve.Pose, feet: np.ndarray, anchor_psi: np.ndarray | None) -> ve.Placement:
-    """The legs at ``pose`` on ``feet`` (:func:`policies.crawl.equilibrium.placement`), every
-    foot rolling when ``anchor_psi`` is given."""
-    rolling = None if anchor_psi is None else np.ones(robot.N_LEGS, dtype=bool)
-    return ve.placement(pose, feet, anchor_psi, rolling)
+def _legs_at(
+    pose: ve.Pose, feet: np.ndarray, anchor_psi: np.ndarray | None, robot: bert.Robot = bert.THESIS
+) -> ve.Placement:
+    """``robot``'s legs at ``pose`` on ``feet`` (:func:`policies.crawl.equilibrium.placement`),
+    every foot rolling when ``anchor_psi`` is given."""
+    rolling = None if anchor_psi is None else np.ones(bert.N_LEGS, dtype=bool)
+    return ve.placement(pose, feet, anchor_psi, rolling, 3, robot)
 
 
 def shift_for_margin(
@@ -117,15 +122,16 @@ def shift_for_margin(
     iterations: int = _SECANT_ITERATIONS,
     pitch: float = 0.0,
     roll: float = 0.0,
+    robot: bert.Robot = bert.THESIS,
 ) -> tuple[float, float]:
     """Body x (m in F) that puts the CoG ``threshold`` m inside the support triangle (Move CoG,
     §4.4.4), by secant iterations on eq. 4.4; returns ``(x, margin reached)``. The CoG can only
     move along x (planar legs): the y of the feet fixes it sideways. The feet roll with the
     legs when ``anchor_psi`` is given (the margin moves by up to 4 mm otherwise). The trunk has
-    the attitude ``roll``, ``pitch`` (rad)."""
+    the attitude ``roll``, ``pitch`` (rad); the CoG and the feet are ``robot``'s."""
 
     def margin(x: float) -> float:
-        legs = _legs_at(ve.Pose(x, z, roll, pitch), feet, anchor_psi)
+        legs = _legs_at(ve.Pose(x, z, roll, pitch), feet, anchor_psi, robot)
         return _support_margin(legs.cog[:2], [f[:2] for f in legs.feet], lifted)
 
     xa, ma = x0, margin(x0)
@@ -170,32 +176,32 @@ class HeightLimits:
 
 def joint_limits_hit(q: np.ndarray, margin: float) -> np.ndarray:
     """Whether joint angles ``(..., 8)`` violate Tab. 4.1 shrunk by ``margin`` rad (per pose)."""
-    ql = np.asarray(q).reshape(q.shape[:-1] + (robot.N_LEGS, 2))
+    ql = np.asarray(q).reshape(q.shape[:-1] + (bert.N_LEGS, 2))
     knee = ql[..., 1] - ql[..., 0]
     hit = np.zeros(q.shape[:-1], dtype=bool)
-    for i in range(robot.N_LEGS):
-        lo, hi = robot.hip_range(i)
+    for i in range(bert.N_LEGS):
+        lo, hi = bert.hip_range(i)
         hit |= (ql[..., i, 0] < lo + margin) | (ql[..., i, 0] > hi - margin)
-        hit |= knee[..., i] < robot.KNEE_RANGE[0] + margin
-        hit |= knee[..., i] > robot.KNEE_RANGE[1] - margin
+        hit |= knee[..., i] < bert.KNEE_RANGE[0] + margin
+        hit |= knee[..., i] > bert.KNEE_RANGE[1] - margin
     return hit
 
 
-_HIP_LO = np.array([robot.hip_range(i)[0] for i in range(robot.N_LEGS)])
-_HIP_HI = np.array([robot.hip_range(i)[1] for i in range(robot.N_LEGS)])
-_KNEE_SIGNS = np.asarray(robot.KNEE_INSIDE_SIGN, dtype=float)
+_HIP_LO = np.array([bert.hip_range(i)[0] for i in range(bert.N_LEGS)])
+_HIP_HI = np.array([bert.hip_range(i)[1] for i in range(bert.N_LEGS)])
 
 
 def body_height_limits(
     feet: np.ndarray,
     x: float,
-    legs: tuple[int, ...] = tuple(range(robot.N_LEGS)),
+    legs: tuple[int, ...] = tuple(range(bert.N_LEGS)),
     reach_fraction: float = REACH_FRACTION,
     joint_margin: float = JOINT_MARGIN,
     depth: float = _Z_DEPTH,
     pitch: float = 0.0,
     extra: tuple[tuple[int, np.ndarray], ...] = (),
     roll: float = 0.0,
+    robot: bert.Robot = bert.THESIS,
 ) -> HeightLimits:
     """Alg. 3 ``BodyHeightLimits`` at body x ``x`` (m in F, trunk attitude ``roll``, ``pitch``
     rad) for the feet ``legs`` and the ``extra`` (leg, foot centre) pairs, e.g. where the swing
@@ -206,16 +212,18 @@ def body_height_limits(
     its own bound; with an attitude each leg's bound is the root of the same condition in its
     own plane, a quadratic in z); ``z_min`` is lowered from ``z_max`` in 0.5 mm steps while no
     joint limit is hit (searching at most ``depth`` m). ``z_max == z_min`` means infeasible:
-    error code 1.
+    error code 1. The legs, shoulders and knee signs (Tab. 2.3) are ``robot``'s; the joint
+    limits are Tab. 4.1's (the mechanism's, the same for every robot).
     """
+    c = kin.constants(robot)
     feet = np.asarray(feet, dtype=float)
     ids = np.array(list(legs) + [leg for leg, _ in extra], dtype=int)
     points = np.vstack([feet[list(legs)]] + [np.asarray(pt, float)[None] for _, pt in extra])
-    length = reach_fraction * (robot.L_THIGH + robot.L_SHANK)
+    length = reach_fraction * (c.legs.l1 + c.legs.l2)
     rot = kin.trunk_rotation(roll, pitch)
-    body_y = float(np.mean(feet[:, 1] - robot.SHOULDER_POSITIONS[:, 1]))
+    body_y = float(np.mean(feet[:, 1] - c.shoulders[:, 1]))
     # foot relative to its shoulder in B, affine in the body height z: a - z u
-    a = (points - [x, body_y, 0.0]) @ rot - robot.SHOULDER_POSITIONS[ids]
+    a = (points - [x, body_y, 0.0]) @ rot - c.shoulders[ids]
     u = rot[2, [0, 2]]  # R^T e_z, its x and z components in B
     ax, az = a[:, 0], a[:, 2]
     qa = u @ u
@@ -231,10 +239,10 @@ def body_height_limits(
         zs = z_max - _Z_STEP * chunk
         bx = ax[None, :] - zs[:, None] * u[0]
         bz = az[None, :] - zs[:, None] * u[1]
-        q = kin.leg_ik(bx, bz, _KNEE_SIGNS[ids][None, :])
+        q = kin.leg_ik(bx, bz, c.knee_signs[ids][None, :], robot)
         q1, knee = q[..., 0], q[..., 1] - q[..., 0]
         hit = (q1 < _HIP_LO[ids] + m) | (q1 > _HIP_HI[ids] - m)
-        hit |= (knee < robot.KNEE_RANGE[0] + m) | (knee > robot.KNEE_RANGE[1] - m)
+        hit |= (knee < bert.KNEE_RANGE[0] + m) | (knee > bert.KNEE_RANGE[1] - m)
         hit = hit.any(axis=1)
         if hit.any():
             return HeightLimits(z_max, float(zs[int(np.argmax(hit))]))
@@ -267,6 +275,7 @@ def plan_move(
     reach_fraction: float = REACH_FRACTION,
     joint_margin: float = JOINT_MARGIN,
     height_fraction: float = 0.0,
+    robot: bert.Robot = bert.THESIS,
 ) -> MovePlan | None:
     """Move CoG target for lifting ``leg`` with margin ``threshold`` (eq. 4.4, Alg. 3) with the
     trunk at ``attitude`` (roll, pitch; rad); ``landing(x, pitch)`` is where the swing will land
@@ -274,7 +283,8 @@ def plan_move(
     The body height is ``height_fraction`` of the half band above the band's middle (§4.4.4
     puts it at the middle of Alg. 3's band, ``height_fraction`` 0, exactly as the thesis; 1
     would be ``z_max``, -1 ``z_min``). None when the band is closed (z_max == z_min, error
-    code 1 unless a re-plan exists) or the height is outside the band after the x shift."""
+    code 1 unless a re-plan exists) or the height is outside the band after the x shift. The
+    kinematics and statics are ``robot``'s."""
     roll, pitch = attitude
 
     def band(x: float) -> HeightLimits:
@@ -286,16 +296,19 @@ def plan_move(
             pitch=pitch,
             extra=((leg, landing(x, pitch)),),
             roll=roll,
+            robot=robot,
         )
 
-    x, _ = shift_for_margin(feet, leg, x0, z0, threshold, psi, pitch=pitch, roll=roll)
+    x, _ = shift_for_margin(feet, leg, x0, z0, threshold, psi, pitch=pitch, roll=roll, robot=robot)
     limits = band(x)
     if not limits.feasible:
         return None
     z = limits.middle
     if height_fraction != 0.0:  # 0: the middle exactly, as the thesis (bit for bit)
         z += height_fraction * 0.5 * (limits.z_max - limits.z_min)
-    x, margin = shift_for_margin(feet, leg, x, z, threshold, psi, pitch=pitch, roll=roll)
+    x, margin = shift_for_margin(
+        feet, leg, x, z, threshold, psi, pitch=pitch, roll=roll, robot=robot
+    )
     limits = band(x)  # the secant moved x a little: the height must still be inside the band
     if not limits.z_min <= z <= limits.z_max:
         return None
@@ -323,23 +336,27 @@ def simulate_gait(
     cycles: int = _GAIT_CYCLES,
     reach_fraction: float = REACH_FRACTION,
     joint_margin: float = JOINT_MARGIN,
+    robot: bert.Robot = bert.THESIS,
 ) -> list[PlannedStep] | None:
     """The gait on flat ground from the kinematics and joint limits alone: every step moves its
     foot ``step_length`` m forward, each Move CoG reaches ``sm_threshold`` (eq. 4.4) at the
     height Alg. 3 allows (the middle of its band, or ``body_height`` if given and inside the
     band). Returns the steps, or None as soon as one is infeasible (error code 1, or a foot
-    landing beyond the joint limits). Starts from the rectangular stance under the shoulders.
+    landing beyond the joint limits). Starts from the rectangular stance under the shoulders,
+    ``NOMINAL_SHOULDER_HEIGHT`` above the foot centres (the env's reset). ``robot``'s kinematics
+    and statics.
     """
-    feet = robot.SHOULDER_POSITIONS.copy()
-    feet[:, 2] = robot.FOOT_RADIUS
-    x, z = 0.0, robot.NOMINAL_SHOULDER_HEIGHT + robot.FOOT_RADIUS
+    c = kin.constants(robot)
+    feet = c.shoulders.copy()
+    feet[:, 2] = c.foot_radius
+    x, z = 0.0, bert.NOMINAL_SHOULDER_HEIGHT + c.foot_radius
     leg = FL
     steps: list[PlannedStep] = []
-    for _ in range(cycles * robot.N_LEGS):
+    for _ in range(cycles * bert.N_LEGS):
         leg = next_leg(leg)
-        x, _ = shift_for_margin(feet, leg, x, z, sm_threshold)
+        x, _ = shift_for_margin(feet, leg, x, z, sm_threshold, robot=robot)
         limits = body_height_limits(
-            feet, x, reach_fraction=reach_fraction, joint_margin=joint_margin
+            feet, x, reach_fraction=reach_fraction, joint_margin=joint_margin, robot=robot
         )
         if not limits.feasible:
             return None
@@ -349,24 +366,29 @@ def simulate_gait(
             z = body_height
         else:
             return None
-        x, margin = shift_for_margin(feet, leg, x, z, sm_threshold)
+        x, margin = shift_for_margin(feet, leg, x, z, sm_threshold, robot=robot)
         feet[leg, 0] += step_length
-        q, _, _, reachable = ve.place_legs(ve.Pose(x, z), feet)
+        q, _, _, reachable = ve.place_legs(ve.Pose(x, z), feet, robot=robot)
         if not reachable or joint_limits_hit(q[None], joint_margin)[0]:
             return None
-        offset = feet[leg, 0] - (x + robot.SHOULDER_POSITIONS[leg, 0])
+        offset = feet[leg, 0] - (x + c.shoulders[leg, 0])
         steps.append(PlannedStep(leg, x, z, margin, limits, float(offset)))
     return steps
 
 
 @lru_cache(maxsize=_CACHE_SIZE)
 def landing_offsets(
-    step_length: float, sm_threshold: float, reach_fraction: float, joint_margin: float
+    step_length: float,
+    sm_threshold: float,
+    reach_fraction: float,
+    joint_margin: float,
+    robot: bert.Robot = bert.THESIS,
 ) -> tuple[float, ...]:
     """Where each foot lands relative to its shoulder in the periodic gait of
     :func:`simulate_gait` (m, leg order). Landing there rather than ``step_length`` ahead of
     the lift-off point keeps the stance on the periodic pattern: landing errors do not add
-    up from step to step (the thesis' rule of Fig. 4.22 with one S per leg).
+    up from step to step (the thesis' rule of Fig. 4.22 with one S per leg). Cached on every
+    argument, ``robot`` among them.
 
     Raises ``ValueError`` when the gait is infeasible for these parameters.
     """
@@ -376,14 +398,16 @@ def landing_offsets(
         cycles=_GAIT_CYCLES,
         reach_fraction=reach_fraction,
         joint_margin=joint_margin,
+        robot=robot,
     )
     if steps is None:
         raise ValueError(
             f"no periodic gait with step_length {step_length} m and sm_threshold "
             f"{sm_threshold} m within Bert's joint limits (see python -m policies.crawl.workspace)"
+            + ("" if robot is bert.THESIS else " for this robot")
         )
-    last = {s.leg: s.landing_offset for s in steps[-robot.N_LEGS :]}
-    return tuple(last[i] for i in range(robot.N_LEGS))
+    last = {s.leg: s.landing_offset for s in steps[-bert.N_LEGS :]}
+    return tuple(last[i] for i in range(bert.N_LEGS))
 
 
 @lru_cache(maxsize=_CACHE_SIZE)
@@ -393,17 +417,19 @@ def feasible_landing_offsets(
     sm_min: float,
     reach_fraction: float,
     joint_margin: float,
+    robot: bert.Robot = bert.THESIS,
 ) -> tuple[tuple[float, ...], float]:
     """:func:`landing_offsets` for the largest margin from ``sm_threshold`` down to ``sm_min``
     (steps of ``MARGIN_STEP``) whose periodic gait exists; returns the offsets and that margin
     (m). Raises ``ValueError`` when even ``sm_min`` has none. Cached (the answer is immutable):
     a controller asks at construction and whenever its stride changes, and each miss simulates
-    the gait for every margin it tries (~0.1 s)."""
+    the gait for every margin it tries (~0.1 s). Keyed on ``robot`` too (its legs, masses and
+    knees decide the pattern)."""
     levels = np.arange(sm_threshold, sm_min - RANGE_END, -MARGIN_STEP)
     for level in [*levels, sm_min]:
         try:
             offsets = landing_offsets(
-                step_length, round(float(level), 6), reach_fraction, joint_margin
+                step_length, round(float(level), 6), reach_fraction, joint_margin, robot
             )
         except ValueError:
             continue
@@ -411,5 +437,5 @@ def feasible_landing_offsets(
     raise ValueError(
         f"no periodic gait with step_length {step_length} m for any margin in "
         f"[{sm_min}, {sm_threshold}] m within Bert's joint limits "
-        "(python -m policies.crawl.workspace)"
+        "(python -m policies.crawl.workspace)" + ("" if robot is bert.THESIS else " for this robot")
     )

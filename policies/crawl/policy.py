@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from bert_gym import observation
+from bert_gym import robot as bert
 from policies.crawl.gait import CrawlController, GaitParams, Telemetry
 from policies.crawl.pace import PACE_FIELDS
 
@@ -32,6 +33,16 @@ class CrawlPolicy:
     ``sm_threshold=0.03`` m); ``actuation="ideal"`` drops the servo-compliance correction for
     ``BertCrawl-v0(actuation="ideal")``.
 
+    **Robot.** ``robot`` takes what ``BertCrawl-v0``'s ``robot=`` takes
+    (:func:`bert_gym.robot.resolve`: None or ``"thesis"`` for the thesis' Bert, another preset
+    name such as ``"hardware_2023"``, a dict of field overrides, or a
+    :class:`bert_gym.robot.Robot`) and is the robot the controller's model is of: its leg
+    lengths, shoulders, knee configuration (Tab. 2.3), masses, foot radius and springs enter the
+    kinematics (ch. 2), the virtual equilibrium (ch. 3, eq. 3.9), the planner (eq. 4.4, Algs.
+    2-3) and the swing (Fig. 4.21); its ``servo_kp`` is the servo-compliance correction's gain
+    unless ``servo_kp`` is given (or ``actuation="ideal"``). The default is today's controller
+    bit for bit. :attr:`robot` is the resolved value.
+
     **Pace.** The observation's speed command (``command_velocity``, m/s) sets the gait's timing
     and stride (:func:`policies.crawl.pace.pace`): 0 stands still, up to
     :data:`policies.crawl.pace.MAX_SPEED` (8.1 mm/s on flat ground) the planned speed is the
@@ -41,12 +52,22 @@ class CrawlPolicy:
     gait at the defaults, walking whenever the command is > 0).
     """
 
-    def __init__(self, actuation: str = "sea", **params: Any) -> None:
+    def __init__(
+        self,
+        actuation: str = "sea",
+        robot: bert.Robot | str | dict[str, Any] | None = None,
+        **params: Any,
+    ) -> None:
         if actuation not in ("sea", "ideal"):
             raise ValueError(f"actuation must be 'sea' or 'ideal', got {actuation!r}")
+        resolved = bert.resolve(robot)
+        # a robot equal to the thesis' is the thesis' object: the nominal fast paths and caches
+        self.robot: bert.Robot = bert.THESIS if resolved == bert.THESIS else resolved
         base = GaitParams()
         if actuation == "ideal":
             base = replace(base, servo_kp=None)
+        elif self.robot is not bert.THESIS:
+            base = replace(base, servo_kp=self.robot.servo_kp)
         unknown = set(params) - set(asdict(base))
         if unknown:
             raise ValueError(
@@ -55,7 +76,7 @@ class CrawlPolicy:
         self.params = replace(base, **params)
         self.actuation = actuation
         self.pinned = frozenset(params) & frozenset(PACE_FIELDS)
-        CrawlController(self.params, self.pinned)  # a gait must exist for them (ValueError)
+        self.new_controller()  # a gait must exist for them (ValueError)
         self.telemetry: list[Telemetry] = []
         self._controllers: list[CrawlController] = []  # used when predict gets no state
 
@@ -65,8 +86,8 @@ class CrawlPolicy:
             controller.reset()
 
     def new_controller(self) -> CrawlController:
-        """A fresh controller with this policy's parameters."""
-        return CrawlController(self.params, self.pinned)
+        """A fresh controller with this policy's parameters and robot."""
+        return CrawlController(self.params, self.pinned, self.robot)
 
     def predict(
         self,

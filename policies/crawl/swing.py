@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bert_gym import robot
+from bert_gym import robot as bert
 from policies.crawl.hermite import quintic
 from policies.crawl.params import GaitParams
 
@@ -45,13 +45,16 @@ class SwingPoint:
     exhausted: bool
 
 
-def reach_radius(params: GaitParams) -> float:
-    """The longest shoulder-foot distance a swing may command, m (Alg. 3's reach, Fig. 4.19)."""
-    return params.reach_fraction * (robot.L_THIGH + robot.L_SHANK)
+def reach_radius(params: GaitParams, robot: bert.Robot = bert.THESIS) -> float:
+    """The longest shoulder-foot distance a swing may command, m (Alg. 3's reach, Fig. 4.19):
+    ``reach_fraction`` of ``robot``'s ``l1 + l2``."""
+    return params.reach_fraction * (robot.thigh_length + robot.shank_length)
 
 
-def swing_point(plan: SwingPlan, elapsed: float, params: GaitParams) -> SwingPoint:
-    """The swing foot at ``elapsed`` s into the step (Fig. 4.21)."""
+def swing_point(
+    plan: SwingPlan, elapsed: float, params: GaitParams, robot: bert.Robot = bert.THESIS
+) -> SwingPoint:
+    """The swing foot at ``elapsed`` s into the step (Fig. 4.21), on ``robot``'s legs."""
     p = params
     T = p.step_time
     start = plan.start
@@ -71,7 +74,7 @@ def swing_point(plan: SwingPlan, elapsed: float, params: GaitParams) -> SwingPoi
     exhausted = z < plan.floor_z
     z = max(z, plan.floor_z)
     # Fig. 4.21: beyond the reach circle, come back along x (keep extending downwards)
-    radius = reach_radius(p)
+    radius = reach_radius(p, robot)
     dx, dz = x - plan.shoulder[0], z - plan.shoulder[2]
     if dx * dx + dz * dz > radius * radius:
         if abs(dz) >= radius:  # even straight under the shoulder the leg is too short
