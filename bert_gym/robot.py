@@ -56,7 +56,7 @@ HIP_RANGE_REAR: Final[tuple[float, float]] = (math.radians(-60.0), math.radians(
 KNEE_RANGE: Final[tuple[float, float]] = (math.radians(-120.0), math.radians(120.0))
 # Knee-inside configuration (thesis ch. 6): sign of the knee angle q2 - q1 per leg.
 KNEE_INSIDE_SIGN: Final[tuple[int, ...]] = (-1, -1, +1, +1)
-KNEES: Final[tuple[str, ...]] = ("inside",)  # Robot.knee; "outside" (ch. 6) is not modelled yet
+KNEES: Final[tuple[str, ...]] = ("inside", "outside")  # Robot.knee (thesis ch. 6, Tab. 2.3)
 
 # --- nominal stance (probe, thesis ch. 6) -------------------------------------------------------
 NOMINAL_SHOULDER_HEIGHT: Final[float] = 0.12  # m, shoulders above the foot centres at reset
