@@ -7,6 +7,11 @@ lift-off is found by bisection. The controller's defaults (``GaitParams.step_len
 ``sm_threshold``) come from this map::
 
     python -m policies.crawl.workspace --out docs/img/workspace.png
+    python -m policies.crawl.workspace --robot '{"knee": "outside"}' --out /tmp/ws.png
+
+``--robot`` takes what ``BertCrawl-v0``'s ``robot=`` takes (a preset name or a JSON dict of
+:class:`bert_gym.robot.Robot` fields); the map is then that robot's (its legs, shoulders, knees
+and masses; the joint limits are Tab. 4.1's).
 
 Trunk roll is not used: with planar legs and sticking feet it moves the CoG sideways by
 ``z_b sin(roll)`` but also loads the roll mode that the planning probe found lightly damped
@@ -22,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bert_gym import robot as bert
 from policies.crawl import planner
 
 MIDDLE = None  # body-height policy "middle of Alg. 3's band" (the thesis' choice)
@@ -33,16 +39,18 @@ def max_margin(
     cycles: int = 6,
     upper: float = 0.08,
     tolerance: float = 2e-4,
+    robot: bert.Robot = bert.THESIS,
 ) -> float:
     """Largest SM threshold (m) feasible at every lift-off of ``cycles`` gait cycles, or NaN.
 
     Feasibility is not monotonic in the threshold (a smaller margin moves the CoG less, which
     can put Alg. 3's band elsewhere), so a coarse scan from ``upper`` down finds the largest
-    feasible 5 mm level first, and bisection refines above it.
+    feasible 5 mm level first, and bisection refines above it. The gait is ``robot``'s.
     """
 
     def feasible(threshold: float) -> bool:
-        return planner.simulate_gait(step_length, threshold, body_height, cycles) is not None
+        steps = planner.simulate_gait(step_length, threshold, body_height, cycles, robot=robot)
+        return steps is not None
 
     coarse = 0.005
     levels = np.arange(upper, -1e-12, -coarse)
@@ -66,8 +74,10 @@ def margin_map(
     body_heights: Sequence[float | None],
     cycles: int = 6,
     progress: bool = True,
+    robot: bert.Robot = bert.THESIS,
 ) -> np.ndarray:
-    """``max_margin`` over a grid: shape (len(body_heights), len(step_lengths)), m."""
+    """``max_margin`` of ``robot`` over a grid: shape (len(body_heights), len(step_lengths)),
+    m."""
     cells = [(i, j) for i in range(len(body_heights)) for j in range(len(step_lengths))]
     out = np.full((len(body_heights), len(step_lengths)), np.nan)
     iterator = cells
@@ -76,7 +86,7 @@ def margin_map(
 
         iterator = tqdm(cells, desc="workspace", unit="cell")
     for i, j in iterator:
-        out[i, j] = max_margin(step_lengths[j], body_heights[i], cycles)
+        out[i, j] = max_margin(step_lengths[j], body_heights[i], cycles, robot=robot)
     return out
 
 
@@ -135,13 +145,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="docs/img/workspace.png", help="PNG to write")
     parser.add_argument("--json", default=None, help="also write the map as JSON")
     parser.add_argument("--cycles", type=int, default=6, help="gait cycles per evaluation")
+    parser.add_argument(
+        "--robot",
+        default=None,
+        help="the robot: a preset name (thesis, hardware_2023) or a JSON dict of Robot fields, "
+        "as BertCrawl-v0's robot= (default: the thesis' Bert)",
+    )
     args = parser.parse_args(argv)
     from policies.crawl.gait import GaitParams
 
+    try:
+        robot = bert.resolve(_robot_argument(args.robot))
+    except ValueError as err:
+        parser.error(str(err))
     defaults = GaitParams()
     steps = [0.02, 0.03, 0.04, 0.05, 0.06, 0.07]
     heights: list[float | None] = [MIDDLE, 0.125, 0.13, 0.135, 0.14, 0.145, 0.15]
-    margins = margin_map(steps, heights, cycles=args.cycles)
+    margins = margin_map(steps, heights, cycles=args.cycles, robot=robot)
     plot(steps, heights, margins, args.out, chosen=(defaults.step_length, MIDDLE))
     print(f"wrote {args.out}")
     for h, row in zip(heights, margins, strict=True):
@@ -155,6 +175,16 @@ def main(argv: list[str] | None = None) -> int:
             )
         )
     return 0
+
+
+def _robot_argument(text: str | None) -> str | dict | None:
+    """``--robot``'s text as ``robot=`` takes it: None, a preset name, or a JSON dict."""
+    if text is None or not text.lstrip().startswith("{"):
+        return text
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"--robot is not valid JSON: {err}") from None
 
 
 if __name__ == "__main__":
