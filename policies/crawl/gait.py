@@ -182,6 +182,13 @@ class CrawlController:
         """The phase the controller is in."""
         return self._phase
 
+    @property
+    def equilibrium(self) -> ve.Solution | None:
+        """The virtual equilibrium (ch. 3) the last tick commanded, in the controller's model of
+        its robot: joint angles, motor angles, spring torques ``tau`` (Nm), ground forces (N in
+        F), feet and CoG (m in F). None before the first tick."""
+        return self._last
+
     def balance(
         self,
         displacement: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
