@@ -12,13 +12,22 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from policies.usage import UsageError
 
 ALGOS = ("ppo", "sac")  # stable-baselines3 algorithms a sidecar may name
 EXPERT_ENV_ID = "BertCrawl-v0"  # env of the expert and default env of a sidecar
+# ``--param robot=env``: the expert is told the env's robot (its ``robot=`` argument)
+ENV_ROBOT: Final[str] = "env"
+PARAM_HELP: Final[str] = (
+    "a keyword of the expert (CrawlPolicy), KEY=VALUE with VALUE as JSON or a plain string; "
+    "repeatable. E.g. --param sm_threshold=0.035, --param robot=hardware_2023, --param "
+    '\'robot={"knee": "outside"}\'; --param robot=env tells the expert the env\'s robot '
+    "(--env-kwargs' robot, the nominal one under randomize). Default: the thesis' model"
+)
 
 
 def algo_class(algo: str) -> Any:
@@ -55,6 +64,8 @@ class PolicySpec:
     algo: str | None = None  # "ppo" | "sac" for a saved model
     env_id: str = EXPERT_ENV_ID
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    # the expert's CrawlPolicy keywords (plain JSON), e.g. {"robot": "hardware_2023"}
+    params: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def is_expert(self) -> bool:
@@ -160,12 +171,52 @@ def _space_mismatch(model_space: Any, env_space: Any) -> str | None:
     return None
 
 
+def parse_policy_params(items: Sequence[str] | None, option: str = "--param") -> dict[str, Any]:
+    """``--param KEY=VALUE`` items (None: none) as a dict: each VALUE read as JSON where it is
+    JSON (numbers, true/false, null, objects), else kept as the string (a preset name)."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"{option} must be KEY=VALUE, got {item!r}")
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        out[key.strip()] = value
+    return out
+
+
+def expert_params(
+    spec: PolicySpec, params: Mapping[str, Any], env_kwargs: Mapping[str, Any]
+) -> dict[str, Any]:
+    """``params`` for the expert of ``spec`` (:class:`policies.crawl.policy.CrawlPolicy`'s
+    keywords), checked by making one: ``robot`` :data:`ENV_ROBOT` becomes the env's robot
+    (``env_kwargs["robot"]``, the thesis' Bert without one). A saved model takes none.
+    :class:`UsageError` (one line) otherwise."""
+    if not params:
+        return {}
+    if not spec.is_expert:
+        raise UsageError(f"--param sets the expert's parameters; policy {spec.name!r} takes none")
+    out = dict(params)
+    if out.get("robot") == ENV_ROBOT:
+        out["robot"] = env_kwargs.get("robot", "thesis")
+    from policies.crawl.policy import CrawlPolicy
+
+    try:
+        CrawlPolicy(**out)
+    except (TypeError, ValueError) as err:
+        raise UsageError(f"--param: {_first_line(err)}") from None
+    return out
+
+
 def load_policy(spec: PolicySpec) -> Any:
-    """The policy object (``predict`` with stable-baselines3's signature)."""
+    """The policy object (``predict`` with stable-baselines3's signature); the expert with
+    ``spec.params``."""
     if spec.is_expert:
         from policies.crawl.policy import CrawlPolicy
 
-        return CrawlPolicy()
+        return CrawlPolicy(**spec.params)
     return _load_sb3(spec.name, spec.algo)
 
 

@@ -104,10 +104,11 @@ def _encode_mp4(frames: list[np.ndarray]) -> bytes | None:
 def replay(record: dict[str, Any], policy: Any | None = None) -> Trajectory:
     """Re-run the episode of a ``summary.json`` record from its env id, kwargs, seed and goal.
 
-    ``policy`` defaults to the record's (the expert, or the model file it names)."""
+    ``policy`` defaults to the record's (the expert with its ``policy_params``, or the model
+    file it names)."""
     if policy is None:
         policy = (
-            load_policy(PolicySpec("expert"))
+            load_policy(PolicySpec("expert", params=record.get("policy_params", {})))
             if record["policy"] == "expert"
             else load_policy(resolve_policy(record["policy"]))
         )

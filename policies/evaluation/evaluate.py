@@ -64,7 +64,14 @@ from policies.evaluation.resume import (
 )
 from policies.evaluation.running import RunningSummary
 from policies.evaluation.schema import FAILED_STATUSES, STATUSES, SUMMARY_SCHEMA, WALL_TIME_FIELDS
-from policies.saved import PolicySpec, check_policy_env, resolve_policy
+from policies.saved import (
+    PARAM_HELP,
+    PolicySpec,
+    check_policy_env,
+    expert_params,
+    parse_policy_params,
+    resolve_policy,
+)
 from policies.usage import (
     EXIT_OK,
     EXIT_USAGE,
@@ -121,6 +128,7 @@ def evaluate(
     runner: Runner = run_task,
     overwrite: bool = False,
     env_kwargs: dict[str, Any] | None = None,
+    policy_params: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Evaluate ``policy`` over terrain suite ``suite``; returns the ``summary.json`` document.
 
@@ -134,11 +142,25 @@ def evaluate(
     files an earlier evaluation wrote (:mod:`policies.evaluation.outdir`). ``max_episodes``
     stops after that many new episodes (the run stays incomplete, for ``resume``).
     ``env_kwargs`` are env arguments for every episode, over the policy's own (a saved model's
-    sidecar; e.g. ``{"robot": {"friction": 0.2}}`` or a ``randomize``). ``runner`` runs one
+    sidecar; e.g. ``{"robot": {"friction": 0.2}}`` or a ``randomize``). ``policy_params`` are
+    the expert's :class:`~policies.crawl.policy.CrawlPolicy` keywords (``--param``; ``{"robot":
+    "env"}`` tells it the env's robot, see :func:`policies.saved.expert_params`); by default it
+    is the thesis' controller whatever the env. ``runner`` runs one
     :class:`EpisodeTask` (default :func:`run_task`); it must be a picklable module-level
     function for the process and Ray backends.
     Raises :class:`EvaluationError` on bad input."""
-    plan = _plan(suite, policy, episodes, seed, workers, ray_address, time_limit, goal, env_kwargs)
+    plan = _plan(
+        suite,
+        policy,
+        episodes,
+        seed,
+        workers,
+        ray_address,
+        time_limit,
+        goal,
+        env_kwargs,
+        policy_params,
+    )
     out = Path(out).resolve()
     check_out(out)
     if max_episodes is not None:
@@ -173,6 +195,7 @@ def _plan(
     time_limit: float,
     goal: float | None,
     env_kwargs: dict[str, Any] | None = None,
+    policy_params: dict[str, Any] | None = None,
 ) -> _Plan:
     """Check the arguments, the policy and its env (before anything is touched)."""
     label, specs = resolve_suite(suite)
@@ -197,10 +220,14 @@ def _plan(
     if env_kwargs:
         merged = {**spec.env_kwargs, **check_env_kwargs(env_kwargs)}
         spec = dataclasses.replace(spec, env_kwargs=merged)
+    params = expert_params(spec, policy_params or {}, spec.env_kwargs)
+    spec = dataclasses.replace(spec, params=params)
     check_policy_env(spec, specs[0], time_limit)  # a mismatch is one line, not N errors
+    told = {"policy_params": params} if params else {}  # run.json as before without --param
     config = {
         "suite": label,
         "policy": spec.name,
+        **told,
         "env_id": spec.env_id,
         "env_kwargs": spec.env_kwargs,
         "episodes": episodes,
@@ -404,6 +431,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help='env arguments for every episode, e.g. \'{"robot": {"friction": 0.2}}\' or '
         '\'{"randomize": "default"}\'',
     )
+    parser.add_argument(
+        "--param", metavar="KEY=VALUE", action="append", default=None, help=PARAM_HELP
+    )
     parser.add_argument("--video", action="store_true", help="save an MP4 of the first episode")
     folder = parser.add_mutually_exclusive_group()
     folder.add_argument(
@@ -448,6 +478,7 @@ def run(args: argparse.Namespace) -> int:
             progress=True,
             overwrite=args.overwrite,
             env_kwargs=parse_env_kwargs(args.env_kwargs),
+            policy_params=parse_policy_params(args.param),
         )
     except EvaluationError as err:
         print(f"bert-crawl evaluate: error: {err}", file=sys.stderr)

@@ -66,6 +66,8 @@ def failed_record(task: EpisodeTask, status: str, reason: str) -> dict[str, Any]
 
 
 def _base_record(task: EpisodeTask) -> dict[str, Any]:
+    # the expert's parameters (``--param``) only when there are any: records stay as they were
+    told = {"policy_params": task.policy.params} if task.policy.params else {}
     return {
         "terrain": task.terrain,
         "terrain_index": task.terrain_index,
@@ -74,6 +76,7 @@ def _base_record(task: EpisodeTask) -> dict[str, Any]:
         "env_id": task.env_id,
         "env_kwargs": task.env_kwargs,
         "policy": task.policy.name,
+        **told,
         "goal": task.goal,
         "course_end": task.course_end,
         "status": "error",

@@ -7,8 +7,10 @@ of its sensors and actuation) scaled at a time.
 For every parameter ``p`` and scale ``s`` it runs :func:`policies.evaluation.evaluate.evaluate`
 over the suite with the env built as ``BertCrawl-v0`` with ``p`` at ``s`` times its nominal
 value (the value of the robot in force: ``--env-kwargs '{"robot": ...}'``, default the
-thesis' Bert) and every other parameter nominal. The controller is told nothing: it keeps
-the nominal model, as a real robot's controller knows only its datasheet.
+thesis' Bert) and every other parameter nominal. By default the controller is told nothing:
+it keeps the nominal model, as a real robot's controller knows only its datasheet;
+``--param robot=env`` tells it each cell's robot instead (the told controller's sweep), and
+any ``--param KEY=VALUE`` sets one of its parameters (``bert-crawl evaluate --param``).
 
 **Scales of a parameter whose nominal is 0** (joint friction, encoder and IMU noise, action
 delay): scale ``s`` means ``s`` times the parameter's *reference* magnitude (:data:`REFERENCES`,
@@ -39,6 +41,7 @@ from typing import Any, Final
 
 from bert_gym import robot as bert_robot
 from policies.evaluation.report import write_json
+from policies.saved import PARAM_HELP, parse_policy_params
 from policies.usage import (
     EXIT_USAGE,
     UsageError,
@@ -180,6 +183,7 @@ def robustness(
     resume: bool = False,
     progress: bool = False,
     env_kwargs: Mapping[str, Any] | None = None,
+    policy_params: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run the sweep (module docstring) and write its outputs; returns ``robustness.json``'s
     document. Bad input raises :class:`~policies.usage.UsageError` before any episode runs."""
@@ -212,6 +216,8 @@ def robustness(
         "time_limit": time_limit,
         "env_kwargs": env_kwargs,
     }
+    if policy_params:  # the expert's --param (robot "env": each cell's robot)
+        config["policy_params"] = dict(policy_params)
     rows = []
     done: dict[str, dict[str, Any]] = {}  # the env arguments of a cell run -> its summary
     bar = _progress(len(cells), progress)
@@ -233,6 +239,7 @@ def robustness(
             resume=resume and cell.exists(),
             plots=False,
             env_kwargs=kwargs,
+            policy_params=dict(policy_params or {}),
         )
         rows.append(cell_row(p, s, value, summary["episodes"]))
         document = {"config": config, "rows": rows, "complete": len(rows) == len(cells)}
@@ -328,6 +335,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="parallel episode processes")
     parser.add_argument("--time-limit", type=float, default=420.0, help="s of simulated time")
     parser.add_argument("--env-kwargs", default=None, help="JSON object of env arguments")
+    parser.add_argument(
+        "--param",
+        metavar="KEY=VALUE",
+        action="append",
+        default=None,
+        help=PARAM_HELP + " (robot=env: each cell's robot)",
+    )
     parser.add_argument("--out", default=DEFAULT_OUT, help="output folder")
     parser.add_argument("--resume", action="store_true", help="finish an interrupted sweep")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -349,6 +363,7 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=not args.no_progress,
             env_kwargs=parse_env_kwargs(args.env_kwargs),
+            policy_params=parse_policy_params(args.param),
         )
     except UsageError as err:
         print(f"bert-crawl robustness: {err}", file=sys.stderr)

@@ -58,6 +58,7 @@ _EPISODE_SCHEMA: dict[str, Any] = {
         "env_id": {"type": "string"},
         "env_kwargs": {"type": "object", "required": ["terrain", "time_limit"]},
         "policy": {"type": "string"},
+        "policy_params": {"type": "object"},  # the expert's --param, only when given
         "goal": _NUM,
         "course_end": _NUM_OR_NULL,
         "status": {"enum": list(STATUSES)},
@@ -158,6 +159,7 @@ SUMMARY_SCHEMA: dict[str, Any] = {
             "properties": {
                 "suite": {"type": "string"},
                 "policy": {"type": "string"},
+                "policy_params": {"type": "object"},
                 "env_id": {"type": "string"},
                 "env_kwargs": {"type": "object"},
                 "episodes": _INT,
