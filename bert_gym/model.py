@@ -131,7 +131,8 @@ class StandingPose:
 def standing_pose(
     shoulder_height: float = robot.NOMINAL_SHOULDER_HEIGHT, robot: Robot = THESIS
 ) -> StandingPose:
-    """Knee-inside stance of ``robot`` with the feet under the shoulders, ``shoulder_height`` m
+    """Stance of ``robot`` (its knees as ``robot.knee_signs`` says, Tab. 2.3: knee inside for
+    the thesis' Bert) with the feet under the shoulders, ``shoulder_height`` m
     above the foot centres (in (0.02, 0.97 (l1 + l2)) m: 0.155 m for the thesis' legs), springs
     pre-loaded for the weight on each foot (:func:`foot_loads`) and the legs' own weight."""
     top = 0.97 * (robot.thigh_length + robot.shank_length)
