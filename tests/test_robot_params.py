@@ -108,7 +108,7 @@ def test_a_misspelt_field_is_named_with_the_known_ones() -> None:
         ({"com_offset": [0.0, 0.0]}, "com_offset must be a list of 3 numbers"),
         ({"com_offset": [0.0, 0.2, 0.0]}, r"com_offset's 3 numbers must be in \[-0.05, 0.05\] m"),
         ({"thigh_length": 0.05, "shank_length": 0.05}, "thigh_length \\+ shank_length"),
-        ({"knee": "outside"}, "knee must be one of"),
+        ({"knee": "sideways"}, "knee must be one of"),
     ],
 )
 def test_an_out_of_range_value_names_the_field_and_its_range(overrides: dict, match: str) -> None:
