@@ -25,6 +25,7 @@ from policies.harness import run_episode
 
 HARDWARE = {"spring_stiffness": 2.75, "trunk_mass": 2.8}  # the later hardware's k and 3.1 kg
 LONG_LEGS = {"thigh_length": 0.1, "shank_length": 0.1}
+LONG_LEGS_STIFF = {**LONG_LEGS, "spring_stiffness": 2.75}
 KNEE_OUT = {"knee": "outside"}
 KNEE_OUT_STIFF = {"knee": "outside", "spring_stiffness": 2.75}
 ROBOTS = {"hardware": HARDWARE, "long_legs": LONG_LEGS, "knee_outside": KNEE_OUT_STIFF}
@@ -112,24 +113,41 @@ def test_the_told_controller_walks_flat_ground(name: str, robot: dict[str, Any])
 
 
 def test_the_long_legged_robot_walks_flat_ground_told() -> None:
-    """Told, the robot with 0.1 m thigh and shank walks 0.2 m in 60 s; the nominal controller
-    (0.08 m legs in its model) falls within the first steps."""
-    walk = _walk(LONG_LEGS)
+    """Told, the robot with 0.1 m thigh and shank on the later hardware's 2.75 Nm/rad springs
+    walks 0.2 m in 60 s at 2.5 cm or more at every lift-off; the nominal controller (0.08 m
+    legs in its model) falls within its first steps."""
+    walk = _walk(LONG_LEGS_STIFF)
     assert not walk.terminated and walk.error == 0
     assert walk.distance >= 0.2
-    env = gym.make("BertCrawl-v0", terrain={"kind": "flat"}, robot=LONG_LEGS, time_limit=60.0)
+    assert len(walk.margins) >= 16 and float(np.min(walk.margins)) >= 0.025
+    env = gym.make("BertCrawl-v0", terrain={"kind": "flat"}, robot=LONG_LEGS_STIFF, time_limit=60)
     nominal = run_episode(env, CrawlPolicy(), seed=0)
     env.close()
     assert nominal.terminated or nominal.distance < 0.05
 
 
+def test_long_legs_on_the_thesis_springs_are_soft_in_roll() -> None:
+    """Why the 0.1 m legs need stiffer springs: the trunk's roll mode on its legs
+    (:func:`policies.crawl.pace.trunk_modes`, the planar leg stiffness against ``m g h``) at
+    the body height of 0.14 m is 0.29 Hz on the thesis' 1.75 Nm/rad (1.68 Hz for the thesis'
+    Bert), 1.1 Hz on 2.75 Nm/rad."""
+    from policies.crawl import pace
+
+    nominal = pace.trunk_modes(0.14)["roll"]
+    soft = pace.trunk_modes(0.14, robot=resolve(LONG_LEGS))["roll"]
+    stiff = pace.trunk_modes(0.14, robot=resolve(LONG_LEGS_STIFF))["roll"]
+    assert soft < 0.25 * nominal and stiff > 3.0 * soft
+    assert soft == pytest.approx(0.29, abs=0.02) and stiff == pytest.approx(1.1, abs=0.05)
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="measured 2.2 cm on the front legs (swing retries and foot re-placements with "
-    "0.1 m legs); the gait was not tuned for this robot (issue 22, item 4)",
+    reason="on the thesis' springs the 0.1 m legs walk 0.5 m but rock in roll (+-8 deg, the "
+    "0.29 Hz roll mode), keep only 2.1 cm at a front lift-off and tip over at t = 51 s",
 )
-def test_the_long_legged_robot_keeps_2_5_cm_at_every_lift_off() -> None:
+def test_the_long_legged_robot_on_the_thesis_springs_walks_60_s_at_2_5_cm() -> None:
     walk = _walk(LONG_LEGS)
+    assert not walk.terminated
     assert float(np.min(walk.margins)) >= 0.025
 
 
