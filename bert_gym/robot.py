@@ -141,6 +141,12 @@ class Robot:
                 f"{NOMINAL_SHOULDER_HEIGHT} m above the feet), got {reach:g} m"
             )
 
+    def __reduce__(self) -> tuple[Any, tuple[tuple[Any, ...]]]:
+        """Pickle and copy by value, and a copy of the thesis' Bert is :data:`THESIS` itself:
+        the nominal robot's fast paths (``robot is THESIS``) survive ``copy.deepcopy`` and the
+        evaluation's process pools."""
+        return (_rebuilt, (tuple(getattr(self, name) for name in FIELDS),))
+
     def validate(self) -> Robot:
         """This robot, checked again (every field in its range); ``ValueError`` otherwise."""
         return dataclasses.replace(self)
@@ -239,6 +245,13 @@ def _is_sequence(value: Any, n: int) -> bool:
 
 
 THESIS: Final[Robot] = Robot()
+
+
+def _rebuilt(values: tuple[Any, ...]) -> Robot:
+    """The robot of the field values ``values`` (field order): :data:`THESIS` if it is the
+    thesis' Bert (unpickling and copying, :meth:`Robot.__reduce__`)."""
+    robot = Robot(*values)
+    return THESIS if robot == THESIS else robot
 
 
 @dataclass(frozen=True)

@@ -68,6 +68,23 @@ def test_the_thesis_robot_walks_as_recorded(course: str, kwargs: dict[str, Any])
     )
 
 
+def test_copies_of_the_thesis_robot_keep_the_nominal_fast_paths() -> None:
+    """A deep copy or a pickle round trip (the bench's restarts, the process pools) of the
+    thesis' robot, or of a policy holding it, is :data:`bert_gym.robot.THESIS` itself: the
+    controller's nominal fast paths test identity. Other robots come back equal."""
+    import copy
+    import pickle
+
+    from bert_gym.robot import THESIS, resolve
+
+    assert copy.deepcopy(THESIS) is THESIS and pickle.loads(pickle.dumps(THESIS)) is THESIS
+    policy = copy.deepcopy(CrawlPolicy())
+    assert policy.robot is THESIS and policy.new_controller().robot is THESIS
+    other = resolve({"knee": "outside", "trunk_mass": 2.8})
+    again = pickle.loads(pickle.dumps(other))
+    assert again == other and hash(again) == hash(other) and again.knee_signs == (1, 1, -1, -1)
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1:
         raise SystemExit("usage: python tests/test_policy_robot_golden.py")
