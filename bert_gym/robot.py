@@ -56,7 +56,7 @@ HIP_RANGE_REAR: Final[tuple[float, float]] = (math.radians(-60.0), math.radians(
 KNEE_RANGE: Final[tuple[float, float]] = (math.radians(-120.0), math.radians(120.0))
 # Knee-inside configuration (thesis ch. 6): sign of the knee angle q2 - q1 per leg.
 KNEE_INSIDE_SIGN: Final[tuple[int, ...]] = (-1, -1, +1, +1)
-KNEES: Final[tuple[str, ...]] = ("inside",)  # Robot.knee; "outside" (ch. 6) is not modelled yet
+KNEES: Final[tuple[str, ...]] = ("inside", "outside")  # Robot.knee (thesis ch. 6, Tab. 2.3)
 
 # --- nominal stance (probe, thesis ch. 6) -------------------------------------------------------
 NOMINAL_SHOULDER_HEIGHT: Final[float] = 0.12  # m, shoulders above the foot centres at reset
@@ -140,6 +140,12 @@ class Robot:
                 f"{NOMINAL_SHOULDER_HEIGHT + 0.005:g} m (the nominal stance stands the shoulders "
                 f"{NOMINAL_SHOULDER_HEIGHT} m above the feet), got {reach:g} m"
             )
+
+    def __reduce__(self) -> tuple[Any, tuple[tuple[Any, ...]]]:
+        """Pickle and copy by value, and a copy of the thesis' Bert is :data:`THESIS` itself:
+        the nominal robot's fast paths (``robot is THESIS``) survive ``copy.deepcopy`` and the
+        evaluation's process pools."""
+        return (_rebuilt, (tuple(getattr(self, name) for name in FIELDS),))
 
     def validate(self) -> Robot:
         """This robot, checked again (every field in its range); ``ValueError`` otherwise."""
@@ -239,6 +245,13 @@ def _is_sequence(value: Any, n: int) -> bool:
 
 
 THESIS: Final[Robot] = Robot()
+
+
+def _rebuilt(values: tuple[Any, ...]) -> Robot:
+    """The robot of the field values ``values`` (field order): :data:`THESIS` if it is the
+    thesis' Bert (unpickling and copying, :meth:`Robot.__reduce__`)."""
+    robot = Robot(*values)
+    return THESIS if robot == THESIS else robot
 
 
 @dataclass(frozen=True)
