@@ -13,6 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import bert_gym  # noqa: F401  (registers the envs)
 import terrains
 from bert_gym import observation
+from policies import CrawlPolicy
 from policies.harness import run_episode
 from policies.learning.residual import N_PHASES, ResidualCrawlWrapper, make_residual_env
 
@@ -44,6 +45,32 @@ def test_zero_residual_reproduces_the_expert_bit_for_bit() -> None:
     assert sum(rewards) == expert.reward
     # run_episode itself drives the residual env with the expert's info keys: same distance
     assert info["distance"] == expert.distance
+
+
+def test_the_inner_expert_told_the_robot_is_the_told_expert() -> None:
+    """``expert_params={"robot": ...}`` tells the inner expert the env's robot: with a zero
+    residual it walks the env as ``CrawlPolicy(robot=...)`` does, trunk position for trunk
+    position, and not as the nominal expert does."""
+    robot, steps = "hardware_2023", 250
+    base = gym.make("BertCrawl-v0", terrain=TERRAIN, time_limit=steps / 50.0, robot=robot)
+    told = run_episode(base, CrawlPolicy(robot=robot), seed=3)
+    nominal = run_episode(base, CrawlPolicy(), seed=3)
+    env = gym.make(
+        "BertCrawlResidual-v0",
+        terrain=TERRAIN,
+        time_limit=steps / 50.0,
+        robot=robot,
+        expert_params={"robot": robot},
+    )
+    env.reset(seed=3)
+    assert env.get_wrapper_attr("expert").robot.spring_stiffness == 2.75  # Nm/rad, the preset's
+    positions, done = [], False
+    while not done:
+        _, _, terminated, truncated, info = env.step(np.zeros(8, dtype=np.float32))
+        done = terminated or truncated
+        positions.append(info["trunk_position"])
+    np.testing.assert_array_equal(np.array(positions), told.trunk_position)
+    assert np.abs(told.trunk_position - nominal.trunk_position).max() > 1e-4  # m
 
 
 def test_info_reports_the_planned_pace() -> None:

@@ -102,11 +102,13 @@ class ResidualCrawlWrapper(gym.Wrapper):
     Termination and truncation are the base env's.
 
     Arguments: ``residual_scale`` (rad, > 0, a number or 8 numbers), ``include_expert_action``,
-    ``include_phase`` (bools), ``expert_params`` (dict of :class:`policies.crawl.gait.GaitParams`
-    overrides), ``actuation`` (the base env's, so the expert compensates the right servo model),
-    ``margin_threshold`` (m, in [0, 0.1]), ``margin_weight`` (>= 0), ``joint_residual``,
-    ``gait_residual`` (bools), ``gait_overlap`` and ``gait_height`` (bools, each needs
-    ``gait_residual``).
+    ``include_phase`` (bools), ``expert_params`` (dict of
+    :class:`policies.crawl.policy.CrawlPolicy` keywords: :class:`policies.crawl.gait.GaitParams`
+    overrides, and ``"robot"`` to tell the expert the robot, e.g. the env's own ``robot=``
+    value; default the thesis' Bert), ``actuation`` (the base env's, so the expert compensates
+    the right servo model), ``margin_threshold`` (m, in [0, 0.1]), ``margin_weight`` (>= 0),
+    ``joint_residual``, ``gait_residual`` (bools), ``gait_overlap`` and ``gait_height`` (bools,
+    each needs ``gait_residual``).
     """
 
     def __init__(
