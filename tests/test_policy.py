@@ -286,12 +286,14 @@ def test_the_same_seed_gives_the_same_walk_to_the_bit() -> None:
 
 
 def test_an_unreachable_step_stops_with_error_1_and_keeps_standing() -> None:
-    """A 3 cm step: with the trunk pitched with the feet's plane the front feet climb it, but
-    a rear foot cannot follow within Bert's joint limits at any margin down to ``sm_min``, any
-    step length or re-placement: the planner must stop (Alg. 3, error code 1, thesis §4.4.4)
-    and hold a stable stance instead of falling."""
+    """A 3 cm step without the re-plan of issue 25 (``replan_shifts`` and ``replan_pitches``
+    empty, the thesis' planner): with the trunk pitched with the feet's plane the front feet
+    climb it, but a rear foot cannot follow within Bert's joint limits at any margin down to
+    ``sm_min``, any step length or re-placement of the last leg: the planner must stop (Alg. 3,
+    error code 1, thesis §4.4.4) and hold a stable stance instead of falling. With the re-plan
+    the same step is climbed (``tests/test_replan.py``)."""
     wall = {"kind": "step", "height": 0.03, "x": 0.4, "depth": None}
-    out = walk(wall, 250.0)
+    out = walk(wall, 250.0, replan_shifts=(), replan_pitches=())
     assert out.error == Error.HEIGHT_LIMITS
     assert not out.terminated
     stopped = out.phase == Phase.STOP

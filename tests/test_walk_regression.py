@@ -183,7 +183,11 @@ CASES: dict[str, Callable[[], dict[str, str]]] = {
     "tiles_overlap": lambda: _expert_walk(TILES, unload_overlap=0.8, load_overlap=0.5),
     "step_thesis_gait": lambda: _expert_walk(STEP, follow_command=False),
     "uneven_replaces": lambda: _expert_walk(_COURSES["thesis_sim4_uneven"]),
-    "stairs_error_1": lambda: _expert_walk(_HARD["hard_stairs_d100"], steps=3400),
+    # the thesis' stop (error code 1) with the re-plan of issue 25 off, and the re-plan's walk
+    "stairs_error_1": lambda: _expert_walk(
+        _HARD["hard_stairs_d100"], steps=3400, replan_shifts=(), replan_pitches=()
+    ),
+    "stairs_replan": lambda: _expert_walk(_HARD["hard_stairs_d100"], steps=3400),
     "flat_no_ground": lambda: _expert_walk(
         FLAT, steps=800, contact_threshold=20.0, edge_threshold=20.0
     ),

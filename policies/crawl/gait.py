@@ -22,7 +22,7 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot as bert
-from policies.crawl import drift, overlap, planner
+from policies.crawl import drift, overlap, planner, replan
 from policies.crawl import equilibrium as ve
 from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
@@ -36,7 +36,6 @@ from policies.crawl.telemetry import Telemetry
 __all__ = ["CrawlController", "Error", "GaitParams", "Phase", "Telemetry"]
 
 _ALL = np.ones(bert.N_LEGS, dtype=bool)
-LEVEL_PITCH = 1e-4  # rad: a planned trunk pitch at most this is level (no second, level try)
 
 
 class CrawlController:
@@ -139,6 +138,8 @@ class CrawlController:
         self._step: StepPlan | None = None  # from Next leg to Load: plan, unload ramp, swing
         self._map_blend: MapBlend | None = None
         self._replaces_in_row = 0  # foot re-placements since the last step planned at once
+        self._replans_in_row = 0  # re-placements of other feet (replan) since then
+        self._resume: int | None = None  # the leg after a replan's step, instead of the next
         self._last: ve.Solution | None = None
         self._error = Error.NONE
         self._pending: BalanceRequest | None = None
@@ -260,17 +261,21 @@ class CrawlController:
         ``replace_shift`` further forward first (at most ``max_replaces`` times in a row)."""
         p = self.params
         previous = self._selected
-        self._switch_leg(planner.next_leg(previous))  # Alg. 1 on the map in use
+        resume, self._resume = self._resume, None
+        leg = planner.next_leg(previous) if resume is None else resume
+        self._switch_leg(leg)  # Alg. 1 on the map in use
         measured = self._reestimated(s, _ALL)
-        plan = self._plan_step(measured)
+        plan = self._plan_step(measured, wide=resume is not None)
         if plan is not None:
-            self._replaces_in_row = 0
+            self._replaces_in_row = self._replans_in_row = 0
         elif self._replaces_in_row < p.max_replaces:
             self._switch_leg(previous)  # Alg. 1 back, on the map in use
             self._replaces_in_row += 1
             plan = self._plan_step(measured, extra=self._replaces_in_row * p.replace_shift)
             if plan is not None:
                 self.telemetry.foot_replacements += 1
+        if plan is None and self._replans_in_row < p.max_replans:
+            plan = self._replan(measured, leg)
         if plan is None:
             return "no_band"
         self._step = plan
@@ -467,63 +472,49 @@ class CrawlController:
         self._selected = new
 
     def _plan_step(
-        self, measured: tuple[np.ndarray, np.ndarray], extra: float = 0.0
+        self, measured: tuple[np.ndarray, np.ndarray], extra: float = 0.0, wide: bool = False
     ) -> StepPlan | None:
         """Move CoG (§4.4.4): the CoG target for lifting the selected leg, planned on the
-        re-estimated map ``measured`` (feet, psi), its swing to land ``extra`` m beyond the
-        pattern of Fig. 4.22. Tried in order until Alg. 3's band is open: the margin from the
-        SM threshold down to ``sm_min`` in ``margin_step`` steps, at each the trunk pitched with
-        the feet's plane (``pitch_gain``) and, failing that, level, at each the landing point
-        kept reachable ``search_reserve`` below the landing depth (Fig. 4.21's search) and,
-        failing that, at the landing depth; then all of it with the step shortened to
-        ``retry_scales[0]``. None: no plan (error code 1 unless a foot can be re-placed)."""
-        p = self.params
-        leg = self._selected
+        re-estimated map ``measured`` (feet, psi) in the order of
+        :func:`policies.crawl.replan.search_move`, its swing to land ``extra`` m beyond the
+        pattern of Fig. 4.22; ``wide`` also at the re-plan's pitches (the leg a re-placement
+        was planned for, :func:`policies.crawl.replan.search_wide`). None: no plan (error
+        code 1 unless a foot can be re-placed)."""
+        p, leg = self.params, self._selected
         feet, psi = measured
-        plane = planner.foot_plane_pitch(feet)
-        pitch = float(np.clip(p.pitch_gain * plane, -p.max_pitch, p.max_pitch))
-        pitches = (pitch, 0.0) if abs(pitch) > LEVEL_PITCH else (0.0,)
-        levels = np.arange(p.sm_threshold, p.sm_min - planner.RANGE_END, -p.margin_step)
-        lift = feet[leg].copy()
-        offset = self._landing_offsets[leg] + extra
-        sx = self._shoulders[leg, 0]
+        nominal = replan.on_pattern(
+            float(self._shoulders[leg, 0]), float(self._landing_offsets[leg]) + extra
+        )
+        start = (self._pose.x, self._pose.z)
+        found = replan.search_move(p, feet, psi, leg, start, nominal, self.robot)
+        pitches = replan.replan_pitches(p, feet) if found is None and wide else ()
+        if pitches:
+            found = replan.search_move(p, feet, psi, leg, start, nominal, self.robot, pitches)
+        if found is None:
+            return None
+        target, fallback = found
+        if fallback:
+            self.telemetry.fallback_plans += 1
+        return self._step_to(target, feet, psi)
 
-        def landing_at(scale: float, depth: float) -> Callable[[float, float], np.ndarray]:
-            def landing(x: float, pitch_: float) -> np.ndarray:
-                nominal = x + math.cos(pitch_) * sx + offset
-                z = lift[2] - depth
-                return np.array([lift[0] + scale * (nominal - lift[0]), lift[1], z])
-
-            return landing
-
-        depths = (p.landing_depth + p.search_reserve, p.landing_depth)
-        tries = [
-            (float(threshold), (0.0, trunk_pitch), scale, depth)
-            for scale in (1.0, *p.retry_scales[:1])
-            for threshold in levels
-            for trunk_pitch in pitches
-            for depth in depths
-        ]
-        for k, (threshold, attitude, scale, depth) in enumerate(tries):
-            target = planner.plan_move(
-                feet,
-                psi,
-                leg,
-                self._pose.x,
-                self._pose.z,
-                threshold,
-                attitude,
-                landing_at(scale, depth),
-                p.reach_fraction,
-                p.joint_margin,
-                p.height_fraction,
-                self.robot,
-            )
-            if target is not None:
-                if k >= len(depths):  # not the first margin and pitch
-                    self.telemetry.fallback_plans += 1
-                return self._step_to(target, feet, psi)
-        return None
+    def _replan(self, measured: tuple[np.ndarray, np.ndarray], blocked: int) -> StepPlan | None:
+        """Neither the next leg ``blocked`` nor the last one re-placed has a plan: re-place
+        another stance foot first (:func:`policies.crawl.replan.find_replacement`, issue 25),
+        after which ``blocked`` comes next. None: no re-placement helps (error code 1)."""
+        feet, psi = measured
+        nominal = replan.on_pattern(
+            float(self._shoulders[blocked, 0]), float(self._landing_offsets[blocked])
+        )
+        found = replan.find_replacement(
+            self.params, feet, psi, blocked, (self._pose.x, self._pose.z), nominal, self.robot
+        )
+        if found is None:
+            return None
+        self._switch_leg(found.leg)  # Alg. 1, on the map in use
+        self._resume = None if found.leg == blocked else blocked
+        self._replans_in_row += 1
+        self.telemetry.replans += 1
+        return self._step_to(found.plan, feet, psi)
 
     def _step_to(self, target: planner.MovePlan, feet: np.ndarray, psi: np.ndarray) -> StepPlan:
         """The step that moves the CoG to ``target`` on the map ``feet``, ``psi``: ``a`` at the

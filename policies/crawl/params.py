@@ -45,6 +45,7 @@ BOUNDS: Final[dict[str, tuple[float, float]]] = {
     "rough_max_speed": (0.0, 0.2),
     "rough_height": (0.0, 0.1),
     "max_replaces": (0, 10),
+    "max_replans": (0, 10),
     "unload_overlap": (0.0, 1.0),
     "load_overlap": (0.0, 1.0),
     "attitude_gain": (0.0, 20.0),
@@ -96,6 +97,14 @@ class GaitParams:
     rough_height: float = 0.003  # m, spread of the mapped soles' heights that counts as uneven
     replace_shift: float = 0.02  # m, how much further a foot is re-placed when the next has no plan
     max_replaces: int = 2  # re-placements in a row before error code 1
+    # Where re-placing the last leg does not help either (issue 25, policies.crawl.replan): the
+    # shifts (m along x, from where the foot stands) by which another stance foot may be
+    # re-placed first, tried in order; () stops with error code 1 as the thesis does.
+    replan_shifts: tuple[float, ...] = (-0.02, 0.02, -0.04, 0.04)
+    max_replans: int = 3  # such re-placements in a row before error code 1
+    # and before any of them, the trunk pitches (rad, offsets from the feet's plane) a re-plan
+    # tries for the leg that has no plan
+    replan_pitches: tuple[float, ...] = tuple(math.radians(d) for d in (-3, 3, -6, 6, -9, 9))
     pitch_gain: float = 1.0  # trunk pitch / pitch of the stance feet's plane (0: level trunk)
     max_pitch: float = math.radians(12.0)  # rad, bound on the planned trunk pitch
     reach_fraction: float = REACH_FRACTION  # of l1 + l2, the longest leg Alg. 3 allows
@@ -142,6 +151,12 @@ class GaitParams:
             raise ValueError(
                 f"drift_compensation must be one of {drift.COMPENSATIONS}, "
                 f"got {self.drift_compensation!r}"
+            )
+        if not all(isinstance(s, (int, float)) and abs(s) <= 0.1 for s in self.replan_shifts):
+            raise ValueError(f"replan_shifts must be in [-0.1, 0.1] m, got {self.replan_shifts!r}")
+        if not all(isinstance(a, (int, float)) and abs(a) <= 0.5 for a in self.replan_pitches):
+            raise ValueError(
+                f"replan_pitches must be in [-0.5, 0.5] rad, got {self.replan_pitches!r}"
             )
         if not all(0.0 <= s < 1.0 for s in self.retry_scales):
             raise ValueError(f"retry_scales must be in [0, 1), got {self.retry_scales!r}")
