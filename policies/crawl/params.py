@@ -34,6 +34,7 @@ BOUNDS: Final[dict[str, tuple[float, float]]] = {
     "contact_threshold": (0.0, 20.0),
     "edge_threshold": (0.0, 20.0),
     "search_reserve": (0.0, 0.04),
+    "approach_height": (0.0, 0.03),
     "reach_fraction": (0.5, 1.0),
     "swing_lift_end": (0.0, 1.0),
     "swing_forward_start": (0.0, 1.0),
@@ -91,6 +92,10 @@ class GaitParams:
     search_reserve: float = 0.012  # m, below landing_depth Alg. 3 keeps the landing reachable
     max_descent: float = 0.04  # m, how far below its lift-off height the foot searches
     descent_speed: float = 0.03  # m/s, speed of the search below the lift-off height
+    # m, Fig. 4.21's lowering ends this far above landing_depth, at rest, and the foot goes on
+    # down at descent_speed (0: the thesis' swing; landing_depth: it stops at the lift-off
+    # height, where level ground is, and touches down at descent_speed, issue 25)
+    approach_height: float = 0.0
     retry_scales: tuple[float, ...] = (0.5, 0.0)  # of the step, for swings that found no ground
     rough_max_speed: float = 0.0045  # m/s, the fastest pace where the mapped ground is uneven
     rough_height: float = 0.003  # m, spread of the mapped soles' heights that counts as uneven

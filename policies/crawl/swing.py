@@ -65,12 +65,13 @@ def swing_point(
         )
     )
     t_lift, t_lower = p.swing_lift_end * T, p.swing_lower_start * T
+    lowered = plan.land_z + p.approach_height  # where the lowering quintic stops, at rest
     if elapsed < t_lift:
         z = float(quintic(elapsed, 0.0, t_lift, start[2], plan.top_z))
     elif elapsed < T:
-        z = float(quintic(elapsed, t_lower, T, plan.top_z, plan.land_z))
-    else:  # no ground where it should be: search downwards, slowly
-        z = plan.land_z - p.descent_speed * (elapsed - T)
+        z = float(quintic(elapsed, t_lower, T, plan.top_z, lowered))
+    else:  # no ground where it should be (or the approach): search downwards, slowly
+        z = lowered - p.descent_speed * (elapsed - T)
     exhausted = z < plan.floor_z
     z = max(z, plan.floor_z)
     # Fig. 4.21: beyond the reach circle, come back along x (keep extending downwards)
