@@ -42,11 +42,11 @@ from typing import Any, Final
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from bert_gym.robot import LEG_NAMES, N_LEGS
+from bert_gym.substeps import SubstepRecorder, foot_forces
 from policies.crawl.fsm import Phase
 from policies.crawl.policy import CrawlPolicy
 from policies.harness import run_episode
@@ -68,7 +68,6 @@ SIZES: Final[Mapping[str, tuple[float, tuple[str, ...]]]] = {
     "ci": (20.0, ("flat",)),
     "full": (120.0, tuple(COURSES)),
 }
-_ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)
 
 
 @dataclass
@@ -223,90 +222,6 @@ def table(walk: Walk, losses: Sequence[Loss]) -> dict[str, Any]:
     }
 
 
-class _Substeps:
-    """Runs the env's physics substep by substep (replacing its ``_simulate``) and records each
-    foot's height, vertical speed, deepest contact distance and normal force at the start of
-    every MuJoCo step. The physics is the env's, bit for bit: ``frame_skip`` calls of
-    ``mj_step`` with the sensors off, then the readings' ``mj_forward``
-    (:class:`bert_gym.stepping.PhysicsStep`)."""
-
-    def __init__(self, env: Any) -> None:
-        self._env = env
-        m = env.model
-        self._m, self._d = m, env.data
-        self._feet = [m.geom(f"foot_{name}").id for name in LEG_NAMES]
-        self._hips = [m.joint(f"hip_{name}").id for name in LEG_NAMES]
-        self._foot_of = {g: i for i, g in enumerate(self._feet)}
-        self._elliptic = int(m.opt.cone) == _ELLIPTIC
-        self._n = env.frame_skip
-        self._actuators = env._ctrl_index
-        self.time: list[float] = []
-        self.z: list[list[float]] = []
-        self.vz: list[list[float]] = []
-        self.gap: list[list[float]] = []
-        self.force: list[list[float]] = []
-        self.shoulder: list[list[float]] = []
-        self._vel = np.zeros(6)
-        self._wrench = np.zeros(6)
-
-    def __call__(self, action: np.ndarray) -> None:
-        m, d = self._m, self._d
-        d.ctrl[self._actuators] = action
-        flags = m.opt.disableflags
-        m.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-        try:
-            for _ in range(self._n):
-                mujoco.mj_step(m, d)  # leaves kinematics and contacts of the step's start
-                self._record()
-        finally:
-            m.opt.disableflags = flags
-        mujoco.mj_forward(m, d)
-
-    def _record(self) -> None:
-        m, d = self._m, self._d
-        self.time.append(float(d.time) - m.opt.timestep)
-        self.z.append([float(d.geom_xpos[g, 2]) for g in self._feet])
-        self.shoulder.append([float(d.xanchor[j, 2]) for j in self._hips])
-        vz = []
-        for g in self._feet:
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, g, self._vel, 0)
-            vz.append(float(self._vel[5]))
-        self.vz.append(vz)
-        gap = [np.nan] * N_LEGS
-        force = [0.0] * N_LEGS
-        for i in range(d.ncon):
-            c = d.contact[i]
-            leg = self._foot_of.get(int(c.geom[0]), self._foot_of.get(int(c.geom[1]), -1))
-            if leg < 0 or c.efc_address < 0:
-                continue
-            gap[leg] = min(gap[leg], float(c.dist)) if gap[leg] == gap[leg] else float(c.dist)
-            if self._elliptic:
-                force[leg] += float(d.efc_force[c.efc_address])
-            else:
-                mujoco.mj_contactForce(m, d, i, self._wrench)
-                force[leg] += float(self._wrench[0])
-        self.gap.append(gap)
-        self.force.append(force)
-
-
-def foot_forces(env: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Per foot the normal and the tangential contact force (N, sums over its contacts) of the
-    forwarded state of ``env`` (its ``BertCrawlEnv``)."""
-    m, d = env.model, env.data
-    feet = {m.geom(f"foot_{name}").id: i for i, name in enumerate(LEG_NAMES)}
-    normal, tangential = np.zeros(N_LEGS), np.zeros(N_LEGS)
-    wrench = np.zeros(6)
-    for i in range(d.ncon):
-        c = d.contact[i]
-        leg = feet.get(int(c.geom[0]), feet.get(int(c.geom[1]), -1))
-        if leg < 0 or c.efc_address < 0:
-            continue
-        mujoco.mj_contactForce(m, d, i, wrench)
-        normal[leg] += wrench[0]
-        tangential[leg] += float(np.hypot(wrench[1], wrench[2]))
-    return normal, tangential
-
-
 class _RecordingPolicy(CrawlPolicy):
     """The expert, recording per action its phase, leg, load coordinate ``a_des``, the eq. 4.5
     force estimate on the swing leg (N) and the commanded foot of its selected leg (m, F)."""
@@ -341,9 +256,7 @@ def walk(
     if ``substeps``)."""
     env = gym.make("BertCrawl-v0", terrain=terrain, time_limit=seconds)
     sim = env.unwrapped
-    hook = _Substeps(sim) if substeps else None
-    if hook is not None:
-        sim._simulate = hook  # the env's physics, recorded substep by substep
+    hook = SubstepRecorder.install(sim) if substeps else None
     policy = _RecordingPolicy(**dict(params or {}))
     rows: dict[str, list[Any]] = {"time": [], "contact": [], "normal": [], "tangential": []}
 
