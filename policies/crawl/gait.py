@@ -26,7 +26,7 @@ from policies.crawl import drift, overlap, planner, replan
 from policies.crawl import equilibrium as ve
 from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
-from policies.crawl.hermite import quintic
+from policies.crawl.hermite import quintic_launched
 from policies.crawl.motion import BalanceRequest, MapBlend, StepPlan, Transition, UnloadRamp
 from policies.crawl.params import GaitParams
 from policies.crawl.sensors import Sensors as _Sensors
@@ -348,9 +348,10 @@ class CrawlController:
 
     def _load_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Load (§4.4.7); with ``load_overlap`` it ends early and the next Move CoG completes
-        the landed leg's load (:mod:`policies.crawl.overlap`)."""
+        the landed leg's load (:mod:`policies.crawl.overlap`); ``load_start_slope`` > 0 loads
+        from contact on (issue 25)."""
         p = self.params
-        self._a = float(quintic(elapsed, 0.0, p.load_time, -1.0, 0.0))
+        self._a = quintic_launched(elapsed, 0.0, p.load_time, -1.0, 0.0, p.load_start_slope)
         if elapsed >= overlap.load_end(p):
             self.telemetry.step_count += 1
             return "loaded"

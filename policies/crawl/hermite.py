@@ -40,6 +40,25 @@ def quintic_blend(t: float | np.ndarray, t0: float, t1: float) -> float | np.nda
     return s**3 * (10.0 + s * (-15.0 + 6.0 * s))
 
 
+def quintic_launched(t: float, t0: float, t1: float, z0: float, z1: float, slope: float) -> float:
+    """Value at time ``t`` of the quintic from ``z0`` at ``t0`` to ``z1`` at ``t1`` that leaves
+    ``z0`` with the velocity ``slope (z1 - z0) / (t1 - t0)`` (units of z per s): ``slope`` 1
+    is a linear ramp's velocity, 0 is :func:`quintic`, bit for bit. Zero acceleration at
+    ``t0``, rest (zero velocity and acceleration) at ``t1``: eqs. 3.16-3.19 with the start
+    velocity given. In normalised time ``s`` it is ``z0 + (z1 - z0) (b(s) + slope h(s))``
+    with :func:`quintic_blend`'s ``b`` and ``h = s - 6 s^3 + 8 s^4 - 3 s^5`` (``h(0) = h(1)
+    = 0``, ``h'(0) = 1``); its velocity ``(z1 - z0) (1 - s)^2 (slope + 2 slope s + (30 - 15
+    slope) s^2) / (t1 - t0)`` keeps its sign for ``slope`` in [0, 2.5] (no overshoot). Holds
+    ``z0`` before ``t0`` and ``z1`` after ``t1``. Load's ramp of ``a`` (§4.4.7, issue 25)."""
+    if slope == 0.0:
+        return float(quintic(t, t0, t1, z0, z1))
+    blend = float(quintic_blend(t, t0, t1))
+    s = (t - t0) / (t1 - t0)
+    s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s
+    h = s * (1.0 + s * s * (-6.0 + s * (8.0 - 3.0 * s)))
+    return z0 + (z1 - z0) * (blend + slope * h)
+
+
 def quintic_derivatives(
     t: float, t0: float, t1: float, z0: float | np.ndarray, z1: float | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:

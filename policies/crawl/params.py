@@ -49,6 +49,7 @@ BOUNDS: Final[dict[str, tuple[float, float]]] = {
     "max_replans": (0, 10),
     "unload_overlap": (0.0, 1.0),
     "load_overlap": (0.0, 1.0),
+    "load_start_slope": (0.0, 2.5),
     "attitude_gain": (0.0, 20.0),
     "attitude_limit": (0.0, math.radians(20.0)),
     "model_friction": (0.0, 1.0),
@@ -82,6 +83,10 @@ class GaitParams:
     min_move_time: float = 0.8  # s, shortest Move CoG transition
     unload_time: float = 0.6  # s, a: a_k -> -1 (§4.4.5; Sim. 2 uses 2 s)
     load_time: float = 0.6  # s, a: -1 -> 0 (§4.4.7)
+    # Load's initial slope da/dt at contact, in units of 1 / load_time (a linear ramp's slope;
+    # policies.crawl.hermite.quintic_launched): 0 the thesis' quintic (zero slope, §4.4.7); up
+    # to 2.5 the ramp stays monotone; a stays -1 at the Step -> Load switch (issue 25)
+    load_start_slope: float = 0.0
     step_time: float = 0.8  # s, nominal swing duration (lift, forward, lower)
     swing_lift_end: float = 0.3  # of step_time: the foot has risen by step_height
     swing_forward_start: float = 0.15  # of step_time: the foot starts moving along x
