@@ -22,7 +22,7 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot as bert
-from policies.crawl import drift, overlap, planner, replan
+from policies.crawl import drift, landing, overlap, planner, replan
 from policies.crawl import equilibrium as ve
 from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
@@ -140,6 +140,7 @@ class CrawlController:
         self._replaces_in_row = 0  # foot re-placements since the last step planned at once
         self._replans_in_row = 0  # re-placements of other feet (replan) since then
         self._resume: int | None = None  # the leg after a replan's step, instead of the next
+        self._load_motion: Transition | None = None  # Load's trunk motion (_within_reach)
         self._last: ve.Solution | None = None
         self._error = Error.NONE
         self._pending: BalanceRequest | None = None
@@ -352,6 +353,8 @@ class CrawlController:
         from contact on (issue 25)."""
         p = self.params
         self._a = quintic_launched(elapsed, 0.0, p.load_time, -1.0, 0.0, p.load_start_slope)
+        if self._load_motion is not None:  # the landed leg out of reach: the trunk comes down
+            self._pose = self._load_motion.pose(elapsed)
         if elapsed >= overlap.load_end(p):
             self.telemetry.step_count += 1
             return "loaded"
@@ -577,3 +580,14 @@ class CrawlController:
         self._stance = _ALL.copy()
         self._a = -1.0
         self._step = None  # the step is done: its plan goes, with its swing
+        self._load_motion = self._within_reach(measured)
+
+    def _within_reach(self, measured: tuple[np.ndarray, np.ndarray]) -> Transition | None:
+        """Load's trunk motion where the map Load blends to (``measured``: feet, psi) is out
+        of reach (:func:`policies.crawl.landing.reach_pose`); None: the trunk holds its pose."""
+        p = self.params
+        lowered = landing.reach_pose(p, self._pose, *measured, self._selected, self.robot)
+        if lowered is None:
+            return None
+        self.telemetry.load_lowerings += 1
+        return Transition(self._pose, lowered, p.load_time)

@@ -1,0 +1,53 @@
+"""Load with a foot that landed out of reach (thesis §4.4.7, issue 25).
+
+In Load (§4.4.7) the trunk holds the pose of the step while the map moves from the commanded
+swing point to where the landed foot was measured (:meth:`CrawlController._enter_load`). A foot
+that searched down a step's edge lands at the end of Fig. 4.21's reach circle; a robot softer
+or heavier than the controller's model then sags onto it, and the measured foot can lie beyond
+its leg's full reach at that pose. The equilibrium of the next ticks has no solution and the
+thesis' controller stops with error code 3 (seen under ``randomize="default"`` on the held-out
+11 mm step and 10 mm stairs, Fr stepping down; docs/thesis-notes.md). :func:`reach_pose` is the
+trunk pose Load moves to instead: lowered to Alg. 3's ``z_max`` there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bert_gym import robot as bert
+from policies.crawl import equilibrium as ve
+from policies.crawl import planner
+from policies.crawl.params import GaitParams
+
+_ALL = np.ones(bert.N_LEGS, dtype=bool)
+
+
+def reach_pose(
+    params: GaitParams,
+    pose: ve.Pose,
+    feet: np.ndarray,
+    psi: np.ndarray,
+    selected: int,
+    robot: bert.Robot = bert.THESIS,
+) -> ve.Pose | None:
+    """The trunk pose Load should end at when ``pose`` puts one of the feet ``feet`` (4, 3; m
+    in F, the measured map, shank angles ``psi`` rad) beyond its leg's reach (the equilibrium's
+    feasibility condition 1, §4.3): ``pose`` lowered to Alg. 3's ``z_max`` at its x and
+    attitude, every leg at ``reach_fraction`` of its full length (Fig. 4.19). None where every
+    foot is in reach at ``pose`` (the thesis' Load) or lowering would not help."""
+    p = params
+    check = ve.solve(pose, feet, _ALL, psi, selected, -1.0, p.servo_kp, robot)
+    if check.status != ve.UNREACHABLE:
+        return None
+    limits = planner.body_height_limits(
+        feet,
+        pose.x,
+        reach_fraction=p.reach_fraction,
+        joint_margin=p.joint_margin,
+        pitch=pose.pitch,
+        roll=pose.roll,
+        robot=robot,
+    )
+    if not limits.z_max < pose.z:
+        return None
+    return ve.Pose(pose.x, limits.z_max, pose.roll, pose.pitch)
