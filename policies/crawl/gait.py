@@ -22,7 +22,7 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot as bert
-from policies.crawl import drift, landing, overlap, planner, replan
+from policies.crawl import drift, landing, overlap, planner, replan, stance
 from policies.crawl import equilibrium as ve
 from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
@@ -364,23 +364,10 @@ class CrawlController:
         return None
 
     # --- sensing ----------------------------------------------------------------------------
-    def _body_estimate(self, s: _Sensors, legs: np.ndarray) -> np.ndarray:
-        """B in F from the feet of ``legs`` that stand where the map says (§4.4.2, Fig. 4.14)."""
-        rel = kin.feet_heading(s.q, s.roll, s.pitch, self.robot)
-        anchored = ve.rolled_feet(self._feet, self._psi, s.q, s.pitch, self.robot)
-        return np.mean(anchored[legs] - rel[legs], axis=0)
-
     def _reestimated(self, s: _Sensors, legs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Stance re-estimation (§4.4.2): the map ``(feet, psi)`` with the feet of ``legs`` from
-        kinematics and the IMU, placed in F through B as estimated from the other stance feet
-        (or all of them); the map in use stays as it is (it is blended towards this one)."""
-        rel = kin.feet_heading(s.q, s.roll, s.pitch, self.robot)
-        others = self._stance & ~legs
-        body = self._body_estimate(s, others if others.any() else self._stance)
-        feet, psi = self._feet.copy(), self._psi.copy()
-        feet[legs] = body + rel[legs]
-        psi[legs] = s.q[1::2][legs] + s.pitch
-        return feet, psi
+        """Stance re-estimation (§4.4.2) of the feet ``legs`` on the map in use
+        (:func:`policies.crawl.stance.reestimated`)."""
+        return stance.reestimated(s, self._feet, self._psi, self._stance, legs, self.robot)
 
     def _leg_force(self, s: _Sensors, leg: int) -> tuple[float, float]:
         """Ground force ``(f_x, f_z)`` on ``leg`` (N, heading frame) from its spring torques,
