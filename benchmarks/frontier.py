@@ -1,6 +1,7 @@
 """Benchmark: the crossing frontier of the expert, kind x obstacle size -> crossing rate.
 
     python benchmarks/frontier.py [--size ci|full] [--seeds 10] [--out runs/frontier] [--resume]
+                                  [--param KEY=VALUE ...]   # the expert's keywords
                                   [--figure docs/img/frontier.png]
     python benchmarks/frontier.py --out runs/frontier --from-records   # aggregate, plot again
     python benchmarks/frontier.py --out runs/frontier --render stairs_12mm_s9000 [--camera track]
@@ -173,8 +174,15 @@ def specs(rows: Iterable[Row], seeds: int) -> list[dict[str, Any]]:
     ]
 
 
-def run(rows: tuple[Row, ...], seeds: int, out: Path, resume: bool = False) -> list[dict]:
-    """Walk the grid with :func:`policies.evaluation.evaluate.evaluate`; its episode records."""
+def run(
+    rows: tuple[Row, ...],
+    seeds: int,
+    out: Path,
+    resume: bool = False,
+    params: Mapping[str, Any] | None = None,
+) -> list[dict]:
+    """Walk the grid with :func:`policies.evaluation.evaluate.evaluate`, the expert made with
+    ``params`` (``CrawlPolicy`` keywords; None: its defaults); its episode records."""
     from policies.evaluation.evaluate import evaluate
 
     evaluate(
@@ -186,6 +194,7 @@ def run(rows: tuple[Row, ...], seeds: int, out: Path, resume: bool = False) -> l
         resume=resume,
         progress=True,
         plots=False,
+        policy_params=dict(params) if params else None,
     )
     return read_records(out)
 
@@ -445,7 +454,7 @@ def render_end(record: Mapping[str, Any], out: Path, camera: str = "side") -> li
         height=450,
         camera_name=camera,
     )
-    policy = CrawlPolicy()
+    policy = CrawlPolicy(**record.get("policy_params", {}))
     try:
         traj = run_episode(
             env, policy, seed=record["seed"], until=stop_condition(policy, record["goal"])
@@ -484,7 +493,16 @@ def main(argv: list[str] | None = None) -> int:
         help="replay the episode of this course name from --out's records and render its end",
     )
     parser.add_argument("--camera", choices=("side", "track"), default="side", help="for --render")
+    parser.add_argument(
+        "--param",
+        action="append",
+        metavar="KEY=VALUE",
+        help="a keyword of the expert (CrawlPolicy), VALUE as JSON; repeatable",
+    )
     args = parser.parse_args(argv)
+    from policies.saved import parse_policy_params
+
+    params = parse_policy_params(args.param)
     if args.render is not None:
         (record,) = [r for r in read_records(args.out) if r["terrain"] == args.render]
         for path in render_end(record, args.out / "render", camera=args.camera):
@@ -495,7 +513,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.from_records:
         records = read_records(args.out)
     else:
-        records = run(rows, seeds, args.out, resume=args.resume)
+        records = run(rows, seeds, args.out, resume=args.resume, params=params)
     doc = aggregate(rows, records)
     doc["config"] = {
         "size": args.size,
@@ -504,6 +522,7 @@ def main(argv: list[str] | None = None) -> int:
         "run_seed": RUN_SEED,
         "time_limit": TIME_LIMIT,
         "policy": "expert",
+        "policy_params": params,
     }
     (args.out / "frontier.json").write_text(json.dumps(doc, indent=1) + "\n")
     text = table(doc) + "\n\n" + frontier_lines(doc) + "\n"

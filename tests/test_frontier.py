@@ -107,6 +107,21 @@ def test_ci_size_end_to_end(fr: ModuleType, tmp_path: Path) -> None:
     lines = (out / "episodes.jsonl").read_text().splitlines()
     assert fr.main(["--size", "ci", "--out", str(out), "--resume"]) == 0
     assert (out / "episodes.jsonl").read_text().splitlines() == lines
+    assert doc["config"]["policy_params"] == {}
+
+
+def test_param_makes_the_expert_with_those_keywords(fr: ModuleType, tmp_path: Path) -> None:
+    """--param reaches every episode's expert (its record and the run's config) and is checked
+    as CrawlPolicy checks it."""
+    out = tmp_path / "p"
+    argv = ["--size", "ci", "--seeds", "1", "--out", str(out), "--param", "max_replaces=0"]
+    assert fr.main(argv) == 0
+    doc = json.loads((out / "frontier.json").read_text())
+    assert doc["config"]["policy_params"] == {"max_replaces": 0}
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert records and all(r["policy_params"] == {"max_replaces": 0} for r in records)
+    with pytest.raises(ValueError, match="max_replaces"):
+        fr.main(["--size", "ci", "--out", str(tmp_path / "bad"), "--param", "max_replaces=-1"])
 
 
 def test_specs_are_seed_major_unique_and_held_out(fr: ModuleType) -> None:
