@@ -259,7 +259,10 @@ class CrawlController:
         """Next leg (§4.4.3) with Alg. 1, then the stance re-estimation (§4.4.2) and the plan
         of Move CoG on it (§4.4.4); the measured map is blended in while the CoG moves. Where
         no plan exists for the next leg, the leg that stepped last is re-placed
-        ``replace_shift`` further forward first (at most ``max_replaces`` times in a row)."""
+        ``replace_shift`` further forward first (at most ``max_replaces`` times in a row);
+        where that has none either, the re-plan of :meth:`_replan` (issue 25; at most
+        ``max_replans`` in a row) comes before error code 1. After a re-plan's re-placement the
+        leg that had no plan comes next, planned at the re-plan's pitches too."""
         p = self.params
         previous = self._selected
         resume, self._resume = self._resume, None
