@@ -158,3 +158,22 @@ def test_the_re_plan_climbs_the_step_the_thesis_planner_stops_at() -> None:
     assert out.trunk_position[-1][2] - out.trunk_position[0][2] > 0.025
     assert out.margins.min() >= 0.025
     assert policy.telemetry[0].replans >= 1
+
+
+def test_the_default_expert_crosses_a_15_mm_step_up_and_down() -> None:
+    """Issue 25's case in MuJoCo: a 15 mm step (12 % of the trunk height) up at 0.4 m and down
+    0.3 m on, which stopped the expert with error 1 at trunk x = 0.49 m on every seed
+    (docs/evaluate.md, the crossing frontier). With the re-plan the default expert crosses it,
+    every lift-off at a true margin of at least 2.5 cm, having re-planned at least once."""
+    env = gym.make(
+        "BertCrawl-v0",
+        terrain={"kind": "step", "height": 0.015, "depth": 0.3, "seed": 9000},
+        time_limit=300.0,
+        terminate_on_success=True,
+    )
+    policy = CrawlPolicy()
+    out = run_episode(env, policy, seed=9000)
+    env.close()
+    assert out.is_success and out.error == Error.NONE
+    assert out.margins.min() >= 0.025
+    assert policy.telemetry[0].replans >= 1
