@@ -50,6 +50,7 @@ from bert_gym.substeps import SubstepRecorder, foot_forces
 from policies.crawl.fsm import Phase
 from policies.crawl.policy import CrawlPolicy
 from policies.harness import run_episode
+from policies.saved import parse_policy_params
 
 SHORT: Final[float] = 0.2  # s, a loss of contact shorter than this is a short loss
 LANDING_WINDOW: Final[float] = 0.3  # s after a swing's touch-down in which a loss is a bounce
@@ -429,16 +430,6 @@ def plot_bounce(walk: Walk, landing: Landing, path: Path, before: float = 0.1) -
     plt.close(fig)
 
 
-def _param(text: str) -> tuple[str, Any]:
-    key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise argparse.ArgumentTypeError(f"--param: KEY=VALUE, got {text!r}")
-    try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
-        return key, value
-
-
 def run(
     courses: Sequence[str], seconds: float, seed: int, params: Mapping[str, Any]
 ) -> dict[str, Any]:
@@ -479,7 +470,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=None, help="s of walk (default: size)")
     parser.add_argument("--seed", type=int, default=0, help="the env's reset seed")
     parser.add_argument("--courses", default=None, help=f"comma-separated, of {list(COURSES)}")
-    parser.add_argument("--param", type=_param, action="append", default=[], help="KEY=VALUE")
+    parser.add_argument("--param", action="append", metavar="KEY=VALUE", help="expert keyword")
     parser.add_argument("--out", type=Path, default=Path("runs/contact_losses"))
     parser.add_argument("--figure", type=Path, default=None, help="PNG of the first bounce")
     args = parser.parse_args(argv)
@@ -490,7 +481,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         unknown = set(courses) - set(COURSES)
         if unknown:
             parser.error(f"--courses: unknown {sorted(unknown)}; known: {list(COURSES)}")
-    params = dict(args.param)
+    try:
+        params = parse_policy_params(args.param)  # the CLI's --param, VALUE as JSON
+    except ValueError as error:
+        parser.error(str(error))
     results = run(courses, seconds, args.seed, params)
     walks = results.pop("walks")
     print(_markdown(results, courses))

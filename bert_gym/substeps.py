@@ -9,6 +9,7 @@ both.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import mujoco
@@ -32,9 +33,9 @@ class SubstepRecorder:
         self._env = env
         m = env.model
         self._m, self._d = m, env.data
-        self._feet = [m.geom(f"foot_{name}").id for name in LEG_NAMES]
+        self._foot_of = _foot_geoms(m)
+        self._feet = list(self._foot_of)  # geom ids in leg order
         self._hips = [m.joint(f"hip_{name}").id for name in LEG_NAMES]
-        self._foot_of = {g: i for i, g in enumerate(self._feet)}
         self._elliptic = int(m.opt.cone) == _ELLIPTIC
         self._n = env.frame_skip
         self._actuators = env._ctrl_index
@@ -81,11 +82,7 @@ class SubstepRecorder:
         self.vz.append(vz)
         gap = [np.nan] * N_LEGS
         force = [0.0] * N_LEGS
-        for i in range(d.ncon):
-            c = d.contact[i]
-            leg = self._foot_of.get(int(c.geom[0]), self._foot_of.get(int(c.geom[1]), -1))
-            if leg < 0 or c.efc_address < 0:
-                continue
+        for leg, i, c in _foot_contacts(d, self._foot_of):
             gap[leg] = min(gap[leg], float(c.dist)) if gap[leg] == gap[leg] else float(c.dist)
             if self._elliptic:
                 force[leg] += float(d.efc_force[c.efc_address])
@@ -100,15 +97,25 @@ def foot_forces(env: Any) -> tuple[np.ndarray, np.ndarray]:
     """Per foot the normal and the tangential contact force (N, sums over its contacts) of the
     forwarded state of ``env`` (its ``BertCrawlEnv``)."""
     m, d = env.model, env.data
-    feet = {m.geom(f"foot_{name}").id: i for i, name in enumerate(LEG_NAMES)}
     normal, tangential = np.zeros(N_LEGS), np.zeros(N_LEGS)
     wrench = np.zeros(6)
-    for i in range(d.ncon):
-        c = d.contact[i]
-        leg = feet.get(int(c.geom[0]), feet.get(int(c.geom[1]), -1))
-        if leg < 0 or c.efc_address < 0:
-            continue
+    for leg, i, _ in _foot_contacts(d, _foot_geoms(m)):
         mujoco.mj_contactForce(m, d, i, wrench)
         normal[leg] += wrench[0]
         tangential[leg] += float(np.hypot(wrench[1], wrench[2]))
     return normal, tangential
+
+
+def _foot_geoms(model: mujoco.MjModel) -> dict[int, int]:
+    """Geom id -> leg index of the four feet (``foot_<leg>``, leg order of ``LEG_NAMES``)."""
+    return {model.geom(f"foot_{name}").id: i for i, name in enumerate(LEG_NAMES)}
+
+
+def _foot_contacts(data: mujoco.MjData, foot_of: dict[int, int]) -> Iterator[tuple[int, int, Any]]:
+    """``(leg, contact index, contact)`` of every active contact of a foot (one with a
+    constraint row) in ``data``, ``foot_of`` mapping the feet's geom ids to their legs."""
+    for i in range(data.ncon):
+        c = data.contact[i]
+        leg = foot_of.get(int(c.geom[0]), foot_of.get(int(c.geom[1]), -1))
+        if leg >= 0 and c.efc_address >= 0:
+            yield leg, i, c

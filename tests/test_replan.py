@@ -103,8 +103,10 @@ def test_a_re_placed_foot_frees_the_blocked_leg() -> None:
     assert found.plan.margin >= p.sm_min - 1e-9
     after = feet.copy()
     after[found.leg, 0] = found.plan.landing_x
-    then = replan.search_wide(p, after, psi, FL, (found.plan.x, found.plan.z), nominal)
-    assert then is not None and then.margin >= p.sm_min - 1e-9 and _within_limits(then, after)
+    searched = replan.search_wide(p, after, psi, FL, (found.plan.x, found.plan.z), nominal)
+    assert searched is not None
+    then = searched[0]
+    assert then.margin >= p.sm_min - 1e-9 and _within_limits(then, after)
     # without shifts only the pitches are tried, and they do not help here
     assert (
         replan.find_replacement(GaitParams(replan_shifts=()), feet, psi, FL, start, nominal) is None

@@ -479,11 +479,8 @@ class CrawlController:
         nominal = replan.on_pattern(
             float(self._shoulders[leg, 0]), float(self._landing_offsets[leg]) + extra
         )
-        start = (self._pose.x, self._pose.z)
-        found = replan.search_move(p, feet, psi, leg, start, nominal, self.robot)
-        pitches = replan.replan_pitches(p, feet) if found is None and wide else ()
-        if pitches:
-            found = replan.search_move(p, feet, psi, leg, start, nominal, self.robot, pitches)
+        search = replan.search_wide if wide else replan.search_move
+        found = search(p, feet, psi, leg, (self._pose.x, self._pose.z), nominal, self.robot)
         if found is None:
             return None
         target, fallback = found

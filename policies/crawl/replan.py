@@ -151,15 +151,15 @@ def search_wide(
     start: tuple[float, float],
     nominal: Nominal,
     robot: bert.Robot = bert.THESIS,
-) -> planner.MovePlan | None:
+) -> tuple[planner.MovePlan, bool] | None:
     """:func:`search_move`, and failing that the same at every pitch of
-    :func:`replan_pitches`: a re-plan's search (arguments as there)."""
+    :func:`replan_pitches`: a re-plan's search (arguments and result as there)."""
     found = search_move(params, feet, psi, leg, start, nominal, robot)
     if found is None:
         pitches = replan_pitches(params, feet)
         if pitches:
             found = search_move(params, feet, psi, leg, start, nominal, robot, pitches)
-    return None if found is None else found[0]
+    return found
 
 
 @dataclass(frozen=True)
@@ -209,9 +209,10 @@ def find_replacement(
             return Replacement(blocked, 0.0, found[0], blocked)
     for leg, shift in candidates(blocked, params.replan_shifts):
         lift_x = float(feet[leg, 0])
-        plan = search_wide(params, feet, psi, leg, start, shifted(lift_x, shift), robot)
-        if plan is None:
+        found = search_wide(params, feet, psi, leg, start, shifted(lift_x, shift), robot)
+        if found is None:
             continue
+        plan = found[0]
         after = feet.copy()
         after[leg, 0] = plan.landing_x
         if search_wide(params, after, psi, blocked, (plan.x, plan.z), blocked_nominal, robot):
