@@ -18,6 +18,9 @@ from policies.crawl import drift
 REACH_FRACTION: Final[float] = 0.97
 # Alg. 3's HitJointsLimits: distance kept from the Tab. 4.1 limits, rad.
 JOINT_MARGIN: Final[float] = math.radians(3.0)
+# Alg. 3's z_min (not in the thesis): every knee this far above the ground under its foot,
+# m (the thigh's capsule; a knee on the floor carries the trunk, docs/thesis-notes.md)
+KNEE_CLEARANCE: Final[float] = 0.005
 # §4.4.4 recovery: where Alg. 3's band is closed the SM threshold is lowered in steps of this, m.
 MARGIN_STEP: Final[float] = 0.001
 
@@ -27,7 +30,7 @@ BOUNDS: Final[dict[str, tuple[float, float]]] = {
     "sm_threshold": (0.0, 0.09),
     "sm_min": (0.0, 0.09),
     "margin_step": (1e-4, 0.09),
-    "step_length": (0.0, 0.1),
+    "step_length": (0.0, 0.3),
     "step_height": (0.0, 0.06),
     "body_height": (0.05, 0.16),
     "height_fraction": (-0.8, 0.8),

@@ -17,7 +17,7 @@ import numpy as np
 from bert_gym import kinematics as kin
 from bert_gym import robot as bert
 from policies.crawl import equilibrium as ve
-from policies.crawl.params import JOINT_MARGIN, MARGIN_STEP, REACH_FRACTION
+from policies.crawl.params import JOINT_MARGIN, KNEE_CLEARANCE, MARGIN_STEP, REACH_FRACTION
 
 FR, FL, RL, RR = range(4)
 GAIT_SEQUENCE: tuple[int, ...] = (RR, FR, RL, FL)  # §4.2: Rr - Fr - Rl - Fl
@@ -187,6 +187,17 @@ def joint_limits_hit(q: np.ndarray, margin: float) -> np.ndarray:
     return hit
 
 
+def knee_rise(
+    q1: np.ndarray, foot_x: np.ndarray, foot_z: np.ndarray, rot: np.ndarray, l1: float
+) -> np.ndarray:
+    """Height (m, along gravity) of the knee above its foot centre: hip angle ``q1`` (rad),
+    the foot centre ``(foot_x, foot_z)`` relative to the shoulder in B (m, Tab. 2.2), the trunk
+    rotation ``rot`` (3, 3; B to F) and the thigh length ``l1`` (m). Alg. 3's band keeps it at
+    least ``leg_radius - foot_radius + KNEE_CLEARANCE``: the thigh off the ground."""
+    kx, kz = -l1 * np.sin(q1) - foot_x, -l1 * np.cos(q1) - foot_z
+    return rot[2, 0] * kx + rot[2, 2] * kz
+
+
 _HIP_LO = np.array([bert.hip_range(i)[0] for i in range(bert.N_LEGS)])
 _HIP_HI = np.array([bert.hip_range(i)[1] for i in range(bert.N_LEGS)])
 
@@ -211,11 +222,17 @@ def body_height_limits(
     ``SF_max^2`` and takes the largest distance; with feet at different heights each leg has
     its own bound; with an attitude each leg's bound is the root of the same condition in its
     own plane, a quadratic in z); ``z_min`` is lowered from ``z_max`` in 0.5 mm steps while no
-    joint limit is hit (searching at most ``depth`` m). ``z_max == z_min`` means infeasible:
-    error code 1. The legs, shoulders and knee signs (Tab. 2.3) are ``robot``'s; the joint
-    limits are Tab. 4.1's (the mechanism's, the same for every robot).
+    joint limit is hit and every knee keeps ``KNEE_CLEARANCE`` above the ground under its foot
+    (not in the thesis; it leaves the thesis' Bert's recorded walks as they were, while long
+    legs on a low trunk would kneel, docs/thesis-notes.md), searching at most ``depth`` m.
+    ``z_max == z_min`` means infeasible: error code 1. The legs, shoulders and knee signs
+    (Tab. 2.3) are ``robot``'s; the joint limits are Tab. 4.1's (the mechanism's, the same for
+    every robot).
     """
     c = kin.constants(robot)
+    # m, the least height of a knee above its foot centre: the thigh's capsule keeps
+    # KNEE_CLEARANCE above the ground under the foot (long legs, a low body, knee outside)
+    knee_floor = robot.leg_radius - robot.foot_radius + KNEE_CLEARANCE
     feet = np.asarray(feet, dtype=float)
     ids = np.array(list(legs) + [leg for leg, _ in extra], dtype=int)
     points = np.vstack([feet[list(legs)]] + [np.asarray(pt, float)[None] for _, pt in extra])
@@ -243,6 +260,7 @@ def body_height_limits(
         q1, knee = q[..., 0], q[..., 1] - q[..., 0]
         hit = (q1 < _HIP_LO[ids] + m) | (q1 > _HIP_HI[ids] - m)
         hit |= (knee < bert.KNEE_RANGE[0] + m) | (knee > bert.KNEE_RANGE[1] - m)
+        hit |= knee_rise(q1, bx, bz, rot, c.legs.l1) < knee_floor
         hit = hit.any(axis=1)
         if hit.any():
             return HeightLimits(z_max, float(zs[int(np.argmax(hit))]))
