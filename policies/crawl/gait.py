@@ -141,6 +141,7 @@ class CrawlController:
         self._replans_in_row = 0  # re-placements of other feet (replan) since then
         self._resume: int | None = None  # the leg after a replan's step, instead of the next
         self._load_motion: Transition | None = None  # Load's trunk motion (_within_reach)
+        self._load_to = 0.0  # the load coordinate Load ends at (_load_share)
         self._last: ve.Solution | None = None
         self._error = Error.NONE
         self._pending: BalanceRequest | None = None
@@ -355,7 +356,9 @@ class CrawlController:
         the landed leg's load (:mod:`policies.crawl.overlap`); ``load_start_slope`` > 0 loads
         from contact on (issue 25)."""
         p = self.params
-        self._a = quintic_launched(elapsed, 0.0, p.load_time, -1.0, 0.0, p.load_start_slope)
+        self._a = quintic_launched(
+            elapsed, 0.0, p.load_time, -1.0, self._load_to, p.load_start_slope
+        )
         if self._load_motion is not None:  # the landed leg out of reach: the trunk comes down
             self._pose = self._load_motion.pose(elapsed)
         if elapsed >= overlap.load_end(p):
@@ -568,6 +571,21 @@ class CrawlController:
         self._a = -1.0
         self._step = None  # the step is done: its plan goes, with its swing
         self._load_motion = self._within_reach(measured)
+        self._load_to = self._load_share(*measured)
+
+    def _load_share(self, feet: np.ndarray, psi: np.ndarray) -> float:
+        """Where Load takes the landed leg's load coordinate (eq. 3.14): ``a = 0`` (§4.4.7)
+        where that needs no foot to pull at the pose Load ends in; otherwise the most even
+        share of the four feet there (a stance stretched far beyond the CoG, e.g. the long
+        stride of the footprint gait, docs/thesis-notes.md)."""
+        p, leg = self.params, self._selected
+        pose = self._pose if self._load_motion is None else self._load_motion.pose_to
+        nominal = ve.solve(pose, feet, _ALL, psi, leg, 0.0, p.servo_kp, self.robot)
+        if nominal.status != ve.NEGATIVE_LOAD:
+            return 0.0
+        self.telemetry.load_shares += 1
+        even = ve.solve(pose, feet, _ALL, psi, None, 0.0, p.servo_kp, self.robot)
+        return max(-1.0, ve.load_coordinate(even.forces[:, 2], leg))
 
     def _within_reach(self, measured: tuple[np.ndarray, np.ndarray]) -> Transition | None:
         """Load's trunk motion where the map Load blends to (``measured``: feet, psi) is out

@@ -30,6 +30,7 @@ class Telemetry:
     fallback_plans: int = 0
     foot_replacements: int = 0  # feet stepped again further forward: the next leg had no plan
     load_lowerings: int = 0  # Loads that lowered the trunk: the landed foot was out of reach
+    load_shares: int = 0  # Loads that ended at the most even share: a = 0 needed a pull
     replans: int = 0  # other stance feet re-placed first (policies.crawl.replan): neither had one
     contact_force: float = 0.0  # N, eq. 4.5 estimate on the swing leg
     command: float = 0.0  # m/s, the speed command read in the last Stance
