@@ -69,6 +69,51 @@ def max_margin(
     return lo
 
 
+# m, how far behind the same-side front foot's centre the rear foot lands in the optimal crawl of
+# the thesis' reference [1] (McGhee and Frank 1968, ch. 4.2: "each rear foot placed in the exact
+# footprint of the foot ahead of it"): two 1 cm foot radii and 5 mm between the feet
+FOOTPRINT_GAP = 0.025
+_STRIDE_STEP = 0.01  # m, the strides :func:`longest_stride` tries
+_MARGIN_LEVELS = np.arange(0.0, 0.0801, 0.0025)  # m, the margins it tries at each stride
+
+
+def footprint_stride(robot: bert.Robot = bert.THESIS, gap: float = FOOTPRINT_GAP) -> float:
+    """The stride S (m) at which :func:`policies.crawl.planner.simulate_gait` lands each rear
+    foot ``gap`` m behind the same-side front foot, i.e. [1]'s optimal crawl: every foot steps S
+    per cycle from the rectangular stance under the shoulders, the rear foot just before the
+    front one (Rr-Fr, Rl-Fl, §4.2), so the two stand ``body_length - S`` apart after the rear
+    step."""
+    if not 0.0 <= gap < robot.body_length:
+        raise ValueError(f"gap must be in [0, {robot.body_length}) m, got {gap!r}")
+    return robot.body_length - gap
+
+
+def stride_margins(
+    step_length: float, robot: bert.Robot = bert.THESIS, cycles: int = 4
+) -> list[float]:
+    """The SM thresholds (m, 2.5 mm levels up to 8 cm) at which the periodic gait of stride
+    ``step_length`` (m) is feasible for ``robot`` (kinematics, Tab. 4.1 and Alg. 3 alone)."""
+    return [
+        float(sm)
+        for sm in _MARGIN_LEVELS
+        if planner.simulate_gait(step_length, float(sm), cycles=cycles, robot=robot) is not None
+    ]
+
+
+def longest_stride(
+    robot: bert.Robot = bert.THESIS, upper: float | None = None, cycles: int = 4
+) -> tuple[float, float] | None:
+    """The longest stride S (m, 1 cm steps, up to ``upper``, default the body length) with a
+    feasible periodic gait, and the largest SM threshold (m) feasible at it; None if none is."""
+    top = robot.body_length if upper is None else upper
+    best = None
+    for step in np.arange(_STRIDE_STEP, top + 1e-9, _STRIDE_STEP):
+        margins = stride_margins(round(float(step), 4), robot, cycles)
+        if margins:
+            best = (round(float(step), 4), max(margins))
+    return best
+
+
 def margin_map(
     step_lengths: Sequence[float],
     body_heights: Sequence[float | None],
