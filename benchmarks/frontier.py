@@ -180,9 +180,11 @@ def run(
     out: Path,
     resume: bool = False,
     params: Mapping[str, Any] | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> list[dict]:
     """Walk the grid with :func:`policies.evaluation.evaluate.evaluate`, the expert made with
-    ``params`` (``CrawlPolicy`` keywords; None: its defaults); its episode records."""
+    ``params`` (``CrawlPolicy`` keywords; None: its defaults), every env with ``env_kwargs``
+    (e.g. ``{"robot": ...}``; None: Bert); its episode records."""
     from policies.evaluation.evaluate import evaluate
 
     evaluate(
@@ -195,6 +197,7 @@ def run(
         progress=True,
         plots=False,
         policy_params=dict(params) if params else None,
+        env_kwargs=dict(env_kwargs) if env_kwargs else None,
     )
     return read_records(out)
 
@@ -499,6 +502,14 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="a keyword of the expert (CrawlPolicy), VALUE as JSON; repeatable",
     )
+    parser.add_argument(
+        "--env-kwargs",
+        type=json.loads,
+        default=None,
+        metavar="JSON",
+        help='env arguments for every episode, e.g. \'{"robot": {"knee": "outside"}}\'; with '
+        "--param robot=env the expert is told that robot",
+    )
     args = parser.parse_args(argv)
     from policies.saved import parse_policy_params
 
@@ -513,7 +524,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.from_records:
         records = read_records(args.out)
     else:
-        records = run(rows, seeds, args.out, resume=args.resume, params=params)
+        records = run(
+            rows, seeds, args.out, resume=args.resume, params=params, env_kwargs=args.env_kwargs
+        )
     doc = aggregate(rows, records)
     doc["config"] = {
         "size": args.size,
@@ -523,6 +536,7 @@ def main(argv: list[str] | None = None) -> int:
         "time_limit": TIME_LIMIT,
         "policy": "expert",
         "policy_params": params,
+        "env_kwargs": args.env_kwargs,
     }
     (args.out / "frontier.json").write_text(json.dumps(doc, indent=1) + "\n")
     text = table(doc) + "\n\n" + frontier_lines(doc) + "\n"
