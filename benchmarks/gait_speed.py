@@ -53,8 +53,10 @@ def measure(
     t1: float = T1,
     seed: int = 0,
     command: float = 0.01,
+    robot: Any = None,
 ) -> dict[str, Any]:
-    """Walk ``CrawlPolicy(**overrides)`` for ``t1`` s on flat ground and measure it.
+    """Walk ``CrawlPolicy(**overrides)`` for ``t1`` s on flat ground and measure it; with
+    ``robot`` (what ``robot=`` takes) the env is that robot and the controller is told it.
 
     ``command`` (m/s) is the env's ``command_velocity``; the sweep holds the settings fixed
     (``follow_command=False``: the command only switches walking on), unless ``overrides``
@@ -65,9 +67,12 @@ def measure(
     (m), ``step_period`` (s), ``error`` (controller code), ``fell`` (terminated) and ``wall``
     (s).
     """
-    env = _SwingMargins(gym.make("BertCrawl-v0", time_limit=t1, command_velocity=command))
+    policy = CrawlPolicy(robot=robot, **({"follow_command": False} | overrides))
+    env = _SwingMargins(
+        gym.make("BertCrawl-v0", time_limit=t1, command_velocity=command, robot=robot)
+    )
     try:
-        traj = run_episode(env, CrawlPolicy(**({"follow_command": False} | overrides)), seed=seed)
+        traj = run_episode(env, policy, seed=seed)
     finally:
         env.close()
     swing = np.array(env.margins)[traj.phase == Phase.STEP]

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from policies.crawl import pace as pacing
+from policies.crawl.pace_tables import THESIS_TABLE, PaceTable
 from policies.crawl.params import GaitParams
 
 
@@ -32,11 +33,16 @@ class Paced(NamedTuple):
 
 
 class PaceFollower:
-    """The pace of ``base`` (a :class:`GaitParams`) for a speed command, with the pace
-    parameters named in ``pinned`` kept as ``base`` has them, and the gait request in force
-    (:meth:`request`) applied on top."""
+    """The pace of ``base`` (a :class:`GaitParams`) for a speed command on the pace ``table``
+    (the thesis' Bert's by default), with the pace parameters named in ``pinned`` kept as
+    ``base`` has them, and the gait request in force (:meth:`request`) applied on top."""
 
-    def __init__(self, base: GaitParams, pinned: Collection[str] = ()) -> None:
+    def __init__(
+        self,
+        base: GaitParams,
+        pinned: Collection[str] = (),
+        table: PaceTable = THESIS_TABLE,
+    ) -> None:
         unknown = set(pinned) - set(pacing.PACE_FIELDS)
         if unknown:
             raise ValueError(
@@ -44,9 +50,10 @@ class PaceFollower:
             )
         self.base = base
         self.pinned = frozenset(pinned)
+        self.table = table
         self._request: dict[str, float] = {}
         self._paced_command: float | None = None  # the command the pace in use is for
-        self._pace = pacing.pace(0.0)
+        self._pace = table.pace(0.0)
 
     def request(self, **factors: float) -> None:
         """Hold the gait request ``factors`` (:func:`policies.crawl.pace.check_request`) until
@@ -65,7 +72,7 @@ class PaceFollower:
             key = min(command, base.rough_max_speed) if rough else command
             key *= self._request.get("speed", 1.0)
             if key != self._paced_command:
-                self._paced_command, self._pace = key, pacing.pace(key)
+                self._paced_command, self._pace = key, self.table.pace(key)
             values = pacing.pace_values(self._pace, self.pinned)
             walking = self._pace.walking
             planned = self._pace.planned

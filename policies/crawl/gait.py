@@ -28,6 +28,7 @@ from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
 from policies.crawl.hermite import quintic_launched
 from policies.crawl.motion import BalanceRequest, MapBlend, StepPlan, Transition, UnloadRamp
+from policies.crawl.pace_tables import THESIS_TABLE, PaceTable
 from policies.crawl.params import GaitParams
 from policies.crawl.sensors import Sensors as _Sensors
 from policies.crawl.swing import SwingPlan, retry_plan, swing_point
@@ -56,7 +57,8 @@ class CrawlController:
     ``robot`` (a :class:`bert_gym.robot.Robot`, the thesis' Bert by default) is the robot the
     controller's model is of: its kinematics, virtual equilibrium, planner and swing read its
     geometry, knees, masses, feet and springs. The servo gain of the equilibrium's compliance
-    correction is ``params.servo_kp`` (``CrawlPolicy`` sets it from the robot).
+    correction is ``params.servo_kp`` (``CrawlPolicy`` sets it from the robot). The pace
+    follows ``pace_table`` (:mod:`policies.crawl.pace_tables`; the thesis' Bert's by default).
     """
 
     def __init__(
@@ -64,8 +66,10 @@ class CrawlController:
         params: GaitParams | None = None,
         pinned: Collection[str] = (),
         robot: bert.Robot = bert.THESIS,
+        pace_table: PaceTable = THESIS_TABLE,
     ) -> None:
         self.robot = robot
+        self.pace_table = pace_table
         self._shoulders = kin.constants(robot).shoulders  # (4, 3) m in B
         self._foot_radius = robot.foot_radius  # m
         self.base_params = GaitParams() if params is None else params
@@ -121,7 +125,7 @@ class CrawlController:
 
     def reset(self) -> None:
         """Forget everything: the next :meth:`act` runs Init."""
-        self._pacer = PaceFollower(self.base_params, self.pinned)
+        self._pacer = PaceFollower(self.base_params, self.pinned, self.pace_table)
         self._use_params(self.base_params)
         self.telemetry = Telemetry()
         self._t = 0.0

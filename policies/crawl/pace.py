@@ -237,15 +237,22 @@ PACE_FIELDS: Final[tuple[str, ...]] = (
 )
 _THESIS: Final[GaitParams] = GaitParams()
 _DEFAULTS: Final[dict[str, Any]] = {name: getattr(_THESIS, name) for name in PACE_FIELDS}
-_SLOW_PERIOD: Final[float] = 3.30  # s, the measured step period of the slowest anchor
+SLOW_PERIOD: Final[float] = 3.30  # s, the measured step period of the slowest anchor
 
 
 def _filled(overrides: dict[str, Any]) -> dict[str, float]:
     return {name: float(overrides.get(name, value)) for name, value in _DEFAULTS.items()}
 
 
-def pace(command: float) -> Pace:
-    """The gait for ``command`` (m/s forward, the observation's ``command_velocity``).
+def pace(
+    command: float,
+    anchors: tuple[tuple[float, dict[str, Any]], ...] = PACES,
+    slow_period: float = SLOW_PERIOD,
+) -> Pace:
+    """The gait for ``command`` (m/s forward, the observation's ``command_velocity``) from the
+    pace table ``anchors`` (the thesis' Bert's :data:`PACES` by default; another robot's:
+    :class:`policies.crawl.pace_tables.PaceTable`) whose slowest anchor has the step period
+    ``slow_period`` (s).
 
     * ``command <= DEADBAND``: stand (``walking`` False, ``planned`` 0; ``overrides`` are the
       slowest pace's, so that a later command changes only what it must).
@@ -263,17 +270,18 @@ def pace(command: float) -> Pace:
     if not math.isfinite(v):
         raise ValueError(f"command must be finite, got {command!r}")
     if v <= DEADBAND:
-        return Pace(v, 0.0, False, False, _trimmed(_filled(PACES[0][1])))
-    speeds = [s for s, _ in PACES]
-    if v >= MAX_SPEED:
-        return Pace(v, MAX_SPEED, True, v > MAX_SPEED, _trimmed(_filled(PACES[-1][1])))
+        return Pace(v, 0.0, False, False, _trimmed(_filled(anchors[0][1])))
+    speeds = [s for s, _ in anchors]
+    top = speeds[-1]
+    if v >= top:
+        return Pace(v, top, True, v > top, _trimmed(_filled(anchors[-1][1])))
     if v <= speeds[0]:
-        values = _filled(PACES[0][1])
-        values["stance_time"] += _SLOW_PERIOD * (speeds[0] / v - 1.0)
+        values = _filled(anchors[0][1])
+        values["stance_time"] += slow_period * (speeds[0] / v - 1.0)
         return Pace(v, v, True, False, _trimmed(values))
     i = int(np.searchsorted(speeds, v)) - 1
     lam = (v - speeds[i]) / (speeds[i + 1] - speeds[i])
-    lo, hi = _filled(PACES[i][1]), _filled(PACES[i + 1][1])
+    lo, hi = _filled(anchors[i][1]), _filled(anchors[i + 1][1])
     values = {name: (1.0 - lam) * lo[name] + lam * hi[name] for name in _DEFAULTS}
     return Pace(v, v, True, False, _trimmed(values))
 

@@ -9,8 +9,10 @@ import numpy as np
 
 from bert_gym import observation
 from bert_gym import robot as bert
+from policies.crawl import pace_tables
 from policies.crawl.gait import CrawlController, GaitParams, Telemetry
 from policies.crawl.pace import PACE_FIELDS
+from policies.crawl.pace_tables import PaceTable
 
 
 class CrawlPolicy:
@@ -49,13 +51,19 @@ class CrawlPolicy:
     command, above it the pace is clamped; ``telemetry[i].planned_speed`` and ``.pace_clamped``
     report it. A pace parameter (:data:`policies.crawl.pace.PACE_FIELDS`) given as a keyword is
     pinned to that value; ``follow_command=False`` keeps all parameters as given (the thesis
-    gait at the defaults, walking whenever the command is > 0).
+    gait at the defaults, walking whenever the command is > 0). ``pace_table`` (what
+    :func:`policies.crawl.pace_tables.load` takes: None for the thesis' Bert's table, a shipped
+    table's name, a JSON path or a :class:`policies.crawl.pace_tables.PaceTable`) is the table
+    the command is read on; a table measured on another robot than ``robot`` raises
+    ``ValueError``, and the keywords it was measured with (``PaceTable.params``) apply unless
+    given here. :attr:`pace_table` is the loaded table.
     """
 
     def __init__(
         self,
         actuation: str = "sea",
         robot: bert.Robot | str | dict[str, Any] | None = None,
+        pace_table: PaceTable | str | dict[str, Any] | None = None,
         **params: Any,
     ) -> None:
         if actuation not in ("sea", "ideal"):
@@ -63,6 +71,12 @@ class CrawlPolicy:
         resolved = bert.resolve(robot)
         # a robot equal to the thesis' is the thesis' object: the nominal fast paths and caches
         self.robot: bert.Robot = bert.THESIS if resolved == bert.THESIS else resolved
+        self.pace_table = pace_tables.load(pace_table)
+        if pace_table is not None and bert.resolve(self.pace_table.robot) != self.robot:
+            raise ValueError(
+                f"pace_table was measured on robot {self.pace_table.robot!r}; this policy's "
+                "robot differs (pass the same robot=)"
+            )
         base = GaitParams()
         if actuation == "ideal":
             base = replace(base, servo_kp=None)
@@ -73,7 +87,7 @@ class CrawlPolicy:
             raise ValueError(
                 f"unknown CrawlPolicy parameter(s) {sorted(unknown)}; known: {sorted(asdict(base))}"
             )
-        self.params = replace(base, **params)
+        self.params = replace(base, **{**self.pace_table.params, **params})
         self.actuation = actuation
         self.pinned = frozenset(params) & frozenset(PACE_FIELDS)
         self.new_controller()  # a gait must exist for them (ValueError)
@@ -87,7 +101,7 @@ class CrawlPolicy:
 
     def new_controller(self) -> CrawlController:
         """A fresh controller with this policy's parameters and robot."""
-        return CrawlController(self.params, self.pinned, self.robot)
+        return CrawlController(self.params, self.pinned, self.robot, self.pace_table)
 
     def predict(
         self,
