@@ -162,12 +162,12 @@ def rows_of(size: str) -> tuple[Row, ...]:
     return CI_ROWS if size == "ci" else ROWS
 
 
-def specs(rows: Iterable[Row], seeds: int) -> list[dict[str, Any]]:
-    """The suite: every cell of ``rows`` on terrain seeds ``SEED0 .. SEED0 + seeds - 1``,
+def specs(rows: Iterable[Row], seeds: int, first: int = SEED0) -> list[dict[str, Any]]:
+    """The suite: every cell of ``rows`` on terrain seeds ``first .. first + seeds - 1``,
     seed-major, named ``<cell key>_s<seed>``."""
     rows = tuple(rows)
     return [
-        {"name": f"{cell.key}_s{SEED0 + j}", "seed": SEED0 + j, **cell.params}
+        {"name": f"{cell.key}_s{first + j}", "seed": first + j, **cell.params}
         for j in range(seeds)
         for row in rows
         for cell in row.cells
@@ -181,6 +181,7 @@ def run(
     resume: bool = False,
     params: Mapping[str, Any] | None = None,
     env_kwargs: Mapping[str, Any] | None = None,
+    first: int = SEED0,
 ) -> list[dict]:
     """Walk the grid with :func:`policies.evaluation.evaluate.evaluate`, the expert made with
     ``params`` (``CrawlPolicy`` keywords; None: its defaults), every env with ``env_kwargs``
@@ -188,7 +189,7 @@ def run(
     from policies.evaluation.evaluate import evaluate
 
     evaluate(
-        suite=specs(rows, seeds),
+        suite=specs(rows, seeds, first),
         seed=RUN_SEED,
         out=out,
         workers=WORKERS,
@@ -483,6 +484,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", choices=("ci", "full"), default="full")
     parser.add_argument("--seeds", type=int, default=None, help="per cell (ci 1, full 10)")
+    parser.add_argument(
+        "--first-seed",
+        type=int,
+        default=SEED0,
+        help=f"first terrain seed (default {SEED0}; e.g. 9010 for ten seeds not walked before)",
+    )
     parser.add_argument("--out", type=Path, default=Path("runs/frontier"))
     parser.add_argument("--resume", action="store_true", help="finish a partial run in --out")
     parser.add_argument(
@@ -513,6 +520,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from policies.saved import parse_policy_params
 
+    if args.first_seed < 0:
+        parser.error(f"--first-seed must be >= 0, got {args.first_seed}")
     params = parse_policy_params(args.param)
     if args.render is not None:
         (record,) = [r for r in read_records(args.out) if r["terrain"] == args.render]
@@ -525,13 +534,19 @@ def main(argv: list[str] | None = None) -> int:
         records = read_records(args.out)
     else:
         records = run(
-            rows, seeds, args.out, resume=args.resume, params=params, env_kwargs=args.env_kwargs
+            rows,
+            seeds,
+            args.out,
+            resume=args.resume,
+            params=params,
+            env_kwargs=args.env_kwargs,
+            first=args.first_seed,
         )
     doc = aggregate(rows, records)
     doc["config"] = {
         "size": args.size,
         "seeds": seeds,
-        "seed0": SEED0,
+        "seed0": args.first_seed,
         "run_seed": RUN_SEED,
         "time_limit": TIME_LIMIT,
         "policy": "expert",

@@ -136,6 +136,11 @@ def test_specs_are_seed_major_unique_and_held_out(fr: ModuleType) -> None:
     for path in (ROOT / "benchmarks" / "suites").glob("*.json"):
         used |= {e.get("seed", 0) for e in json.loads(path.read_text())}
     assert max(used) < fr.SEED0
+    later = fr.specs(fr.ROWS, 2, first=9010)
+    assert [s["seed"] for s in later] == [9010 + j for j in range(2) for _ in range(cells)]
+    assert {s["name"] for s in later}.isdisjoint(s["name"] for s in specs)
+    with pytest.raises(SystemExit):
+        fr.main(["--size", "ci", "--first-seed", "-1"])
 
 
 def test_crossing_rate_and_the_bar(fr: ModuleType) -> None:
