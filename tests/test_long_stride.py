@@ -20,7 +20,7 @@ from bert_gym import kinematics as kin
 from bert_gym.robot import THESIS, resolve
 from policies import CrawlPolicy
 from policies.crawl import equilibrium as ve
-from policies.crawl import planner, workspace
+from policies.crawl import pace_tables, planner, workspace
 from policies.crawl.gait import CrawlController
 from policies.crawl.params import KNEE_CLEARANCE, GaitParams
 from policies.harness import run_episode
@@ -28,9 +28,11 @@ from policies.harness import run_episode
 LEGS_34 = {"thigh_length": 0.1125, "shank_length": 0.1125, "spring_stiffness": 4.0}
 KNEE_OUT_34 = {**LEGS_34, "knee": "outside"}
 LEGS_83_OUT = {"thigh_length": 0.125, "shank_length": 0.125, "knee": "outside"}
-# the long-stride crawl that walks: 24 cm strides, the margin Alg. 3 allows there (5 cm), a
-# 1.2 s swing (docs/design-study.md)
-LONG_STRIDE = {"step_length": 0.24, "sm_threshold": 0.05, "sm_min": 0.04, "step_time": 1.2}
+# the long-stride crawl that walks (docs/design-study.md): the top anchor of the shipped pace
+# table, 24 cm strides with a 1.2 s swing and the fast pace's Stance, Load and swing shape, at
+# the margin Alg. 3 allows there (5 cm planned)
+_TABLE = pace_tables.load("long_legs_34_knee_outside")
+LONG_STRIDE = {**_TABLE.anchors[-1][1], **{k: _TABLE.params[k] for k in ("sm_threshold", "sm_min")}}
 
 
 def test_the_footprint_stride_is_the_body_length_less_the_gap() -> None:
@@ -182,6 +184,16 @@ def test_the_long_stride_crawl_walks_flat_ground_faster_at_a_larger_margin() -> 
     off the ground but for two one-tick touches of the rear thigh in Move CoG (the band is
     checked at the target, not along the way), and Load ending at the even share on the
     stretched stances."""
+    assert LONG_STRIDE == {
+        "step_length": 0.24,
+        "step_time": 1.2,
+        "stance_time": 0.1,
+        "load_time": 0.3,
+        "swing_forward_end": 0.7,
+        "sm_threshold": 0.05,
+        "sm_min": 0.04,
+    }
+    assert _TABLE.robot == KNEE_OUT_34
     walk, telemetry = _walk(KNEE_OUT_34, **LONG_STRIDE)
     assert walk.is_success and walk.error == 0 and not walk.shank_contacts[2:]
     assert float(np.min(walk.margins)) >= 0.04

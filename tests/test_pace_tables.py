@@ -16,6 +16,7 @@ import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from policies import CrawlPolicy
 from policies.crawl import pace, pace_tables
 from policies.crawl.pace_tables import THESIS_TABLE, PaceTable
+from policies.harness import run_episode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
@@ -128,6 +129,10 @@ def test_anchors_are_the_candidates_that_walk_faster_at_the_bar() -> None:
 
 
 def _walk(command: float, seconds: float) -> tuple[float, float]:
+    """The steady speed (m/s, whole gait cycles after 20 s: the trunk sways 15 cm within one)
+    and the planned speed of the long-legged robot on its table under ``command`` (m/s)."""
+    import gait_speed
+
     env = gym.make(
         "BertCrawl-v0",
         terrain={"kind": "flat"},
@@ -136,23 +141,21 @@ def _walk(command: float, seconds: float) -> tuple[float, float]:
         time_limit=seconds,
     )
     policy = CrawlPolicy(robot=LONG_ROBOT, pace_table=LONG_LEGS)
-    obs, info = env.reset(seed=0)
-    x0 = float(info["trunk_position"][0])
-    for _ in range(int(seconds * 50)):
-        obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
-        assert not terminated
+    walk = run_episode(env, policy, seed=0)
     env.close()
-    return (float(info["trunk_position"][0]) - x0) / seconds, policy.telemetry[0].planned_speed
+    assert not walk.terminated and walk.error == 0
+    speed, _ = gait_speed.steady_speed(walk.time, walk.trunk_position[:, 0], walk.liftoffs, 20.0)
+    return speed, policy.telemetry[0].planned_speed
 
 
 def test_the_long_legged_robot_follows_the_command_on_its_table() -> None:
     """On its own table the 3/4 knee-outside robot plans the command (6 mm/s) and walks it
-    within 20 % over 60 s, Init and start included; asked 30 mm/s it is clamped to the table's
-    fastest anchor and walks at least 80 % of that (Bert's table tops at 8.1 mm/s)."""
+    within 15 % (steady, 20-90 s); asked 30 mm/s it is clamped to the table's fastest anchor
+    (18.8 mm/s; Bert's table tops at 8.1) and walks it within 10 %."""
     table = pace_tables.load(LONG_LEGS)
-    slow, planned_slow = _walk(0.006, 60.0)
+    slow, planned_slow = _walk(0.006, 90.0)
     assert planned_slow == pytest.approx(0.006)
-    assert slow == pytest.approx(0.006, rel=0.2)
-    fast, planned_fast = _walk(0.03, 60.0)
+    assert slow == pytest.approx(0.006, rel=0.15)
+    fast, planned_fast = _walk(0.03, 90.0)
     assert planned_fast == table.max_speed and table.max_speed > 2 * pace.MAX_SPEED
-    assert fast >= 0.8 * table.max_speed
+    assert fast == pytest.approx(table.max_speed, rel=0.1)
