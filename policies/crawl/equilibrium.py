@@ -143,6 +143,22 @@ def load_coordinate(normal_forces: np.ndarray, leg: int) -> float:
     return float((4.0 * n[leg] - total) / total)
 
 
+def even_share(
+    pose: Pose,
+    feet: np.ndarray,
+    anchor_psi: np.ndarray,
+    leg: int,
+    servo_kp: float | None = bert.SERVO_KP,
+    robot: bert.Robot = bert.THESIS,
+) -> float:
+    """The load coordinate (eq. 3.14) of ``leg`` in the most even distribution of the four
+    feet's normal forces at ``pose``: eq. 3.15 with no leg's ``a`` prescribed."""
+    even = solve(
+        pose, feet, np.ones(bert.N_LEGS, dtype=bool), anchor_psi, None, 0.0, servo_kp, robot
+    )
+    return load_coordinate(even.forces[:, 2], leg)
+
+
 def rolled_feet(
     anchors: np.ndarray,
     anchor_psi: np.ndarray,

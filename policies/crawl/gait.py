@@ -27,7 +27,14 @@ from policies.crawl import equilibrium as ve
 from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
 from policies.crawl.hermite import quintic_launched
-from policies.crawl.motion import BalanceRequest, MapBlend, StepPlan, Transition, UnloadRamp
+from policies.crawl.motion import (
+    BalanceRequest,
+    MapBlend,
+    StepPlan,
+    Transition,
+    UnloadRamp,
+    move_cog_step,
+)
 from policies.crawl.pace_tables import THESIS_TABLE, PaceTable
 from policies.crawl.params import GaitParams
 from policies.crawl.sensors import Sensors as _Sensors
@@ -515,24 +522,11 @@ class CrawlController:
         return self._step_to(found.plan, feet, psi)
 
     def _step_to(self, target: planner.MovePlan, feet: np.ndarray, psi: np.ndarray) -> StepPlan:
-        """The step that moves the CoG to ``target`` on the map ``feet``, ``psi``: ``a`` at the
-        target is the most even load share there (Alg. 1's a_{k+1} is only right for the CoG
-        where the switch happened; held fixed while the CoG moves it could ask a foot to pull),
-        the move as long as ``cog_speed`` needs (at least ``min_move_time``), the unload lead
-        as long as static stability permits (:func:`overlap.feasible_unload_lead`)."""
-        p = self.params
-        leg = self._selected
-        pose_to = ve.Pose(target.x, target.z, target.roll, target.pitch)
-        even = ve.solve(pose_to, feet, _ALL, psi, None, 0.0, p.servo_kp, self.robot)
-        a_to = ve.load_coordinate(even.forces[:, 2], leg)
-        distance = math.hypot(target.x - self._pose.x, target.z - self._pose.z)
-        move = Transition(
-            self._pose, pose_to, max(p.min_move_time, distance / p.cog_speed), self._a, a_to
+        """The step that moves the CoG from where it is to ``target`` on the map ``feet``,
+        ``psi`` (:func:`policies.crawl.motion.move_cog_step`)."""
+        return move_cog_step(
+            self._pose, self._a, target, feet, psi, self._selected, self.params, self.robot
         )
-        lead = overlap.feasible_unload_lead(
-            move.pose_from, pose_to, feet, psi, leg, move.a_from, a_to, move.duration, p, self.robot
-        )
-        return StepPlan(target, move, lead)
 
     def _enter_step(self, s: _Sensors) -> None:
         """Step (§4.4.6): switch to three contacts (the leg carries nothing now, Fig. 4.20) and
@@ -543,7 +537,6 @@ class CrawlController:
         assert self._last is not None and self._step is not None
         if self._step.swing_retries > 0 and not self._stance.all():
             return  # a retry: ``_step_tick`` has set the shorter swing already
-        p = self.params
         leg = self._selected
         start = self._last.feet[leg].copy()  # where the rolled foot is now
         self._feet[leg] = start
@@ -551,14 +544,7 @@ class CrawlController:
         self._stance[leg] = False
         rot = kin.trunk_rotation(self._pose.roll, self._pose.pitch)
         shoulder = self._last.body + rot @ self._shoulders[leg]
-        swing = SwingPlan(
-            start,
-            float(start[2] + p.step_height),
-            float(self._step.target.landing_x),
-            float(start[2] - p.landing_depth),
-            float(start[2] - p.max_descent),
-            shoulder,
-        )
+        swing = SwingPlan.lift_off(start, self._step.target.landing_x, shoulder, self.params)
         self._step = replace(self._step, swing=swing, swing_retries=0)
 
     def _enter_load(self, s: _Sensors) -> None:
@@ -578,18 +564,14 @@ class CrawlController:
         self._load_to = self._load_share(*measured)
 
     def _load_share(self, feet: np.ndarray, psi: np.ndarray) -> float:
-        """Where Load takes the landed leg's load coordinate (eq. 3.14): ``a = 0`` (§4.4.7)
-        where that needs no foot to pull at the pose Load ends in; otherwise the most even
-        share of the four feet there (a stance stretched far beyond the CoG, e.g. the long
-        stride of the footprint gait, docs/thesis-notes.md)."""
-        p, leg = self.params, self._selected
+        """Where Load takes the landed leg's load coordinate (eq. 3.14) at the pose Load ends
+        in (:func:`policies.crawl.landing.load_share`)."""
         pose = self._pose if self._load_motion is None else self._load_motion.pose_to
-        nominal = ve.solve(pose, feet, _ALL, psi, leg, 0.0, p.servo_kp, self.robot)
-        if nominal.status != ve.NEGATIVE_LOAD:
+        share = landing.load_share(self.params, pose, feet, psi, self._selected, self.robot)
+        if share is None:
             return 0.0
         self.telemetry.load_shares += 1
-        even = ve.solve(pose, feet, _ALL, psi, None, 0.0, p.servo_kp, self.robot)
-        return max(-1.0, ve.load_coordinate(even.forces[:, 2], leg))
+        return share
 
     def _within_reach(self, measured: tuple[np.ndarray, np.ndarray]) -> Transition | None:
         """Load's trunk motion where the map Load blends to (``measured``: feet, psi) is out

@@ -1,4 +1,8 @@
-"""Load with a foot that landed out of reach (thesis §4.4.7, issue 25).
+"""Where Load (thesis §4.4.7) takes the trunk and the landed leg's share (issue 25, issue 22).
+
+:func:`load_share` is the share Load ends at: the thesis' ``a = 0`` where that needs no foot
+to pull, else the most even share (a stance stretched far beyond the CoG, e.g. the long stride
+of the footprint gait, docs/thesis-notes.md).
 
 In Load (§4.4.7) the trunk holds the pose of the step while the map moves from the commanded
 swing point to where the landed foot was measured (:meth:`CrawlController._enter_load`). A foot
@@ -51,3 +55,21 @@ def reach_pose(
     if not limits.z_max < pose.z:
         return None
     return ve.Pose(pose.x, limits.z_max, pose.roll, pose.pitch)
+
+
+def load_share(
+    params: GaitParams,
+    pose: ve.Pose,
+    feet: np.ndarray,
+    psi: np.ndarray,
+    selected: int,
+    robot: bert.Robot = bert.THESIS,
+) -> float | None:
+    """The load coordinate (eq. 3.14) Load takes the landed leg ``selected`` to at ``pose``,
+    on the map ``feet`` (4, 3; m in F), ``psi`` (rad): None for the thesis' ``a = 0``, where
+    that needs no foot to pull; otherwise the most even share of the four feet there, at
+    least -1."""
+    nominal = ve.solve(pose, feet, _ALL, psi, selected, 0.0, params.servo_kp, robot)
+    if nominal.status != ve.NEGATIVE_LOAD:
+        return None
+    return max(-1.0, ve.even_share(pose, feet, psi, selected, params.servo_kp, robot))

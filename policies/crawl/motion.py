@@ -5,19 +5,23 @@ pose, the load coordinate ``a`` of eq. 3.14) in a few attributes and everything 
 one value each: the quintic transition a phase runs (:class:`Transition`, §3.4), the plan of a
 step from Next leg to Load (:class:`StepPlan`, §4.4.3-4.4.7, with Unload's ramp,
 :class:`UnloadRamp`, and the swing), the blend of a re-estimated map (:class:`MapBlend`, Figs. 4.16,
-4.20) and a balancing request (:class:`BalanceRequest`, Sims. 1-2). Pure values on numbers.
+4.20) and a balancing request (:class:`BalanceRequest`, Sims. 1-2); :func:`move_cog_step`
+makes a step's plan from Move CoG's target. Pure values and functions on numbers.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
+from bert_gym import robot as bert
 from policies.crawl import equilibrium as ve
-from policies.crawl import planner
+from policies.crawl import overlap, planner
 from policies.crawl.hermite import quintic
+from policies.crawl.params import GaitParams
 from policies.crawl.swing import SwingPlan
 
 
@@ -70,6 +74,34 @@ class StepPlan:
     # the least f_z of eq. 4.5 the swing leg read since its foot began to lower, N: what the
     # leg reads in the air (friction in its joints biases it), the zero of the contact check
     air_force: float | None = None
+
+
+def move_cog_step(
+    pose: ve.Pose,
+    a: float,
+    target: planner.MovePlan,
+    feet: np.ndarray,
+    psi: np.ndarray,
+    leg: int,
+    params: GaitParams,
+    robot: bert.Robot = bert.THESIS,
+) -> StepPlan:
+    """The step of ``leg`` whose Move CoG (§4.4.4) takes the trunk from ``pose`` (and the load
+    coordinate from ``a``) to ``target`` on the map ``feet`` (4, 3; m in F), ``psi`` (rad).
+    ``a`` at the target is the most even load share there (Alg. 1's a_{k+1} is only right for
+    the CoG where the switch happened; held fixed while the CoG moves it could ask a foot to
+    pull), the move as long as ``cog_speed`` needs (at least ``min_move_time``, s), the unload
+    lead as long as static stability permits
+    (:func:`policies.crawl.overlap.feasible_unload_lead`)."""
+    p = params
+    pose_to = ve.Pose(target.x, target.z, target.roll, target.pitch)
+    a_to = ve.even_share(pose_to, feet, psi, leg, p.servo_kp, robot)
+    distance = math.hypot(target.x - pose.x, target.z - pose.z)
+    move = Transition(pose, pose_to, max(p.min_move_time, distance / p.cog_speed), a, a_to)
+    lead = overlap.feasible_unload_lead(
+        pose, pose_to, feet, psi, leg, a, a_to, move.duration, p, robot
+    )
+    return StepPlan(target, move, lead)
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,23 @@ class SwingPlan:
     floor_z: float
     shoulder: np.ndarray
 
+    @classmethod
+    def lift_off(
+        cls, start: np.ndarray, target_x: float, shoulder: np.ndarray, params: GaitParams
+    ) -> SwingPlan:
+        """Fig. 4.21's swing of a foot lifting off at ``start`` (3,; m in F): up by
+        ``step_height``, forward to ``target_x``, down to ``landing_depth`` below the lift-off
+        height, then on down to ``max_descent`` below it until contact."""
+        z = float(start[2])
+        return cls(
+            start,
+            z + params.step_height,
+            float(target_x),
+            z - params.landing_depth,
+            z - params.max_descent,
+            shoulder,
+        )
+
 
 @dataclass(frozen=True)
 class SwingPoint:
