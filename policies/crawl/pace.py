@@ -256,13 +256,13 @@ def pace(
 
     * ``command <= DEADBAND``: stand (``walking`` False, ``planned`` 0; ``overrides`` are the
       slowest pace's, so that a later command changes only what it must).
-    * up to the slowest anchor (3.9 mm/s): the thesis gait with a longer dwell in Stance
-      (``stance_time``), which adds a settled pause and keeps the margin; speed ``v0 P0 /
-      (P0 + dwell)`` with the measured step period ``P0``.
-    * between anchors of :data:`PACES`: every parameter interpolated linearly at the fraction
-      of the speed interval the command lies at (planned speed = command).
-    * above :data:`MAX_SPEED`: clamped to the fastest anchor (``clamped``; ``planned`` =
-      :data:`MAX_SPEED`).
+    * up to the slowest anchor (3.9 mm/s in :data:`PACES`): its gait with a longer dwell in
+      Stance (``stance_time``), which adds a settled pause and keeps the margin; speed
+      ``v0 P0 / (P0 + dwell)`` with the measured step period ``P0`` (``slow_period``).
+    * between anchors: every parameter interpolated linearly at the fraction of the speed
+      interval the command lies at (planned speed = command).
+    * above the fastest anchor (:data:`MAX_SPEED` in :data:`PACES`): clamped to it
+      (``clamped``; ``planned`` = that anchor's speed).
 
     The overrides hold only parameters that differ from the thesis defaults' values.
     """
