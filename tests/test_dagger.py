@@ -316,6 +316,28 @@ def test_imitate_cli_trains_a_recurrent_learner_with_its_target(tmp_path: Path) 
     assert proc.returncode == 2 and "--target is for the gru and phase" in proc.stderr
 
 
+def test_imitate_cli_trains_an_action_chunking_learner(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = _cli(
+        *("--learner", "phase", "--horizon", "4", "--ensemble-decay", "0.05", "--suite", "smoke"),
+        *("--iterations", "1", "--episodes", "1", "--time-limit", "1", "--epochs", "1"),
+        *("--out", str(out)),
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    model, _ = saved.load_model(out / "model.zip")
+    assert model.config.horizon == 4 and model.config.ensemble_decay == 0.05
+    assert model.initial_state().shape == (1, 1, model.config.hidden + 4 * 9)
+    for bad, message in (
+        (("--horizon", "0"), "--horizon"),
+        (("--horizon", "2", "--ensemble-decay", "3"), "--ensemble-decay must be in [-1, 1]"),
+    ):
+        proc = _cli("--learner", "gru", *bad, "--out", str(tmp_path / "x"), cwd=tmp_path)
+        assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+    proc = _cli("--horizon", "3", "--out", str(tmp_path / "bc"), cwd=tmp_path)
+    assert proc.returncode == 2 and "--horizon is for the gru and phase" in proc.stderr
+
+
 def test_one_iteration_on_a_dataset_is_the_plain_fit(monkeypatch: pytest.MonkeyPatch) -> None:
     """``imitate --iterations 1 --dataset ...`` fits exactly what
     :func:`policies.learning.sequence.fit_sequence` fits on the same episodes (same seed)."""

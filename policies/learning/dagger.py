@@ -344,6 +344,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help=f"observations seen (bc: default {DEFAULT_HISTORY}; gru, phase: 1)",
     )
+    parser.add_argument(
+        "--horizon",
+        type=int,
+        default=None,
+        help="gru, phase: action chunking, the steps of commands predicted per decision and "
+        "executed with ACT's temporal ensembling (default 1: none)",
+    )
+    parser.add_argument(
+        "--ensemble-decay",
+        type=float,
+        default=None,
+        help="gru, phase with --horizon > 1: ACT's m, weights exp(-m i) from the oldest "
+        f"prediction (1/step, in [-1, 1]; default {sequence.SEQUENCE_DEFAULTS['ensemble_decay']})",
+    )
     parser.add_argument("--decay", type=float, default=DEFAULT_DECAY, help="beta_i = decay**i")
     parser.add_argument(
         "--epochs",
@@ -385,6 +399,15 @@ def run(args: argparse.Namespace) -> int:
             if args.learner == "bc":
                 raise UsageError("--target is for the gru and phase learners (bc: --motor-delta)")
             fit["target"] = args.target
+        for option, key in (("--horizon", "horizon"), ("--ensemble-decay", "ensemble_decay")):
+            value = getattr(args, key)
+            if value is None:
+                continue
+            if args.learner == "bc":
+                raise UsageError(f"{option} is for the gru and phase learners")
+            if key == "ensemble_decay" and not -1.0 <= value <= 1.0:
+                raise UsageError(f"{option} must be in [-1, 1] (1/step), got {value:g}")
+            fit[key] = check_int(option, value, 1) if key == "horizon" else value
         model, stats = train_dagger(
             suite=args.suite,
             iterations=args.iterations,

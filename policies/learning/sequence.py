@@ -18,10 +18,13 @@ from a zero state, and takes an Adam step every ``chunk`` steps, the GRU's state
 learner also learns to find the gait's state from a cold start. Loss: MSE of the normalised
 output (motor angles, or their change, :data:`policies.sequence.TARGETS`), plus
 ``phase_weight`` x the cross-entropy of the phase and ``leg_weight`` x that of the leg (phase
-student).
+student). With action chunking (``horizon`` H > 1) the output of step t is the expert's actions
+of steps t .. t+H-1 (less the reference of step t), each offset normalised on its own; offsets
+past an episode's end are left out of the loss.
 
 Defaults (``SEQUENCE_DEFAULTS``): GRU 128, action head 128 (tanh), Adam 1e-3, 20 epochs,
-segments of 1000 steps (20 s), chunks of 100 (2 s), 16 streams, gradients clipped at norm 1.
+segments of 1000 steps (20 s), chunks of 100 (2 s), 16 streams, gradients clipped at norm 1,
+no action chunking (``horizon`` 1; ``ensemble_decay`` 0.01/step is ACT's, used when H > 1).
 """
 
 from __future__ import annotations
@@ -51,6 +54,8 @@ SEQUENCE_DEFAULTS: dict[str, Any] = {
     "leg_weight": 0.5,
     "grad_clip": 1.0,  # max gradient norm
     "target": "absolute",  # policies.sequence.TARGETS
+    "horizon": 1,  # steps of commands predicted per decision (action chunking; 1: none)
+    "ensemble_decay": 0.01,  # ACT's temporal-ensembling m (1/step), when horizon > 1
 }
 ENV_ID = "BertCrawl-v0"  # env of a sequence policy (it sees the plain observation)
 MIN_STD = 1e-4  # floor of the normalisers' spread (a constant input such as the command)
@@ -119,20 +124,29 @@ def check_demonstrations(demos: Sequence[Demonstration], learner: str) -> None:
 
 
 def _unnormalised_target(net: SequenceNet, d: Demonstration, a: int, b: int) -> np.ndarray:
-    """The expert's actions of steps ``a:b`` less ``net``'s reference (rad)."""
+    """The expert's actions of steps ``a:b`` less ``net``'s reference (rad), shape (b - a, 8);
+    with chunking (b - a, H x 8): offset k of row t is the action of step t + k, NaN past the
+    episode's end."""
     import torch
 
-    return d.actions[a:b] - net.reference(torch.from_numpy(d.obs[a:b])).numpy()
+    reference = net.reference(torch.from_numpy(d.obs[a:b])).numpy()
+    horizon = net.config.horizon
+    if horizon == 1:
+        return d.actions[a:b] - reference
+    padded = np.concatenate([d.actions, np.full((horizon - 1, d.actions.shape[1]), np.nan)])
+    ahead = np.stack([padded[a + k : b + k] for k in range(horizon)], axis=1)  # (T, H, 8)
+    return (ahead - reference[:, None]).reshape(b - a, -1).astype(np.float32)
 
 
 def _normalisers(net: SequenceNet, demos: Sequence[Demonstration]) -> dict[str, np.ndarray]:
     obs = np.concatenate([d.obs for d in demos])
     target = np.concatenate([_unnormalised_target(net, d, 0, len(d)) for d in demos])
+    mean, std = (np.mean, np.std) if net.config.horizon == 1 else (np.nanmean, np.nanstd)
     return {
         "obs_mean": obs.mean(axis=0),
         "obs_std": np.maximum(obs.std(axis=0), MIN_STD),
-        "target_mean": target.mean(axis=0),
-        "target_std": np.maximum(target.std(axis=0), MIN_STD),
+        "target_mean": mean(target, axis=0),
+        "target_std": np.maximum(std(target, axis=0), MIN_STD),
     }
 
 
@@ -152,14 +166,16 @@ def _segments(
 def _batch(
     net: SequenceNet, demos: Sequence[Demonstration], segs: Sequence[tuple[int, int, int]]
 ) -> dict[str, Any]:
-    """Padded tensors of ``segs``: obs (B, S, 38), target (B, S, 8; ``net``'s normalised
-    output), phase and leg (B, S; -1 where padded or unlabelled), mask (B, S)."""
+    """Padded tensors of ``segs``: obs (B, S, 38), target (B, S, 8 or H x 8; ``net``'s
+    normalised output), phase and leg (B, S; -1 where padded or unlabelled), mask (B, S) and,
+    with chunking, target_mask (B, S, H: 0 past an episode's end)."""
     import torch
 
     length = max(b - a for _, a, b in segs)
     n = len(segs)
+    horizon = net.config.horizon
     obs = np.zeros((n, length, demos[0].obs.shape[1]), np.float32)
-    target = np.zeros((n, length, demos[0].actions.shape[1]), np.float32)
+    target = np.zeros((n, length, horizon * demos[0].actions.shape[1]), np.float32)
     phase = np.full((n, length), -1, np.int64)
     leg = np.full((n, length), -1, np.int64)
     mask = np.zeros((n, length), np.float32)
@@ -173,10 +189,12 @@ def _batch(
             phase[row, :k] = d.phase[a:b]
         if d.leg is not None:
             leg[row, :k] = d.leg[a:b]
-    return {
-        k: torch.from_numpy(v)
-        for k, v in {"obs": obs, "target": target, "phase": phase, "leg": leg, "mask": mask}.items()
-    }
+    arrays = {"obs": obs, "target": target, "phase": phase, "leg": leg, "mask": mask}
+    if horizon > 1:
+        known = np.isfinite(target).reshape(n, length, horizon, -1).all(axis=-1)
+        arrays["target_mask"] = known.astype(np.float32)
+        arrays["target"] = np.nan_to_num(target, nan=0.0)
+    return {k: torch.from_numpy(v) for k, v in arrays.items()}
 
 
 def _spaces() -> tuple[Any, Any]:
@@ -213,7 +231,7 @@ def fit_sequence(
             f"unknown sequence setting(s) {sorted(unknown)}; known {sorted(SEQUENCE_DEFAULTS)}"
         )
     hp = {**SEQUENCE_DEFAULTS, **overrides}
-    for name in ("epochs", "segment", "chunk", "streams"):
+    for name in ("epochs", "segment", "chunk", "streams", "horizon"):
         if isinstance(hp[name], bool) or not isinstance(hp[name], int) or hp[name] < 1:
             raise ValueError(f"{name} must be an int >= 1, got {hp[name]!r}")
     check_demonstrations(demos, learner)
@@ -222,7 +240,12 @@ def fit_sequence(
     rng = np.random.default_rng(seed)
     obs_space, action_space = _spaces()
     config = SequenceConfig(
-        learner=learner, hidden=int(hp["hidden"]), head=int(hp["head"]), target=hp["target"]
+        learner=learner,
+        hidden=int(hp["hidden"]),
+        head=int(hp["head"]),
+        target=hp["target"],
+        horizon=hp["horizon"],
+        ensemble_decay=hp["ensemble_decay"],
     )
     net = SequenceNet(config, obs_space.shape[0], action_space.shape[0])
     for name, value in _normalisers(net, demos).items():
@@ -271,8 +294,13 @@ def _chunk_loss(net: Any, part: dict[str, Any], hidden: Any, hp: dict[str, Any])
     out = net(part["obs"], hidden)
     mask = part["mask"]
     valid = mask.sum().clamp(min=1.0)
-    err = ((out["target"] - part["target"]) ** 2).mean(dim=-1)
-    mse = (err * mask).sum() / valid
+    if "target_mask" in part:  # action chunking: every known offset of every step
+        known = part["target_mask"] * mask.unsqueeze(-1)
+        err = ((out["target"] - part["target"]) ** 2).reshape(*known.shape, -1).mean(dim=-1)
+        mse = (err * known).sum() / known.sum().clamp(min=1.0)
+    else:
+        err = ((out["target"] - part["target"]) ** 2).mean(dim=-1)
+        mse = (err * mask).sum() / valid
     loss = mse
     counts = np.array([float(mse.detach()) * float(valid), 0.0, 0.0, float(mask.sum())])
     if "phase_logits" in out:
