@@ -1,0 +1,108 @@
+"""benchmarks/imitation_curve.py: the collection blocks behind each point, the commands it runs
+(and skips when their output exists), and the curve it aggregates from evaluation folders made
+by the evaluation's own code."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from test_compare_learners import SPECS, _evaluation, _traj
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def ic():
+    spec = importlib.util.spec_from_file_location(
+        "imitation_curve", ROOT / "benchmarks" / "imitation_curve.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["imitation_curve"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_points_are_nested_blocks_of_consecutive_seeds(ic) -> None:
+    assert ic.blocks([7, 21, 70]) == [(0, 7), (7, 14), (21, 49)]
+    assert ic.datasets_of(7, [7, 21]) == [
+        "bert/crawl-crossing/expert-v0",
+        "bert/crawl-crossing/medium-v0",
+    ]
+    assert ic.datasets_of(21, [7, 21]) == [
+        "bert/crawl-crossing/expert-v0",
+        "bert/crawl-crossing/expert-s7-v0",
+        "bert/crawl-crossing/medium-v0",
+        "bert/crawl-crossing/medium-s7-v0",
+    ]
+    assert ic.run_label(1, 21, 2) == "phase-n21-s2"
+    assert ic.run_label(10, 7, 0) == "phase-h10-n7-s0"
+    for bad in ([], [21, 7], [0, 7], [7, 7]):
+        with pytest.raises(ValueError, match="points must be ascending ints >= 1"):
+            ic.blocks(bad)
+
+
+def test_run_collects_fits_and_evaluates_only_what_is_missing(ic, tmp_path, monkeypatch):
+    calls: list[list[str]] = []
+
+    def tool(args, log, env):
+        calls.append(args)
+        assert env["MINARI_DATASETS_PATH"] == str(tmp_path / "minari")
+        if args[0] == "collect":
+            (tmp_path / "minari" / args[args.index("--dataset-id") + 1]).mkdir(parents=True)
+        if args[0] == "imitate":
+            (Path(args[args.index("--out") + 1]) / "model.zip").write_bytes(b"")
+        if args[0] == "evaluate":
+            folder = Path(args[args.index("--out") + 1])
+            folder.mkdir()
+            (folder / "summary.json").write_text(json.dumps({"complete": True}))
+        return 1.5
+
+    monkeypatch.setattr(ic, "_tool", tool)
+    args = ic.argparse.Namespace(points=[7, 21], seeds=[0], horizon=10, out=str(tmp_path))
+    ic.run(args)
+    kinds = [c[0] for c in calls]
+    assert kinds == ["collect"] * 4 + ["imitate", "evaluate"] * 2
+    collect = calls[1]
+    assert collect[collect.index("--seed") + 1] == "7" and "expert-s7-v0" in " ".join(collect)
+    assert collect[collect.index("--episodes") + 1] == "14"
+    fit = calls[6]
+    assert fit[fit.index("--horizon") + 1] == "10"
+    assert fit[fit.index("--dataset") + 1 :] == ic.datasets_of(21, [7, 21])
+    assert json.loads((tmp_path / "collect.json").read_text())["bert/crawl-crossing/medium-v0"]
+    calls.clear()
+    ic.run(args)  # everything exists: nothing runs again
+    assert calls == []
+
+
+def test_curve_counts_crossings_and_clean_crossings_per_seed(ic, tmp_path) -> None:
+    from policies.evaluation.courses import goals
+
+    g_step, _ = goals(SPECS, None)
+    _evaluation(
+        tmp_path / "phase-n7-s0" / "eval",
+        "a.zip",
+        [_traj(g_step + 0.001, 100.0, [0.03, 0.019]), _traj(0.5, 420.0, [0.03])],
+    )
+    _evaluation(
+        tmp_path / "phase-n21-s1" / "eval",
+        "b.zip",
+        [_traj(g_step + 0.001, 100.0, [0.03, 0.021]), _traj(0.1, 30.0, [], terminated=True)],
+    )
+    _evaluation(tmp_path / "other" / "eval", "c.zip", [_traj(0.1, 9.0, []), _traj(0.1, 9.0, [])])
+    curve = ic.aggregate(tmp_path)
+    runs = curve["runs"]["phase"]
+    assert set(runs) == {"7", "21"}
+    a, b = runs["7"]["0"], runs["21"]["1"]
+    assert (a["crossed"], a["clean"], a["falls"], a["low"]) == (1, 0, 0, 1)
+    assert (b["crossed"], b["clean"], b["falls"]) == (1, 1, 1)
+    assert a["fit_seconds"] is None  # no model in the folder
+    assert ic.main(["--out", str(tmp_path), "--from-records"]) == 0
+    table = (tmp_path / "curve.md").read_text()
+    assert "| phase | 7 | 0 | 1/2 | 0 | 0 | 1.90 | 1 / 3 |" in table
+    assert (tmp_path / "curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    written = json.loads((tmp_path / "curve.json").read_text())
+    assert written["runs"]["phase"]["21"]["1"]["seed"] == 1
