@@ -61,9 +61,10 @@ def dataset_id(tier: str, first_seed: int) -> str:
 
 
 def datasets_of(point: int, points: list[int]) -> list[str]:
-    """Every dataset id of the point's blocks, tier-major."""
+    """Every dataset id of the point's blocks, block-major (expert, medium of the first block,
+    then of the next), the order the fit sees their episodes in."""
     chosen = [b for b in blocks(points) if b[0] < point]
-    return [dataset_id(tier, first) for tier in TIERS for first, _ in chosen]
+    return [dataset_id(tier, first) for first, _ in chosen for tier in TIERS]
 
 
 def run_label(horizon: int, point: int, seed: int) -> str:

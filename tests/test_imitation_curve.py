@@ -34,8 +34,8 @@ def test_points_are_nested_blocks_of_consecutive_seeds(ic) -> None:
     ]
     assert ic.datasets_of(21, [7, 21]) == [
         "bert/crawl-crossing/expert-v0",
-        "bert/crawl-crossing/expert-s7-v0",
         "bert/crawl-crossing/medium-v0",
+        "bert/crawl-crossing/expert-s7-v0",
         "bert/crawl-crossing/medium-s7-v0",
     ]
     assert ic.run_label(1, 21, 2) == "phase-n21-s2"

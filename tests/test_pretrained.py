@@ -73,7 +73,7 @@ def test_phase_student_runs_on_the_plain_env() -> None:
     assert meta["algo"] == "sequence" and meta["env_id"] == "BertCrawl-v0"
     assert isinstance(model, SequencePolicy)
     assert model.config.learner == "phase" and model.config.target == "motor"
-    assert model.training_log["episodes"] == 14  # 7 expert and 7 medium-tier crossings
+    assert model.training_log["episodes"] == 42  # 21 expert and 21 medium-tier episodes
 
 
 def test_phase_student_walks_with_the_expert_unavailable(
