@@ -351,7 +351,8 @@ def test_one_iteration_on_a_dataset_is_the_plain_fit(monkeypatch: pytest.MonkeyP
     env.close()
     phase, leg = np.array(tel).T
     demos = [sequence.Demonstration(obs, labels, phase, leg)]
-    monkeypatch.setattr(sequence, "load_demonstrations", lambda ids: (demos, {}))
+    meta = {"env_kwargs": {"time_limit": 420.0}}  # the dataset's episodes' limit
+    monkeypatch.setattr(sequence, "load_demonstrations", lambda ids: (demos, meta))
     tiny = {"epochs": 2, "hidden": 8, "head": 8, "segment": 20, "chunk": 10}
     model, _ = dagger.train_dagger(
         suite="smoke",
@@ -366,3 +367,4 @@ def test_one_iteration_on_a_dataset_is_the_plain_fit(monkeypatch: pytest.MonkeyP
     ours, theirs = model.net.state_dict(), direct.net.state_dict()
     assert ours.keys() == theirs.keys()
     assert all(torch.equal(ours[k], theirs[k]) for k in ours)
+    assert model.sequence_env == ("BertCrawl-v0", {"time_limit": 420.0})  # not the roll-outs'

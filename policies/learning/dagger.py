@@ -162,7 +162,8 @@ def train_dagger(
     learner sees one, its GRU the rest). ``motor_delta`` (rad per unit, BC only): the learner's
     action changes the motor angles it sees (:class:`bert_gym.wrappers.MotorDeltaAction`)
     instead of setting them. ``dataset``: Minari dataset ids whose episodes are iteration 0's
-    data, in place of expert roll-outs.
+    data, in place of expert roll-outs; the saved learner's env then keeps the datasets' episode
+    time limit (their metadata's), not the roll-outs' ``time_limit``.
 
     ``fit_overrides`` go to :func:`policies.learning.bc.fit_bc` or
     :func:`policies.learning.sequence.fit_sequence` (e.g. ``epochs``)."""
@@ -184,8 +185,10 @@ def train_dagger(
     rng = np.random.default_rng(seed)
     expert = CrawlPolicy()
     data: list[sequence.Demonstration] = []
+    episode_limit = time_limit  # s, the saved policy's env (its sidecar)
     if dataset is not None:
-        data, _ = sequence.load_demonstrations(dataset)
+        data, meta = sequence.load_demonstrations(dataset)
+        episode_limit = float(meta.get("env_kwargs", {}).get("time_limit", time_limit))
     model = None
     stats: list[IterationStats] = []
     rollouts = iterations * episodes - (episodes if dataset is not None else 0)
@@ -201,7 +204,7 @@ def train_dagger(
                 data.append(sequence.Demonstration(o, a, phase, leg))
                 runs.append(s)
                 bar.update(1)
-            model = _fit(learner, data, seed, time_limit, history, motor_delta, fit_overrides)
+            model = _fit(learner, data, seed, episode_limit, history, motor_delta, fit_overrides)
             stats.append(
                 IterationStats(
                     iteration=i,
