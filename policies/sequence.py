@@ -26,11 +26,11 @@ default.
 **Action chunking** (``horizon`` > 1, either learner): the action head predicts the commands of
 the next ``horizon`` steps at once (each relative to the reference of the step it is predicted
 at), and the policy executes them with ACT's temporal ensembling (Zhao et al. 2023, "Learning
-Fine-Grained Bimanual Manipulation with Low-Cost Hardware", arXiv 2304.13705): the command of step t is
-the weighted mean of every chunk's prediction for t, weight ``exp(-m i)`` with i = 0 the oldest
-prediction (``m`` = ``ensemble_decay``, per step; ACT's 0.01). The pending predictions are
-carried in the policy's state after the GRU's, so stepping stays stateless for the caller.
-``horizon`` 1 is the plain learner, bit for bit.
+Fine-Grained Bimanual Manipulation with Low-Cost Hardware", arXiv 2304.13705): the command of
+step t is the weighted mean of every chunk's prediction for t, weight ``exp(-m i)`` with i = 0
+the oldest prediction (``m`` = ``ensemble_decay``, per step; ACT's 0.01). The pending
+predictions are carried in the policy's state after the GRU's, so stepping stays stateless for
+the caller. ``horizon`` 1 is the plain learner, bit for bit.
 
 :meth:`SequencePolicy.predict` has stable-baselines3's recurrent signature (``state`` the GRU's
 hidden state and any pending chunks, shape ``(1, n_envs, state_size)``, reset to zeros where
