@@ -194,6 +194,12 @@ def _line(label: str, point: Any, seed: Any, r: dict[str, Any]) -> str:
     )
 
 
+def _title(label: str) -> str:
+    """A run label's learner in words: ``phase-h10`` -> ``phase student, chunks of 10``."""
+    horizon = label.partition("-h")[2]
+    return "phase student" + (f", chunks of {horizon}" if horizon else "")
+
+
 def plot(curve: dict[str, Any], expert: dict[str, Any] | None, path: Path) -> Path:
     """Held-out courses crossed (all, and with every lift-off at SM >= 2 cm) against the
     episodes per tier: one dot per training seed, the mean as a line, per learner."""
@@ -203,6 +209,7 @@ def plot(curve: dict[str, Any], expert: dict[str, Any] | None, path: Path) -> Pa
     fig = Figure(figsize=(8, 3.4))
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2, sharey=True)
+    ticks = sorted({int(x) for points in curve["runs"].values() for x in points})
     for ax, key, title in zip(
         axes, ("crossed", "clean"), ("crossed", "crossed, every lift-off SM >= 2 cm"), strict=True
     ):
@@ -210,14 +217,28 @@ def plot(curve: dict[str, Any], expert: dict[str, Any] | None, path: Path) -> Pa
             xs = sorted(points, key=int)
             means = []
             for x in xs:
-                ys = [r[key] for r in points[x].values()]
-                jitter = [int(x) * (1 + 0.03 * (k - 0.5))] * len(ys)
-                ax.plot(jitter, ys, "o", alpha=0.6, color=f"C{k}")
+                runs = [points[x][seed] for seed in sorted(points[x], key=int)]
+                ys = [r[key] for r in runs]
+                # seeds side by side (and learners apart), so that equal counts stay visible
+                spread = [
+                    int(x) * (1 + 0.05 * (j - (len(ys) - 1) / 2) + 0.2 * k) for j in range(len(ys))
+                ]
+                ax.plot(spread, ys, "o", alpha=0.7, color=f"C{k}")
                 means.append(sum(ys) / len(ys))
-            ax.plot([int(x) for x in xs], means, "-", color=f"C{k}", label=f"{label} (mean)")
+            ax.plot(
+                [int(x) * (1 + 0.2 * k) for x in xs],
+                means,
+                "-",
+                color=f"C{k}",
+                marker="_",
+                markersize=14,
+                label=f"{_title(label)} (dots: seeds; line: mean)",
+            )
         if expert is not None:
             ax.axhline(expert[key], color="k", ls="--", lw=1, label="expert")
         ax.set_xscale("log")
+        ax.set_xticks(ticks, [str(t) for t in ticks])
+        ax.minorticks_off()
         ax.set_xlabel("demonstrations per tier (expert + medium)")
         ax.set_title(title, fontsize=10)
         ax.set_ylim(-0.3, 7.3)
