@@ -4,14 +4,13 @@ table reads the real format."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import jsonschema
 import numpy as np
 import pytest
+from benchmark_loader import load_benchmark
 
 from policies.evaluation.records import EpisodeTask, episode_record
 from policies.evaluation.report import build_summary, write_json
@@ -19,7 +18,6 @@ from policies.evaluation.schema import SUMMARY_SCHEMA
 from policies.harness import Trajectory
 from policies.saved import PolicySpec
 
-ROOT = Path(__file__).resolve().parents[1]
 SPECS = [
     {"name": "heldout_step_11mm", "kind": "step", "seed": 503, "height": 0.011, "depth": 0.3},
     {"name": "heldout_slope_6deg", "kind": "slope", "seed": 505, "angle_deg": 6.0},
@@ -28,13 +26,7 @@ SPECS = [
 
 @pytest.fixture(scope="module")
 def cl():
-    spec = importlib.util.spec_from_file_location(
-        "compare_learners", ROOT / "benchmarks" / "compare_learners.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["compare_learners"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("compare_learners")
 
 
 def _traj(distance, sim_time, margins, terminated=False, error=0) -> Trajectory:

@@ -8,27 +8,18 @@ open at the end)."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from benchmark_loader import load_benchmark
 
 from policies.crawl.fsm import Phase
 
-ROOT = Path(__file__).resolve().parents[1]
 DT, SUB = 0.02, 0.001  # s: control period, substep
 N = 60  # control steps
 
 
 def _bench():
-    path = ROOT / "benchmarks" / "contact_losses.py"
-    spec = importlib.util.spec_from_file_location("contact_losses_bench", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses resolve their annotations there
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("contact_losses", "contact_losses_bench")
 
 
 @pytest.fixture(scope="module")

@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -301,15 +302,22 @@ def test_a_dataset_is_iteration_zeros_data(monkeypatch: pytest.MonkeyPatch) -> N
     assert np.isfinite(stats[1].distance)
 
 
-def test_imitate_cli_trains_a_recurrent_learner_with_its_target(tmp_path: Path) -> None:
+def _tiny_fit(tmp_path: Path, *options: str) -> tuple[Any, dict[str, Any]]:
+    """``bert-crawl imitate OPTIONS`` for one 1 s roll-out on ``smoke`` and one epoch; the
+    saved model and its sidecar."""
     out = tmp_path / "run"
     proc = _cli(
-        *("--learner", "gru", "--target", "motor", "--suite", "smoke", "--iterations", "1"),
-        *("--episodes", "1", "--time-limit", "1", "--epochs", "1", "--out", str(out)),
+        *options,
+        *("--suite", "smoke", "--iterations", "1", "--episodes", "1", "--time-limit", "1"),
+        *("--epochs", "1", "--out", str(out)),
         cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    model, sidecar = saved.load_model(out / "model.zip")
+    return saved.load_model(out / "model.zip")
+
+
+def test_imitate_cli_trains_a_recurrent_learner_with_its_target(tmp_path: Path) -> None:
+    model, sidecar = _tiny_fit(tmp_path, "--learner", "gru", "--target", "motor")
     assert sidecar["algo"] == "sequence" and sidecar["env_id"] == "BertCrawl-v0"
     assert model.config.learner == "gru" and model.config.target == "motor"
     proc = _cli("--target", "motor", "--out", str(tmp_path / "bc"), cwd=tmp_path)
@@ -317,15 +325,9 @@ def test_imitate_cli_trains_a_recurrent_learner_with_its_target(tmp_path: Path) 
 
 
 def test_imitate_cli_trains_an_action_chunking_learner(tmp_path: Path) -> None:
-    out = tmp_path / "run"
-    proc = _cli(
-        *("--learner", "phase", "--horizon", "4", "--ensemble-decay", "0.05", "--suite", "smoke"),
-        *("--iterations", "1", "--episodes", "1", "--time-limit", "1", "--epochs", "1"),
-        *("--out", str(out)),
-        cwd=tmp_path,
+    model, _ = _tiny_fit(
+        tmp_path, "--learner", "phase", "--horizon", "4", "--ensemble-decay", "0.05"
     )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    model, _ = saved.load_model(out / "model.zip")
     assert model.config.horizon == 4 and model.config.ensemble_decay == 0.05
     assert model.initial_state().shape == (1, 1, model.config.hidden + 4 * 9)
     for bad, message in (

@@ -6,25 +6,19 @@ compensated expert's attitude and load errors against the uncompensated one's, a
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from benchmark_loader import load_benchmark
 
 from policies.crawl import drift
 from policies.crawl.gait import GaitParams
 from policies.crawl.policy import CrawlPolicy
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("drift_bench", ROOT / "benchmarks" / "drift.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("drift", "drift_bench")
 
 
 def test_feedforward_is_zero_at_the_equilibrium() -> None:

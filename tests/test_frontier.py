@@ -4,14 +4,13 @@ shaped like ``episodes.jsonl``'s."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import pytest
+from benchmark_loader import load_benchmark
 
 import terrains
 
@@ -52,11 +51,7 @@ ROW_FIELDS = {
 
 @pytest.fixture(scope="module")
 def fr() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("frontier", ROOT / "benchmarks" / "frontier.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["frontier"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("frontier")
 
 
 def _record(

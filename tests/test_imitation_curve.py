@@ -4,26 +4,17 @@ by the evaluation's own code."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import pytest
+from benchmark_loader import load_benchmark
 from test_compare_learners import SPECS, _evaluation, _traj
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def ic():
-    spec = importlib.util.spec_from_file_location(
-        "imitation_curve", ROOT / "benchmarks" / "imitation_curve.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["imitation_curve"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("imitation_curve")
 
 
 def test_points_are_nested_blocks_of_consecutive_seeds(ic) -> None:

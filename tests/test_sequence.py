@@ -139,10 +139,15 @@ def test_save_load_round_trip_gives_identical_actions(
     loaded = load_policy(resolve_policy(str(path)))
     assert isinstance(loaded, SequencePolicy) and loaded.config == phase_policy.config
     assert loaded.training_log["samples"] == phase_policy.training_log["samples"]
+    assert_steps_alike(phase_policy, loaded)
+
+
+def assert_steps_alike(a: SequencePolicy, b: SequencePolicy) -> None:
+    """``a`` and ``b`` give the same actions and states, step by step, state carried."""
     s1 = s2 = None
     for o in _demos(1, 6, seed=6)[0].obs:
-        a1, s1 = phase_policy.predict(o, state=s1)
-        a2, s2 = loaded.predict(o, state=s2)
+        a1, s1 = a.predict(o, state=s1)
+        a2, s2 = b.predict(o, state=s2)
         np.testing.assert_array_equal(a1, a2)
     np.testing.assert_array_equal(s1, s2)
 

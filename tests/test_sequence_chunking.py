@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from test_sequence import TINY, _demos
+from test_sequence import TINY, _demos, assert_steps_alike
 
 from bert_gym import observation
 from policies.learning import sequence
@@ -130,12 +130,7 @@ def test_save_load_round_trip_keeps_the_chunking(
     path = sequence.save_sequence(chunk_policy, tmp_path / "model")
     loaded = load_policy(resolve_policy(str(path)))
     assert loaded.config == chunk_policy.config and loaded.config.horizon == H
-    s1 = s2 = None
-    for o in _demos(1, 6, seed=6)[0].obs:
-        a1, s1 = chunk_policy.predict(o, state=s1)
-        a2, s2 = loaded.predict(o, state=s2)
-        np.testing.assert_array_equal(a1, a2)
-    np.testing.assert_array_equal(s1, s2)
+    assert_steps_alike(chunk_policy, loaded)
 
 
 def test_bad_chunking_settings_raise_value_errors_naming_them(
