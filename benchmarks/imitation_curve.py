@@ -79,7 +79,9 @@ def _tool(args: list[str], log: Path, env: dict[str, str]) -> float:
     with log.open("w") as out:
         cmd = [sys.executable, "-m", "policies.cli", *args]
         proc = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
-    if proc.returncode not in (0, 1):  # collect exits 1 when fewer episodes crossed: kept
+    # collect exits 1 when fewer episodes crossed than asked: it wrote them, they are kept
+    ok = (0, 1) if args[0] == "collect" else (0,)
+    if proc.returncode not in ok:
         raise RuntimeError(f"bert-crawl {' '.join(args[:1])} failed, see {log}")
     return time.perf_counter() - start
 

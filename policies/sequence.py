@@ -34,11 +34,10 @@ the caller. ``horizon`` 1 is the plain learner, bit for bit.
 
 :meth:`SequencePolicy.predict` has stable-baselines3's recurrent signature (``state`` the GRU's
 hidden state and any pending chunks, shape ``(1, n_envs, state_size)``, reset to zeros where
-``episode_start`` is true), so
-:func:`policies.harness.run_episode` and ``bert-crawl evaluate --policy`` carry the state across
-steps. A saved policy is one ``.zip`` (``config.json`` + ``weights.pt``) with the sidecar
-``{"algo": "sequence", "env_id": "BertCrawl-v0", ...}`` (:mod:`policies.saved`). Training:
-:mod:`policies.learning.sequence`.
+``episode_start`` is true), so :func:`policies.harness.run_episode` and ``bert-crawl evaluate
+--policy`` carry the state across steps. A saved policy is one ``.zip`` (``config.json`` +
+``weights.pt``) with the sidecar ``{"algo": "sequence", "env_id": "BertCrawl-v0", ...}``
+(:mod:`policies.saved`). Training: :mod:`policies.learning.sequence`.
 """
 
 from __future__ import annotations

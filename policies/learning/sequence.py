@@ -133,8 +133,10 @@ def _unnormalised_target(net: SequenceNet, d: Demonstration, a: int, b: int) -> 
     horizon = net.config.horizon
     if horizon == 1:
         return d.actions[a:b] - reference
-    padded = np.concatenate([d.actions, np.full((horizon - 1, d.actions.shape[1]), np.nan)])
-    ahead = np.stack([padded[a + k : b + k] for k in range(horizon)], axis=1)  # (T, H, 8)
+    span = d.actions[a : b + horizon - 1]  # the actions rows a .. b-1 look ahead to
+    gap = np.full((b + horizon - 1 - a - len(span), span.shape[1]), np.nan)
+    padded = np.concatenate([span, gap])
+    ahead = np.stack([padded[k : k + b - a] for k in range(horizon)], axis=1)  # (T, H, 8)
     return (ahead - reference[:, None]).reshape(b - a, -1).astype(np.float32)
 
 
