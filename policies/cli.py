@@ -5,6 +5,7 @@
     bert-crawl collect ...                     Minari dataset of expert crossings
     bert-crawl train ...                       residual (or plain) RL with stable-baselines3
     bert-crawl imitate ...                     BC, GRU or phase student of the expert, DAgger
+    bert-crawl offline ...                     TD3+BC or IQL from Minari datasets
     bert-crawl terrain KIND|ENTRY --out f.png  render a terrain or a suite
 
 Every subcommand has ``--help``. Each lives in its own module, which provides
@@ -34,6 +35,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "imitate": (
         "policies.learning.dagger",
         "BC, recurrent BC or a phase student from datasets or roll-outs, then DAgger",
+    ),
+    "offline": (
+        "policies.learning.offline_cli",
+        "offline RL (TD3+BC, IQL) from Minari datasets",
     ),
     "terrain": ("policies.terrain_cli", "render a terrain kind, suite entry or suite to PNG"),
     "robustness": (

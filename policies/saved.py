@@ -1,9 +1,10 @@
 """Saved policies: a stable-baselines3 ``.zip`` with a JSON sidecar naming its algorithm and env.
 
-The sidecar ``model.json`` beside ``model.zip`` is ``{"algo": "ppo"|"sac"|"sequence", "env_id":
-..., "env_kwargs": {...}}``: what it takes to rebuild the env the model was trained in
-(``"sequence"``: a recurrent :class:`policies.sequence.SequencePolicy`, whose ``predict`` carries
-its state across steps as SB3's recurrent policies do).
+The sidecar ``model.json`` beside ``model.zip`` is ``{"algo": "ppo"|"sac"|"td3"|"sequence",
+"env_id": ..., "env_kwargs": {...}}``: what it takes to rebuild the env the model was trained in
+(``"td3"``: an offline learner's, :mod:`policies.learning.offline`; ``"sequence"``: a recurrent
+:class:`policies.sequence.SequencePolicy`, whose ``predict`` carries its state across steps as
+SB3's recurrent policies do).
 :func:`save_model` writes both, :func:`load_model` reads both, :func:`resolve_policy` turns a
 ``--policy`` argument (``"expert"`` or a path) into a :class:`PolicySpec` and
 :func:`load_policy` into an object with stable-baselines3's ``predict``.
@@ -22,7 +23,8 @@ from policies.usage import UsageError
 
 ALGOS = ("ppo", "sac")  # stable-baselines3 algorithms a sidecar may name
 SEQUENCE_ALGO = "sequence"  # policies.sequence.SequencePolicy (not stable-baselines3)
-SIDECAR_ALGOS = (*ALGOS, SEQUENCE_ALGO)  # what a sidecar's "algo" may be
+OFFLINE_ALGO = "td3"  # SB3 TD3: the offline learners' models (policies.learning.offline)
+SIDECAR_ALGOS = (*ALGOS, OFFLINE_ALGO, SEQUENCE_ALGO)  # what a sidecar's "algo" may be
 EXPERT_ENV_ID = "BertCrawl-v0"  # env of the expert and default env of a sidecar
 # ``--param robot=env``: the expert is told the env's robot (its ``robot=`` argument)
 ENV_ROBOT: Final[str] = "env"
@@ -44,7 +46,8 @@ def algo_class(algo: str) -> Any:
         return SequencePolicy
     import stable_baselines3
 
-    return {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC}[algo]
+    classes = {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC}
+    return classes.get(algo, stable_baselines3.TD3)
 
 
 def save_model(model: Any, path: Path, algo: str, env_id: str, env_kwargs: dict[str, Any]) -> Path:
@@ -69,7 +72,7 @@ class PolicySpec:
     """What to run: ``"expert"`` or a saved stable-baselines3 model and its sidecar JSON."""
 
     name: str  # "expert" or the model path
-    algo: str | None = None  # "ppo" | "sac" | "sequence" for a saved model
+    algo: str | None = None  # "ppo" | "sac" | "td3" | "sequence" for a saved model
     env_id: str = EXPERT_ENV_ID
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     # the expert's CrawlPolicy keywords (plain JSON), e.g. {"robot": "hardware_2023"}
@@ -82,7 +85,7 @@ class PolicySpec:
 
 def resolve_policy(policy: str) -> PolicySpec:
     """``"expert"`` or a path to an SB3 ``.zip`` with a sidecar ``.json``
-    (``{"algo": "ppo"|"sac"|"sequence", "env_id": ..., "env_kwargs": {...}}``) ->
+    (``{"algo": "ppo"|"sac"|"td3"|"sequence", "env_id": ..., "env_kwargs": {...}}``) ->
     :class:`PolicySpec`.
 
     Raises :class:`UsageError` (one line) if the files are missing or unreadable."""
