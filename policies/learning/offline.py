@@ -21,6 +21,14 @@ reward, the next observation), with no roll-out:
   ``exp(beta (Q - V))`` capped at 100, ``beta`` 3. The actor is TD3's deterministic one, so the
   regression is a weighted squared error (the Gaussian log-likelihood at a fixed spread).
 
+Both papers' settings were made for D4RL, whose actions fill their [-1, 1] box; Bert's
+motor commands fill about a tenth of theirs (the per-motor spread of the crossing data is
+0.09-0.18 of the box's half-width). So the actions' error terms (TD3+BC's BC term, IQL's
+regression) and TD3+BC's target noise and its clip are in units of the data's per-motor
+spread: with the box's units the Q term outweighed the BC term fifty-fold and TD3+BC's
+critics diverged (mean Q 1.2e6 after 19,000 steps on the 21 + 21 crossing episodes, where
+the returns are about 50).
+
 Either way the result *is* an SB3 ``TD3`` model on the cloned policies' env
 (:func:`policies.learning.bc.policy_env`: ``BertCrawl-v0``, or ``BertCrawlSuite-v0`` with an
 observation history of ``history`` frames, newest first), so ``bert-crawl evaluate --policy``
@@ -229,7 +237,9 @@ def fit_offline(
     model = make_model(data, hp, seed, time_limit, history)
     policy = model.policy
     tensors = _tensors(data, policy)
-    update = _td3bc_update(model, hp) if algo == "td3bc" else _iql_update(model, hp, data)
+    spread = tensors[1].std(dim=0).clamp_min(MIN_STD)  # the data's, per motor, scaled units
+    make_update = _td3bc_update if algo == "td3bc" else _iql_update
+    update = make_update(model, hp, spread)
     log = FitLog(every=max(1, int(log_every)))
     generator = torch.Generator().manual_seed(seed)
     block: list[list[float]] = []
@@ -296,8 +306,9 @@ def _actor_step(model, loss) -> float:
     return float(loss.detach())
 
 
-def _td3bc_update(model, hp: dict[str, Any]) -> Callable[..., list[float]]:
-    """One TD3+BC gradient step (Fujimoto and Gu 2021, Alg. 1) on a batch."""
+def _td3bc_update(model, hp: dict[str, Any], spread) -> Callable[..., list[float]]:
+    """One TD3+BC gradient step (Fujimoto and Gu 2021, Alg. 1) on a batch; the BC term and the
+    target noise in units of the data's per-motor ``spread`` (see the module's docstring)."""
     import torch
     import torch.nn.functional as F
     from stable_baselines3.common.utils import polyak_update
@@ -309,6 +320,7 @@ def _td3bc_update(model, hp: dict[str, Any]) -> Callable[..., list[float]]:
     def update(step, obs, actions, rewards, next_obs, done) -> list[float]:
         with torch.no_grad():
             noise = (torch.randn_like(actions) * noise_std).clamp(-noise_clip, noise_clip)
+            noise = noise * spread
             next_actions = (model.actor_target(next_obs) + noise).clamp(-1.0, 1.0)
             next_q = torch.min(*model.critic_target(next_obs, next_actions))
             target = rewards + gamma * (1.0 - done) * next_q
@@ -319,7 +331,8 @@ def _td3bc_update(model, hp: dict[str, Any]) -> Callable[..., list[float]]:
             pi = model.actor(obs)
             q = model.critic.q1_forward(obs, pi)
             lmbda = alpha / q.abs().mean().detach().clamp_min(1e-6)
-            actor = _actor_step(model, -lmbda * q.mean() + F.mse_loss(pi, actions))
+            bc_term = ((pi - actions) / spread).pow(2).mean()
+            actor = _actor_step(model, -lmbda * q.mean() + bc_term)
             polyak_update(model.critic.parameters(), model.critic_target.parameters(), tau)
             polyak_update(model.actor.parameters(), model.actor_target.parameters(), tau)
         return [critic, actor, float(q1.detach().mean()), float("nan")]
@@ -327,9 +340,10 @@ def _td3bc_update(model, hp: dict[str, Any]) -> Callable[..., list[float]]:
     return update
 
 
-def _iql_update(model, hp: dict[str, Any], data: Transitions) -> Callable[..., list[float]]:
+def _iql_update(model, hp: dict[str, Any], spread) -> Callable[..., list[float]]:
     """One IQL gradient step (Kostrikov et al. 2022, Alg. 1: value, critics, actor) on a batch;
-    the value network is an MLP of the actor's width on the standardised observation."""
+    the value network is an MLP of the actor's width on the standardised observation, the
+    actor's error in units of the data's per-motor ``spread``."""
     import torch
     import torch.nn.functional as F
     from stable_baselines3.common.torch_layers import create_mlp
@@ -362,7 +376,7 @@ def _iql_update(model, hp: dict[str, Any], data: Transitions) -> Callable[..., l
         q1, q2 = model.critic(obs, actions)
         critic = _critic_step(model, F.mse_loss(q1, target) + F.mse_loss(q2, target))
         polyak_update(model.critic.parameters(), model.critic_target.parameters(), tau)
-        error = (model.actor(obs) - actions).pow(2).sum(dim=1, keepdim=True)
+        error = ((model.actor(obs) - actions) / spread).pow(2).sum(dim=1, keepdim=True)
         actor = _actor_step(model, (weights * error).mean())
         return [critic, actor, float(q1.detach().mean()), float(value_loss.detach())]
 
