@@ -110,6 +110,28 @@ def test_both_learners_prefer_the_rewarded_action(algo: str, low: float, high: f
     assert log.q_mean[-1] == pytest.approx(0.5, abs=0.15)  # the data's mean reward
 
 
+def test_layer_norm_critics_learn_the_values_and_reload(tmp_path: Path) -> None:
+    """``critic_layer_norm``: each hidden layer of both critics is normalised, the critics still
+    fit the bandit's values (Q 1 for the rewarded action, 0 for the other), and a saved model
+    loads with the same class and the same Q."""
+    data = _bandit()
+    model, _ = offline.fit_offline(data, "td3bc", steps=600, critic_layer_norm=True, **SMALL)
+    for net in (*model.critic.q_networks, *model.critic_target.q_networks):
+        kinds = [type(layer).__name__ for layer in net]
+        assert kinds == ["Linear", "LayerNorm", "ReLU"] * 2 + ["Linear"]
+    assert not any(isinstance(m, torch.nn.LayerNorm) for m in model.actor.modules())
+    obs = torch.as_tensor(data.obs[:1])
+    sides = torch.tensor([[0.5] * 8, [-0.5] * 8])
+    with torch.no_grad():
+        q = model.critic.q1_forward(obs.repeat(2, 1), sides).ravel()
+    np.testing.assert_allclose(q.numpy(), [1.0, 0.0], atol=0.15)
+    loaded, _ = saved.load_model(offline.save_offline(model, tmp_path / "model"))
+    assert type(loaded.policy) is type(model.policy)
+    with torch.no_grad():
+        again = loaded.critic.q1_forward(obs.repeat(2, 1), sides).ravel()
+    torch.testing.assert_close(again, q, rtol=0, atol=0)
+
+
 def test_expectile_loss_is_least_at_the_expectile() -> None:
     """IQL's eq. 5: over values 0 and 1 (equally often) the tau-expectile is tau."""
     values = torch.tensor([0.0, 1.0])
@@ -129,6 +151,7 @@ def test_bad_settings_name_the_parameter() -> None:
         ({"alpha": -1.0}, "alpha"),
         ({"batch_size": 0}, "batch_size"),
         ({"dropout": 0.1}, "dropout"),
+        ({"critic_layer_norm": 1}, "critic_layer_norm"),
     ]
     for kwargs, name in cases:
         with pytest.raises(ValueError, match=name):
@@ -149,6 +172,7 @@ def test_cli_fits_saves_and_evaluates(root: Path, tmp_path: Path) -> None:
     record = json.loads((out / "offline.json").read_text())
     assert record["samples"] == STEPS and record["log"]["steps"][-1] == 30
     assert record["settings"]["batch_size"] == 16
+    assert record["settings"]["critic_layer_norm"] is False
     assert (out / "offline.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     model, sidecar = saved.load_model(out / "model.zip")
     assert sidecar == {
@@ -183,3 +207,14 @@ def test_cli_errors_are_one_line(root: Path, tmp_path: Path, capsys) -> None:
         assert cli.main(["offline", *args, "--out", out]) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and name in err, err
+
+
+def test_cli_layer_norm_flag(root: Path, tmp_path: Path) -> None:
+    """``--critic-layer-norm`` reaches the fit, its record and the saved model's class."""
+    out = tmp_path / "ln"
+    argv = ["offline", "--dataset", DATASET, "--steps", "4", "--batch-size", "8"]
+    assert cli.main(argv + ["--critic-layer-norm", "--out", str(out)]) == 0
+    record = json.loads((out / "offline.json").read_text())
+    assert record["settings"]["critic_layer_norm"] is True
+    model, _ = saved.load_model(out / "model.zip")
+    assert type(model.policy).__name__ == "LayerNormCriticPolicy"

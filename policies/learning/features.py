@@ -1,11 +1,14 @@
-"""Features extractors of the offline learners (:mod:`policies.learning.offline`), in a module of
-their own so that a saved model names a class that imports without side effects."""
+"""Features extractors and the policy class of the offline learners
+(:mod:`policies.learning.offline`), in a module of their own so that a saved model names
+classes that import without side effects."""
 
 from __future__ import annotations
 
 import gymnasium as gym
 import torch
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.policies import ContinuousCritic
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_mlp
+from stable_baselines3.td3.policies import TD3Policy
 
 
 class Standardise(BaseFeaturesExtractor):
@@ -26,3 +29,27 @@ class Standardise(BaseFeaturesExtractor):
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         return (observations - self.mean) / self.std
+
+
+class LayerNormCriticPolicy(TD3Policy):
+    """SB3's TD3 policy whose critics normalise each hidden layer (``Linear -> LayerNorm ->
+    ReLU``); the actor is unchanged. Offline, a critic's bootstrap targets query actions
+    outside the data, and without the normalisation its values there can grow step after
+    step; with it they stay bounded by the last layer's weights (Yue et al. 2023,
+    "Understanding, Predicting and Better Resolving Q-Value Divergence in Offline-RL", and
+    Ball et al. 2023, "Efficient Online Reinforcement Learning with Offline Data")."""
+
+    def make_critic(
+        self, features_extractor: BaseFeaturesExtractor | None = None
+    ) -> ContinuousCritic:
+        critic = super().make_critic(features_extractor)
+        width = critic.features_extractor.features_dim + int(self.action_space.shape[0])
+        arch = list(self.critic_kwargs["net_arch"])
+        for idx in range(critic.n_critics):
+            layers = create_mlp(
+                width, 1, arch, self.activation_fn, post_linear_modules=[torch.nn.LayerNorm]
+            )
+            net = torch.nn.Sequential(*layers).to(self.device)
+            critic.add_module(f"qf{idx}", net)
+            critic.q_networks[idx] = net
+        return critic

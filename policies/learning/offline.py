@@ -27,7 +27,9 @@ motor commands fill about a tenth of theirs (the per-motor spread of the crossin
 regression) and TD3+BC's target noise and its clip are in units of the data's per-motor
 spread: with the box's units the Q term outweighed the BC term fifty-fold and TD3+BC's
 critics diverged (mean Q 1.2e6 after 19,000 steps on the 21 + 21 crossing episodes, where
-the returns are about 50).
+the returns are about 50). ``critic_layer_norm=True`` (``--critic-layer-norm``) puts a LayerNorm
+after each hidden layer of the critics (:class:`policies.learning.features.LayerNormCriticPolicy`),
+the field's remedy for critics that diverge offline.
 
 Either way the result *is* an SB3 ``TD3`` model on the cloned policies' env
 (:func:`policies.learning.bc.policy_env`: ``BertCrawl-v0``, or ``BertCrawlSuite-v0`` with an
@@ -68,6 +70,7 @@ DEFAULTS: dict[str, Any] = {
     "expectile": 0.7,  # IQL: tau of the value's expectile regression
     "beta": 3.0,  # IQL: inverse temperature of the advantage weights
     "max_weight": 100.0,  # IQL: cap of the advantage weights
+    "critic_layer_norm": False,  # a LayerNorm after each hidden layer of the critics
 }
 
 
@@ -145,6 +148,10 @@ def check_settings(algo: str, steps: int, overrides: dict[str, Any]) -> dict[str
     for key in ("alpha", "policy_noise", "noise_clip"):
         if not float(hp[key]) >= 0:
             raise ValueError(f"{key} must be >= 0, got {hp[key]!r}")
+    if not isinstance(hp["critic_layer_norm"], bool):
+        raise ValueError(
+            f"critic_layer_norm must be True or False, got {hp['critic_layer_norm']!r}"
+        )
     for key in ("batch_size", "policy_delay"):
         if isinstance(hp[key], bool) or not isinstance(hp[key], int) or hp[key] < 1:
             raise ValueError(f"{key} must be an integer >= 1, got {hp[key]!r}")
@@ -157,7 +164,7 @@ def make_model(data: Transitions, hp: dict[str, Any], seed: int, time_limit: flo
     from stable_baselines3 import TD3
 
     from bert_gym.wrappers import make_suite_env
-    from policies.learning.features import Standardise
+    from policies.learning.features import LayerNormCriticPolicy, Standardise
 
     env_id, kwargs = bc.policy_env(time_limit, history)
     env = make_suite_env(**kwargs)
@@ -169,7 +176,7 @@ def make_model(data: Transitions, hp: dict[str, Any], seed: int, time_limit: flo
         )
     std = np.maximum(data.obs.std(axis=0), MIN_STD)
     model = TD3(
-        "MlpPolicy",
+        LayerNormCriticPolicy if hp["critic_layer_norm"] else "MlpPolicy",
         env,
         learning_rate=float(hp["learning_rate"]),
         buffer_size=1,  # the data live in this module's tensors, not in SB3's buffer

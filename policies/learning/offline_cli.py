@@ -63,6 +63,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         kind = int if key == "batch_size" else float
         default = offline.DEFAULTS[key]
         parser.add_argument(option, type=kind, default=None, help=f"default {default}")
+    parser.add_argument(
+        "--critic-layer-norm",
+        action="store_true",
+        default=None,
+        help="normalise each hidden layer of the critics (LayerNorm; keeps offline Q bounded)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="runs/offline", help="output folder")
 
@@ -74,6 +80,8 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)  # small networks; threads would fight other jobs for the cores
     out = Path(args.out)
     overrides = {k: getattr(args, k) for k in SETTINGS.values() if getattr(args, k) is not None}
+    if args.critic_layer_norm:
+        overrides["critic_layer_norm"] = True
     try:
         history = check_int("--history", args.history, 1)
         if history > 64:
