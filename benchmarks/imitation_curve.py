@@ -86,17 +86,23 @@ def _tool(args: list[str], log: Path, env: dict[str, str]) -> float:
     return time.perf_counter() - start
 
 
-def run(args: argparse.Namespace) -> None:
-    """Collect, fit and evaluate whatever of the curve is missing in ``args.out``."""
-    from tqdm import tqdm
-
-    out = Path(args.out).resolve()
+def tool_env(out: Path) -> dict[str, str]:
+    """The environment of the tools: this checkout first on the path, the datasets under
+    ``out / "minari"``, one thread per process."""
     env = {**os.environ, "MINARI_DATASETS_PATH": str(out / "minari"), "OMP_NUM_THREADS": "1"}
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
+def collect_blocks(out: Path, points: list[int], env: dict[str, str]) -> None:
+    """Collect every block of ``points`` missing under ``out / "minari"``; each block's wall
+    time (s) goes to ``out / "collect.json"``."""
+    from tqdm import tqdm
+
     out.mkdir(parents=True, exist_ok=True)
     times_path = out / "collect.json"
     times = json.loads(times_path.read_text()) if times_path.is_file() else {}
-    todo = [(t, first, n) for t in TIERS for first, n in blocks(args.points)]
+    todo = [(t, first, n) for t in TIERS for first, n in blocks(points)]
     for tier, first, n in tqdm(todo, desc="collect", unit="block"):
         ident = dataset_id(tier, first)
         if (out / "minari" / ident).is_dir():
@@ -105,6 +111,25 @@ def run(args: argparse.Namespace) -> None:
         cmd += ["--seed", str(first), "--dataset-id", ident, "--workers", "2", "--no-progress"]
         times[ident] = _tool(cmd, out / f"collect-{tier}-s{first}.log", env)
         times_path.write_text(json.dumps(times, indent=1))
+
+
+def evaluate_missing(folder: Path, env: dict[str, str]) -> None:
+    """Evaluate ``folder / "model.zip"`` on the held-out crossing file into ``folder / "eval"``
+    unless a complete evaluation is there."""
+    summary = folder / "eval" / "summary.json"
+    if not (summary.is_file() and json.loads(summary.read_text()).get("complete")):
+        cmd = ["evaluate", "--suite", HELDOUT, "--policy", str(folder / "model.zip")]
+        cmd += ["--workers", "1", "--out", str(folder / "eval"), "--overwrite"]
+        _tool(cmd, folder / "eval.log", env)
+
+
+def run(args: argparse.Namespace) -> None:
+    """Collect, fit and evaluate whatever of the curve is missing in ``args.out``."""
+    from tqdm import tqdm
+
+    out = Path(args.out).resolve()
+    env = tool_env(out)
+    collect_blocks(out, args.points, env)
     runs = [(p, s) for p in args.points for s in args.seeds]
     for point, seed in tqdm(runs, desc="fit + evaluate", unit="run"):
         folder = out / run_label(args.horizon, point, seed)
@@ -114,11 +139,7 @@ def run(args: argparse.Namespace) -> None:
             cmd += ["--seed", str(seed), "--horizon", str(args.horizon), "--out", str(folder)]
             cmd += ["--dataset", *datasets_of(point, args.points)]
             _tool(cmd, folder / "fit.log", env)
-        summary = folder / "eval" / "summary.json"
-        if not (summary.is_file() and json.loads(summary.read_text()).get("complete")):
-            cmd = ["evaluate", "--suite", HELDOUT, "--policy", str(folder / "model.zip")]
-            cmd += ["--workers", "1", "--out", str(folder / "eval"), "--overwrite"]
-            _tool(cmd, folder / "eval.log", env)
+        evaluate_missing(folder, env)
 
 
 def clean_crossings(summary: dict[str, Any]) -> int:
