@@ -103,7 +103,8 @@ def summarise(out: Path, variants: list[str]) -> dict[str, dict[str, Any]]:
 
 def markdown(rows: dict[str, dict[str, Any]]) -> str:
     """The comparison table: crossed, crossed with every lift-off at SM >= 2 cm, falls, least
-    SM (cm), lift-offs below 2 cm, mean speed (mm/s), fit wall time (s), final mean Q."""
+    SM (cm), lift-offs below 2 cm, mean speed (mm/s), fit wall time (s), final mean Q; a
+    variant whose evaluation has not run every course is marked incomplete."""
 
     def num(value: float | None, scale: float, digits: int) -> str:
         return "-" if value is None else f"{value * scale:.{digits}f}"
@@ -114,8 +115,9 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in rows.items():
+        label = name if r["complete"] else f"{name} (incomplete)"
         lines.append(
-            f"| {name} | {r['crossed']}/{r['courses']} | {r['clean']} | {r['falls']} "
+            f"| {label} | {r['crossed']}/{r['courses']} | {r['clean']} | {r['falls']} "
             f"| {num(r['sm_min'], 100, 2)} | {r['low']} / {r['liftoffs']} "
             f"| {num(r['speed'], 1000, 2)} | {r['fit_seconds']:.0f} | {r['q_final']:.4g} |"
         )

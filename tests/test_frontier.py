@@ -128,9 +128,11 @@ def test_specs_are_seed_major_unique_and_held_out(fr: ModuleType) -> None:
         terrains.course_end(s)  # every spec is valid
         assert fr.cell_key(s["name"]) in {c.key for row in fr.ROWS for c in row.cells}
     used = {e["seed"] for name in terrains.SUITES for e in terrains.suite(name)}
+    fresh: set[int] = set()  # the fresh-seed files of the learners (issue 23): 9200 and up
     for path in (ROOT / "benchmarks" / "suites").glob("*.json"):
-        used |= {e.get("seed", 0) for e in json.loads(path.read_text())}
-    assert max(used) < fr.SEED0
+        seeds = {e.get("seed", 0) for e in json.loads(path.read_text())}
+        (fresh if path.name.startswith("fresh_crossing_") else used).update(seeds)
+    assert max(used) < fr.SEED0 and min(fresh) >= fr.SEED0 + 200  # the frontier's: 9000-9199
     later = fr.specs(fr.ROWS, 2, first=9010)
     assert [s["seed"] for s in later] == [9010 + j for j in range(2) for _ in range(cells)]
     assert {s["name"] for s in later}.isdisjoint(s["name"] for s in specs)

@@ -74,6 +74,8 @@ def test_table_and_figure_from_the_records(orl, tmp_path) -> None:
     table = (tmp_path / "offline_rl.md").read_text()
     assert "| td3bc | 1/2 | 0 | 0 | 1.90 | 1 / 2 |" in table and "| 12 | 9727 |" in table
     assert "| iql | 0/2 | 0 | 0 | - | 0 / 0 |" in table
+    rows["iql"]["complete"] = False
+    assert "| iql (incomplete) | 0/2 |" in orl.markdown(rows)
     assert (tmp_path / "offline_rl.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
