@@ -5,10 +5,9 @@ by the evaluation's own code."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
-from benchmark_loader import load_benchmark
+from benchmark_loader import fake_tool, load_benchmark
 from test_compare_learners import SPECS, _evaluation, _traj
 
 
@@ -39,20 +38,7 @@ def test_points_are_nested_blocks_of_consecutive_seeds(ic) -> None:
 def test_run_collects_fits_and_evaluates_only_what_is_missing(ic, tmp_path, monkeypatch):
     calls: list[list[str]] = []
 
-    def tool(args, log, env):
-        calls.append(args)
-        assert env["MINARI_DATASETS_PATH"] == str(tmp_path / "minari")
-        if args[0] == "collect":
-            (tmp_path / "minari" / args[args.index("--dataset-id") + 1]).mkdir(parents=True)
-        if args[0] == "imitate":
-            (Path(args[args.index("--out") + 1]) / "model.zip").write_bytes(b"")
-        if args[0] == "evaluate":
-            folder = Path(args[args.index("--out") + 1])
-            folder.mkdir()
-            (folder / "summary.json").write_text(json.dumps({"complete": True}))
-        return 1.5
-
-    monkeypatch.setattr(ic, "_tool", tool)
+    monkeypatch.setattr(ic, "_tool", fake_tool(calls, tmp_path))
     args = ic.argparse.Namespace(points=[7, 21], seeds=[0], horizon=10, out=str(tmp_path))
     ic.run(args)
     kinds = [c[0] for c in calls]

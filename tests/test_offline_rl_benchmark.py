@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-from benchmark_loader import load_benchmark
+from benchmark_loader import fake_tool, load_benchmark
 from test_compare_learners import SPECS, _evaluation, _traj
 
 
@@ -19,20 +19,7 @@ def orl():
 def test_run_fits_each_variant_on_the_point_s_datasets(orl, tmp_path, monkeypatch) -> None:
     calls: list[list[str]] = []
 
-    def tool(args, log, env):
-        calls.append(args)
-        assert env["MINARI_DATASETS_PATH"] == str(tmp_path / "minari")
-        if args[0] == "collect":
-            (tmp_path / "minari" / args[args.index("--dataset-id") + 1]).mkdir(parents=True)
-        if args[0] == "offline":
-            (Path(args[args.index("--out") + 1]) / "model.zip").write_bytes(b"")
-        if args[0] == "evaluate":
-            folder = Path(args[args.index("--out") + 1])
-            folder.mkdir()
-            (folder / "summary.json").write_text(json.dumps({"complete": True}))
-        return 1.0
-
-    monkeypatch.setattr(orl.curve, "_tool", tool)
+    monkeypatch.setattr(orl.curve, "_tool", fake_tool(calls, tmp_path))
     args = orl.argparse.Namespace(
         point=21, steps=300, variants=["td3bc-ln", "iql"], out=str(tmp_path)
     )
