@@ -64,26 +64,33 @@ def _expert_unavailable(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(CrawlController, "act", refuse)
 
 
-def test_phase_student_runs_on_the_plain_env() -> None:
+PHASE_DAGGER = PRETRAINED / "phase_dagger.zip"  # the same, with two DAgger iterations on top
+LEARNED = [(PHASE_STUDENT, 42), (PHASE_DAGGER, 56)]  # model, episodes it was fitted on
+
+
+@pytest.mark.parametrize(("path", "episodes"), LEARNED, ids=["phase_student", "phase_dagger"])
+def test_phase_student_runs_on_the_plain_env(path: Path, episodes: int) -> None:
     """Its sidecar names ``BertCrawl-v0`` (no residual env, no expert inside) and the model is
-    the recurrent phase student."""
+    the recurrent phase student, fitted on 21 expert and 21 medium-tier episodes (and, for the
+    DAgger model, 2 x 7 roll-outs)."""
     from policies.sequence import SequencePolicy
 
-    model, meta = saved.load_model(PHASE_STUDENT)
+    model, meta = saved.load_model(path)
     assert meta["algo"] == "sequence" and meta["env_id"] == "BertCrawl-v0"
     assert isinstance(model, SequencePolicy)
     assert model.config.learner == "phase" and model.config.target == "motor"
-    assert model.training_log["episodes"] == 42  # 21 expert and 21 medium-tier episodes
+    assert model.training_log["episodes"] == episodes
 
 
+@pytest.mark.parametrize("path", [m for m, _ in LEARNED], ids=["phase_student", "phase_dagger"])
 def test_phase_student_walks_with_the_expert_unavailable(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+    path: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
     """``bert-crawl evaluate --policy`` runs it with every entry to the expert refusing: it
     walks 0.15 m on both smoke courses, without a fall and with every lift-off at SM >= 2 cm."""
     _expert_unavailable(monkeypatch)
     out = tmp_path / "eval"
-    argv = ["evaluate", "--suite", "smoke", "--policy", str(PHASE_STUDENT), "--goal", "0.15"]
+    argv = ["evaluate", "--suite", "smoke", "--policy", str(path), "--goal", "0.15"]
     code = cli.main(argv + ["--time-limit", "60", "--workers", "1", "--out", str(out)])
     assert code == 0
     episodes = json.loads((out / "summary.json").read_text())["episodes"]
