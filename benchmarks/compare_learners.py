@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from bert_gym.wrappers import stack_history  # the ObservationHistory rows of an episode
 from policies.evaluation.schema import FAILED_STATUSES  # left out of the means
 from policies.learning.train import read_monitor
 
@@ -317,14 +318,6 @@ def fit_bc_history(
         **overrides,
     )
     return bc.save_bc(model, out)
-
-
-def stack_history(obs: np.ndarray, history: int) -> np.ndarray:
-    """``(n, k)`` observations of one episode as ``(n, history * k)``: row ``t`` holds
-    ``obs[t], obs[t-1], ...``, with ``obs[0]`` standing in before the episode's start."""
-    obs = np.asarray(obs)
-    idx = np.arange(len(obs))[:, None] - np.arange(history)[None, :]
-    return obs[np.clip(idx, 0, None)].reshape(len(obs), -1)
 
 
 def _pairs(values: list[str] | None, option: str) -> dict[str, str]:

@@ -114,6 +114,25 @@ class SuiteTerrainWrapper(gym.Wrapper):
         return self.env.reset(seed=seed, options=options or None)
 
 
+MAX_HISTORY = 64  # observations an ObservationHistory may hold
+
+
+def check_history(length: int) -> int:
+    """``length`` if it is an integer in [1, :data:`MAX_HISTORY`]; ValueError naming it else."""
+    if isinstance(length, bool) or not isinstance(length, int) or not 1 <= length <= MAX_HISTORY:
+        raise ValueError(f"history must be an integer in [1, {MAX_HISTORY}], got {length!r}")
+    return length
+
+
+def stack_history(frames: np.ndarray, length: int) -> np.ndarray:
+    """``frames`` (T, d) of one episode as :class:`ObservationHistory` returns them: row ``t``
+    is frames t, t-1, ..., t-length+1, the first frame repeated before the start."""
+    check_history(length)
+    frames = np.asarray(frames)
+    idx = np.arange(len(frames))[:, None] - np.arange(length)[None, :]
+    return frames[np.clip(idx, 0, None)].reshape(len(frames), -1)
+
+
 class ObservationHistory(gym.ObservationWrapper):
     """The last ``length`` observations, newest first, as one flat vector of
     ``length * base_size`` entries (the episode's first observation repeated until there are
@@ -121,8 +140,7 @@ class ObservationHistory(gym.ObservationWrapper):
 
     def __init__(self, env: gym.Env, length: int) -> None:
         super().__init__(env)
-        if isinstance(length, bool) or not isinstance(length, int) or not 1 <= length <= 64:
-            raise ValueError(f"history must be an integer in [1, 64], got {length!r}")
+        check_history(length)
         base = env.observation_space
         if not isinstance(base, gym.spaces.Box) or len(base.shape) != 1:
             raise ValueError("ObservationHistory needs a flat Box observation space")

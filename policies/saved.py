@@ -47,7 +47,7 @@ def algo_class(algo: str) -> Any:
     import stable_baselines3
 
     classes = {"ppo": stable_baselines3.PPO, "sac": stable_baselines3.SAC}
-    return classes.get(algo, stable_baselines3.TD3)
+    return {**classes, OFFLINE_ALGO: stable_baselines3.TD3}[algo]
 
 
 def save_model(model: Any, path: Path, algo: str, env_id: str, env_kwargs: dict[str, Any]) -> Path:

@@ -51,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from bert_gym.wrappers import stack_history
 from policies.learning import bc
 from policies.saved import OFFLINE_ALGO
 
@@ -88,16 +89,6 @@ class Transitions:
 
     def __len__(self) -> int:
         return len(self.actions)
-
-
-def stack_history(frames: np.ndarray, history: int) -> np.ndarray:
-    """``frames`` (T, d) of one episode as :class:`bert_gym.wrappers.ObservationHistory` sees
-    them: row t is frames t, t-1, ..., t-history+1 (the first frame repeated before the start)."""
-    if isinstance(history, bool) or not isinstance(history, int) or not 1 <= history <= 64:
-        raise ValueError(f"history must be an integer in [1, 64], got {history!r}")
-    t = np.arange(len(frames))
-    rows = [frames[np.maximum(t - k, 0)] for k in range(history)]
-    return np.concatenate(rows, axis=1)
 
 
 def load_transitions(

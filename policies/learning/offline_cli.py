@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from bert_gym.wrappers import MAX_HISTORY
 from policies.learning import offline
 from policies.usage import EXIT_USAGE, UsageError, check_int
 from policies.writable import check_folder
@@ -84,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
         overrides["critic_layer_norm"] = True
     try:
         history = check_int("--history", args.history, 1)
-        if history > 64:
-            raise UsageError(f"--history must be in [1, 64], got {history}")
+        if history > MAX_HISTORY:
+            raise UsageError(f"--history must be in [1, {MAX_HISTORY}], got {history}")
         steps = check_int("--steps", args.steps, 1)
         offline.check_settings(args.algo, steps, overrides)
         check_folder(out, "--out")
