@@ -52,7 +52,7 @@ class PaceFollower:
         self.pinned = frozenset(pinned)
         self.table = table
         self._request: dict[str, float] = {}
-        self._paced_command: float | None = None  # the command the pace in use is for
+        self._paced_command: tuple[float, bool] | None = None  # the pace in use is for these
         self._pace = table.pace(0.0)
 
     def request(self, **factors: float) -> None:
@@ -64,16 +64,23 @@ class PaceFollower:
         """The pace for ``command`` (m/s) on the ground whose mapped sole heights are ``soles``
         (m). Where they spread more than ``rough_height`` the command is clamped to
         ``rough_max_speed`` (docs/gait-speed.md: the fastest pace's 8 cm stride and short
-        transitions stop on 12 mm tiles, a 6 degree slope and Exp. 2)."""
+        transitions stop on 12 mm tiles, a 6 degree slope and Exp. 2). Where they do not and
+        ``flat_overlap`` is on, a command above the fastest anchor walks the table's
+        overlapped pace (:meth:`PaceTable.pace` ``even``; issue 25, docs/gait-speed.md), whose
+        overlaps raise ``base``'s, never lower them."""
         base = self.base
         rough = float(soles.max() - soles.min()) > base.rough_height
         values: dict[str, float] = {}
         if base.follow_command:
             key = min(command, base.rough_max_speed) if rough else command
             key *= self._request.get("speed", 1.0)
-            if key != self._paced_command:
-                self._paced_command, self._pace = key, self.table.pace(key)
+            even = base.flat_overlap and not rough
+            if (key, even) != self._paced_command:
+                self._paced_command, self._pace = (key, even), self.table.pace(key, even)
             values = pacing.pace_values(self._pace, self.pinned)
+            for name in pacing.OVERLAP_FIELDS:
+                if name in values:
+                    values[name] = max(values[name], getattr(base, name))
             walking = self._pace.walking
             planned = self._pace.planned
             clamped = self._pace.clamped or (rough and command > base.rough_max_speed)

@@ -286,6 +286,68 @@ def pace(
     return Pace(v, v, True, False, _trimmed(values))
 
 
+# The overlapped phases' GaitParams fields (policies.crawl.overlap), which a pace sets only on
+# even ground (OverlappedPace).
+OVERLAP_FIELDS: Final[tuple[str, ...]] = ("unload_overlap", "load_overlap")
+
+
+@dataclass(frozen=True)
+class OverlappedPace:
+    """A table's fastest anchor with the overlapped phases (:mod:`policies.crawl.overlap`),
+    walked only where the mapped ground is even (``GaitParams.flat_overlap``).
+
+    ``speed`` (m/s) and ``period`` (s, one step) are what the fastest anchor walks on flat
+    ground with ``overlaps`` (:data:`OVERLAP_FIELDS` -> fraction in (0, 1]). The overlaps are
+    never interpolated from 0: between the fastest anchor and ``speed`` the pace is this gait
+    with a longer dwell in Stance (docs/gait-speed.md: the margin is not monotone in the
+    overlap, a dwell keeps it). Invalid values raise ``ValueError`` naming the entry.
+    """
+
+    speed: float
+    period: float
+    overlaps: dict[str, float]
+
+    def __post_init__(self) -> None:
+        for name, value in (("speed", self.speed), ("period", self.period)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"overlapped {name} must be finite and > 0, got {value!r}")
+        for name, value in self.overlaps.items():
+            if name not in OVERLAP_FIELDS:
+                raise ValueError(f"overlapped overlaps take {OVERLAP_FIELDS}, got {name!r}")
+            if not (isinstance(value, (int, float)) and 0.0 < value <= 1.0):
+                raise ValueError(f"overlapped {name} must be in (0, 1], got {value!r}")
+
+
+# Measured (benchmarks/gait_speed.py --grid overlap, flat, seed 0, steady in t = 20-60 s;
+# docs/gait-speed.md): the fastest anchor with Unload begun 0.8 of its time early and Load
+# ended 0.5 early walks 11.42 mm/s, one step in 1.81 s, min SM 3.08 cm at every lift-off.
+OVERLAPPED: Final[OverlappedPace] = OverlappedPace(
+    0.01142, 1.81, {"unload_overlap": 0.8, "load_overlap": 0.5}
+)
+
+
+def overlapped_pace(
+    command: float,
+    anchors: tuple[tuple[float, dict[str, Any]], ...] = PACES,
+    slow_period: float = SLOW_PERIOD,
+    overlapped: OverlappedPace = OVERLAPPED,
+) -> Pace:
+    """The gait for ``command`` (m/s) on even ground: :func:`pace` up to the fastest of
+    ``anchors`` (``slow_period``: the slowest one's step period, s); above it the fastest
+    anchor with ``overlapped``'s overlaps and a dwell in Stance that walks ``command``
+    (``v P / (P + dwell)``, as below the slowest anchor), clamped at ``overlapped.speed``. The
+    overlaps are in the returned overrides."""
+    top = anchors[-1][0]
+    v = float(command)
+    if not (math.isfinite(v) and v > top):
+        return pace(v, anchors, slow_period)
+    values = _filled(anchors[-1][1])
+    planned = min(v, overlapped.speed)
+    values["stance_time"] += overlapped.period * (overlapped.speed / planned - 1.0)
+    overrides = _trimmed(values) | dict(overlapped.overlaps)
+    return Pace(v, planned, True, v > overlapped.speed, overrides)
+
+
 def _trimmed(values: dict[str, float]) -> dict[str, Any]:
     """``values`` without the entries equal to the defaults, rounded to 1e-6 (s, m, m/s)."""
     return {
@@ -298,8 +360,10 @@ def _trimmed(values: dict[str, float]) -> dict[str, Any]:
 def pace_values(chosen: Pace, pinned: frozenset[str] = frozenset()) -> dict[str, float]:
     """Every :data:`PACE_FIELDS` value of ``chosen`` (s, m, m/s) but those in ``pinned``: its
     overrides on top of the thesis defaults. What :class:`policies.crawl.gait.CrawlController`
-    walks with."""
-    return {name: v for name, v in _filled(chosen.overrides).items() if name not in pinned}
+    walks with; the overlaps of an :func:`overlapped_pace` too (:data:`OVERLAP_FIELDS`)."""
+    values = {name: v for name, v in _filled(chosen.overrides).items() if name not in pinned}
+    overlaps = {k: float(chosen.overrides[k]) for k in OVERLAP_FIELDS if k in chosen.overrides}
+    return values | overlaps
 
 
 # --- the gait-level residual's requests (CrawlController.request_gait) ---------------------------

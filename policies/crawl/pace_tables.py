@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Final
 
@@ -37,13 +37,16 @@ class PaceTable:
     the slowest anchor (the pace below it dwells longer in Stance); ``params`` are the other
     ``CrawlPolicy`` keywords the anchors were measured with (never pace fields); ``robot`` is
     what ``robot=`` took when they were measured (None: the thesis' Bert); ``description`` says
-    how. Invalid values raise ``ValueError`` naming the entry."""
+    how; ``overlapped`` (optional) is the fastest anchor with the overlapped phases, walked
+    only where the ground is even (:class:`policies.crawl.pace.OverlappedPace`; it must be
+    faster than the fastest anchor). Invalid values raise ``ValueError`` naming the entry."""
 
     anchors: tuple[tuple[float, Mapping[str, Any]], ...]
     slow_period: float
     params: Mapping[str, Any] = field(default_factory=dict)
     robot: str | Mapping[str, Any] | None = None
     description: str = ""
+    overlapped: pacing.OverlappedPace | None = None
 
     def __post_init__(self) -> None:
         if not self.anchors:
@@ -70,6 +73,11 @@ class PaceTable:
             raise ValueError(
                 f"params must be GaitParams fields other than the pace's, got {sorted(wrong)}"
             )
+        if self.overlapped is not None and not self.overlapped.speed > previous:
+            raise ValueError(
+                f"overlapped speed must be above the fastest anchor's {previous} m/s, "
+                f"got {self.overlapped.speed!r}"
+            )
         bert.resolve(self.robot)  # a misspelt robot field raises here
 
     @property
@@ -77,9 +85,19 @@ class PaceTable:
         """The fastest anchor's speed (m/s): faster commands are clamped to it."""
         return float(self.anchors[-1][0])
 
-    def pace(self, command: float) -> pacing.Pace:
-        """:func:`policies.crawl.pace.pace` of ``command`` (m/s) on this table."""
+    def pace(self, command: float, even: bool = False) -> pacing.Pace:
+        """:func:`policies.crawl.pace.pace` of ``command`` (m/s) on this table; where the
+        ground is ``even`` and the table has an ``overlapped`` pace,
+        :func:`policies.crawl.pace.overlapped_pace`."""
+        if even and self.overlapped is not None:
+            return pacing.overlapped_pace(command, self.anchors, self.slow_period, self.overlapped)
         return pacing.pace(command, self.anchors, self.slow_period)
+
+    @property
+    def top_speed(self) -> float:
+        """The fastest speed a command walks on even ground (m/s): the ``overlapped`` pace's
+        where the table has one, else :attr:`max_speed`."""
+        return self.max_speed if self.overlapped is None else float(self.overlapped.speed)
 
     def as_dict(self) -> dict[str, Any]:
         """The table as the JSON object :func:`load` reads back."""
@@ -90,7 +108,7 @@ class PaceTable:
             "params": dict(self.params),
             "slow_period": self.slow_period,
             "anchors": [{"speed": s, "overrides": dict(o)} for s, o in self.anchors],
-        }
+        } | ({} if self.overlapped is None else {"overlapped": asdict(self.overlapped)})
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any]) -> PaceTable:
@@ -99,12 +117,19 @@ class PaceTable:
             raise ValueError(f"pace table schema must be {SCHEMA}, got {doc.get('schema')!r}")
         try:
             anchors = tuple((a["speed"], dict(a["overrides"])) for a in doc["anchors"])
+            over = doc.get("overlapped")
+            overlapped = (
+                None
+                if over is None
+                else pacing.OverlappedPace(over["speed"], over["period"], dict(over["overlaps"]))
+            )
             return cls(
                 anchors,
                 doc["slow_period"],
                 dict(doc.get("params", {})),
                 doc.get("robot"),
                 doc.get("description", ""),
+                overlapped,
             )
         except (KeyError, TypeError) as err:
             raise ValueError(f"not a pace table: {err!r}") from None
@@ -114,6 +139,7 @@ THESIS_TABLE: Final[PaceTable] = PaceTable(
     pacing.PACES,
     pacing.SLOW_PERIOD,
     description="the thesis' Bert on flat ground (benchmarks/gait_speed.py, docs/gait-speed.md)",
+    overlapped=pacing.OVERLAPPED,
 )
 
 

@@ -124,6 +124,10 @@ class GaitParams:
     joint_margin: float = JOINT_MARGIN  # rad, kept from the Tab. 4.1 limits
     servo_kp: float | None = robot.SERVO_KP  # Nm/rad; None for actuation="ideal"
     follow_command: bool = True  # the speed command sets the pace (policies.crawl.pace)
+    # where the mapped soles are even (spread <= rough_height), a command above the fastest
+    # anchor walks the pace table's overlapped pace (issue 25, docs/gait-speed.md: 10 mm/s on
+    # flat ground at SM >= 3 cm, but it costs margin on stairs and blocks; False: the anchors)
+    flat_overlap: bool = False
     # Overlapped phases (policies.crawl.overlap; 0 = the thesis' Fig. 4.13 sequence):
     unload_overlap: float = 0.0  # of unload_time, in [0, 1]: Unload's ramp (§4.4.5) starts
     # this early, while Move CoG (§4.4.4) finishes; lift-off still with the CoG at its target
@@ -160,6 +164,9 @@ class GaitParams:
             raise ValueError("swing_forward_start must be < swing_forward_end")
         if not self.swing_lift_end <= self.swing_lower_start < 1.0:
             raise ValueError("need swing_lift_end <= swing_lower_start < 1")
+        for name in ("follow_command", "flat_overlap"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.drift_compensation not in drift.COMPENSATIONS:
             raise ValueError(
                 f"drift_compensation must be one of {drift.COMPENSATIONS}, "
