@@ -2,6 +2,7 @@
 
     python benchmarks/frontier.py [--size ci|full] [--seeds 10] [--out runs/frontier] [--resume]
                                   [--param KEY=VALUE ...]   # the expert's keywords
+                                  [--rows random | --rows step,tiles,...]
                                   [--figure docs/img/frontier.png]
     python benchmarks/frontier.py --out runs/frontier --from-records   # aggregate, plot again
     python benchmarks/frontier.py --out runs/frontier --render stairs_12mm_s9000 [--camera track]
@@ -17,7 +18,9 @@ replays one recorded episode (:func:`render_end`) to draw where it ended.
 
 Step, stairs and slope have no random part: on them the seed index changes only the reset (the
 evaluation's reset seed depends on the course's index in the run, :func:`episode_seed`), tiles,
-sparse blocks and noise are new terrain per seed too.
+sparse blocks and noise are new terrain per seed too. ``--rows random`` walks only those
+(:data:`RANDOM_ROWS`, 80 of the 210 episodes): what a new ``--first-seed`` adds. Their reset
+seeds then follow their own indices, so they are not the full run's walks of the same seeds.
 
 A cell **passes** (:func:`passes`) when at least :data:`RATE_BAR` of its episodes crossed with
 every lift-off at a true stability margin of at least :data:`SM_BAR` (thesis Def. 4.3; the
@@ -155,11 +158,23 @@ CI_ROWS: Final[tuple[Row, ...]] = (
 )
 
 
-def rows_of(size: str) -> tuple[Row, ...]:
-    """The rows of benchmark size ``"ci"`` or ``"full"``."""
+# The rows with a random part: on step, stairs and slope the terrain seed changes nothing, and
+# every seed set walks the same walks again (only the reset differs with the course's index).
+RANDOM_ROWS: Final[tuple[str, ...]] = ("tiles", "mixed", "sparse", "noise")
+
+
+def rows_of(size: str, names: Iterable[str] | None = None) -> tuple[Row, ...]:
+    """The rows of benchmark size ``"ci"`` or ``"full"``; only those ``names`` (a row's
+    ``name``, e.g. :data:`RANDOM_ROWS`) if given."""
     if size not in ("ci", "full"):
         raise ValueError(f"size must be 'ci' or 'full', got {size!r}")
-    return CI_ROWS if size == "ci" else ROWS
+    rows = CI_ROWS if size == "ci" else ROWS
+    if names is None:
+        return rows
+    wanted, known = set(names), [r.name for r in rows]
+    if not wanted or wanted - set(known):
+        raise ValueError(f"rows must name rows of size {size!r} {known}, got {sorted(wanted)}")
+    return tuple(r for r in rows if r.name in wanted)
 
 
 def specs(rows: Iterable[Row], seeds: int, first: int = SEED0) -> list[dict[str, Any]]:
@@ -490,6 +505,12 @@ def main(argv: list[str] | None = None) -> int:
         default=SEED0,
         help=f"first terrain seed (default {SEED0}; e.g. 9010 for ten seeds not walked before)",
     )
+    parser.add_argument(
+        "--rows",
+        default=None,
+        help="comma-separated rows to walk (default all; 'random' = "
+        f"{','.join(RANDOM_ROWS)}, the rows a new seed set changes)",
+    )
     parser.add_argument("--out", type=Path, default=Path("runs/frontier"))
     parser.add_argument("--resume", action="store_true", help="finish a partial run in --out")
     parser.add_argument(
@@ -528,7 +549,13 @@ def main(argv: list[str] | None = None) -> int:
         for path in render_end(record, args.out / "render", camera=args.camera):
             print(f"wrote {path}")
         return 0
-    rows = rows_of(args.size)
+    names = None if args.rows is None else args.rows.split(",")
+    if names == ["random"]:  # those of this size
+        names = [r.name for r in rows_of(args.size) if r.name in RANDOM_ROWS]
+    try:
+        rows = rows_of(args.size, names)
+    except ValueError as err:
+        parser.error(str(err))
     seeds = args.seeds if args.seeds is not None else (1 if args.size == "ci" else DEFAULT_SEEDS)
     if args.from_records:
         records = read_records(args.out)
@@ -545,6 +572,7 @@ def main(argv: list[str] | None = None) -> int:
     doc = aggregate(rows, records)
     doc["config"] = {
         "size": args.size,
+        "rows": [r.name for r in rows],
         "seeds": seeds,
         "seed0": args.first_seed,
         "run_seed": RUN_SEED,

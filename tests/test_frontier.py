@@ -140,6 +140,21 @@ def test_specs_are_seed_major_unique_and_held_out(fr: ModuleType) -> None:
         fr.main(["--size", "ci", "--first-seed", "-1"])
 
 
+def test_rows_pick_the_random_kinds(fr: ModuleType) -> None:
+    """``--rows random``: only the rows a new seed set changes (tiles, 5-20 mm tiles, sparse
+    blocks, noise: 8 of the 21 cells); a row of another size or an unknown one is refused."""
+    rows = fr.rows_of("full", fr.RANDOM_ROWS)
+    assert [r.name for r in rows] == list(fr.RANDOM_ROWS)
+    assert sum(len(r.cells) for r in rows) == 8
+    assert all(s["kind"] in ("tiles", "noise") for s in fr.specs(rows, 2))
+    assert fr.rows_of("full") == fr.ROWS and fr.rows_of("ci", ["noise"]) == fr.CI_ROWS[1:]
+    for names in (["steps"], [], ["sparse", "nope"]):
+        with pytest.raises(ValueError, match="rows must name rows"):
+            fr.rows_of("full", names)
+    with pytest.raises(SystemExit):
+        fr.main(["--size", "ci", "--rows", "step"])  # the ci size has no step row
+
+
 def test_crossing_rate_and_the_bar(fr: ModuleType) -> None:
     """Ten seeds crossed at >= 2.5 cm pass; one lift-off at 2.49 cm fails the bar though all
     ten crossed (9/10 < 95 %); 19 of 20 is exactly 95 % and passes."""
