@@ -14,7 +14,6 @@ docs/thesis-notes.md ("What a slide costs") reads the figure.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
@@ -34,6 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from policies import CrawlPolicy
 from policies.harness import run_episode
+from policies.saved import parse_policy_params
+from policies.usage import UsageError
 
 TILES = {"kind": "tiles", "seed": 9024, "min_height": 0.005, "max_height": 0.02}
 RESET = 4092888920  # the frontier's reset seed of mixed_5_20mm_s9024 (first seed 9020)
@@ -77,22 +78,18 @@ def plot(w: dict[str, Any], out: Path) -> None:
     plt.close(fig)
 
 
-def _param(text: str) -> tuple[str, Any]:
-    key, sep, value = text.partition("=")
-    if not sep:
-        raise argparse.ArgumentTypeError(f"--param takes KEY=VALUE, got {text!r}")
-    try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
-        return key, value
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--param", type=_param, action="append", default=[])
+    parser.add_argument(
+        "--param", action="append", metavar="KEY=VALUE", help="a keyword of the expert"
+    )
     parser.add_argument("--out", type=Path, default=Path("runs/slip_roll.png"))
     args = parser.parse_args(argv)
-    w = walk(**dict(args.param))
+    try:
+        params = parse_policy_params(args.param)
+    except UsageError as err:
+        parser.error(str(err))
+    w = walk(**params)
     m = w["margins"]
     weak = int((m < BAR).sum())
     print(f"{len(m)} lift-offs, least SM {100 * m.min():.2f} cm, {weak} below 2.5 cm")

@@ -52,7 +52,7 @@ class PaceFollower:
         self.pinned = frozenset(pinned)
         self.table = table
         self._request: dict[str, float] = {}
-        self._paced_command: tuple[float, bool] | None = None  # the pace in use is for these
+        self._paced_for: tuple[float, bool] | None = None  # (command, even) of the pace in use
         self._pace = table.pace(0.0)
 
     def request(self, **factors: float) -> None:
@@ -75,8 +75,8 @@ class PaceFollower:
             key = min(command, base.rough_max_speed) if rough else command
             key *= self._request.get("speed", 1.0)
             even = base.flat_overlap and not rough
-            if (key, even) != self._paced_command:
-                self._paced_command, self._pace = (key, even), self.table.pace(key, even)
+            if (key, even) != self._paced_for:
+                self._paced_for, self._pace = (key, even), self.table.pace(key, even)
             values = pacing.pace_values(self._pace, self.pinned)
             for name in pacing.OVERLAP_FIELDS:
                 if name in values:
