@@ -8,13 +8,16 @@ from __future__ import annotations
 
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from benchmark_loader import load_benchmark
 
+import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from policies.crawl import drift
 from policies.crawl.gait import GaitParams
 from policies.crawl.policy import CrawlPolicy
+from policies.harness import run_episode
 
 
 def _bench():
@@ -60,6 +63,26 @@ def test_attitude_reference_integrates_only_on_four_feet_and_is_bounded() -> Non
     assert (ref.roll, ref.pitch) == pytest.approx((math.radians(1.0), -math.radians(1.0)))
     ref.reset()
     assert (ref.roll, ref.pitch) == (0.0, 0.0)
+
+
+def test_an_offset_the_equilibrium_cannot_hold_is_halved_then_dropped() -> None:
+    ref = drift.AttitudeReference(gain=2.0, limit=math.radians(6.0))
+    assert ref.candidates() == [(1.0, 0.0, 0.0)]  # no offset: one solve, as without it
+    ref.roll, ref.pitch = 0.04, -0.02
+    assert ref.candidates() == [(1.0, 0.04, -0.02), (0.5, 0.02, -0.01), (0.0, 0.0, 0.0)]
+    ref.keep(0.5)
+    assert (ref.roll, ref.pitch) == pytest.approx((0.02, -0.01))
+
+
+def test_the_attitude_reference_never_stops_the_walk_with_error_3() -> None:
+    """5-20 mm tiles, seed 9003, the frontier's reset seed (``--first-seed 9000 --seeds 50``):
+    with the offset always applied in full the equilibrium failed at 38.7 s (error 3, a foot
+    would pull); with the fallback it walks on (measured: crosses at 207 s, SM >= 2.72 cm)."""
+    terrain = {"kind": "tiles", "seed": 9003, "min_height": 0.005, "max_height": 0.02}
+    env = gym.make("BertCrawl-v0", terrain=terrain, time_limit=45.0)
+    traj = run_episode(env, CrawlPolicy(drift_compensation="attitude"), seed=1496515524)
+    env.close()
+    assert traj.error == 0 and traj.sim_time >= 44.9
 
 
 def test_unknown_compensation_names_the_choices() -> None:

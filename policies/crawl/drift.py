@@ -34,6 +34,8 @@ from bert_gym import robot
 
 COMPENSATIONS: Final[tuple[str, ...]] = ("none", "attitude", "friction", "both")
 FRICTION_BAND: Final[float] = math.radians(0.5)  # rad: joint error at which the push is full
+# Fractions of the attitude offset tried, largest first, where the equilibrium cannot hold all of it
+OFFSET_SCALES: Final[tuple[float, ...]] = (1.0, 0.5, 0.0)
 
 
 def uses_attitude(mode: str) -> bool:
@@ -52,7 +54,12 @@ class AttitudeReference:
 
     ``gain`` (1/s): the offset's rate per rad of error; ``limit`` (rad): the bound on each
     offset. The integral runs only while ``four_feet`` (the controller's four-foot phases), and
-    holds while a leg swings (three feet cannot hold an attitude against the integral)."""
+    holds while a leg swings (three feet cannot hold an attitude against the integral).
+
+    An offset the virtual equilibrium cannot hold (a foot would have to pull, error 3) is never
+    a reason to stop: :meth:`candidates` offers it halved and then none, and :meth:`keep`
+    scales the integral to the fraction that held, so it does not wind up against the stance
+    (on rough ground the mapped soles are a few mm off and the IMU never reads the plan)."""
 
     def __init__(self, gain: float, limit: float) -> None:
         self.gain = float(gain)
@@ -80,6 +87,17 @@ class AttitudeReference:
             self.roll = min(lim, max(-lim, self.roll + k * (roll_des - roll)))
             self.pitch = min(lim, max(-lim, self.pitch + k * (pitch_des - pitch)))
         return self.roll, self.pitch
+
+    def candidates(self) -> list[tuple[float, float, float]]:
+        """``(scale, roll, pitch)``: the offsets (rad) to solve with, largest first."""
+        if self.roll == 0.0 and self.pitch == 0.0:
+            return [(1.0, 0.0, 0.0)]
+        return [(k, k * self.roll, k * self.pitch) for k in OFFSET_SCALES]
+
+    def keep(self, scale: float) -> None:
+        """Scale the offsets to the fraction ``scale`` of them that the equilibrium held."""
+        self.roll *= scale
+        self.pitch *= scale
 
 
 def friction_feedforward(

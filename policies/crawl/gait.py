@@ -419,9 +419,18 @@ class CrawlController:
         if self._phase == Phase.STOP and self._last is not None:
             return self._last
         pose = self._pose
-        if self._attitude is not None:  # ch. 6: the planned attitude offset by the reference
-            a = self._attitude
-            pose = ve.Pose(pose.x, pose.z, pose.roll + a.roll, pose.pitch + a.pitch)
+        if self._attitude is None:
+            return self._solve_at(pose)
+        # ch. 6: the planned attitude offset by the reference, as much of it as can be held
+        ref = self._attitude
+        for scale, roll, pitch in ref.candidates():
+            sol = self._solve_at(ve.Pose(pose.x, pose.z, pose.roll + roll, pose.pitch + pitch))
+            if sol.ok:
+                ref.keep(scale)
+                break
+        return sol
+
+    def _solve_at(self, pose: ve.Pose) -> ve.Solution:
         # the selected leg counts only with four feet down (ve.solve's Four-Contact-Points)
         return ve.solve(
             pose,
