@@ -43,7 +43,7 @@ TRANSITIONS: Final = MappingProxyType(
         Phase.BALANCE: {"done": Phase.STANCE},
         Phase.NEXT_LEG: {"planned": Phase.MOVE_COG, "no_band": Phase.STOP},
         Phase.MOVE_COG: {"reached": Phase.UNLOAD},
-        Phase.UNLOAD: {"unloaded": Phase.STEP},
+        Phase.UNLOAD: {"unloaded": Phase.STEP, "short": Phase.MOVE_COG},
         Phase.STEP: {"contact": Phase.LOAD, "retry": Phase.STEP, "no_ground": Phase.STOP},
         Phase.LOAD: {"loaded": Phase.STANCE},
         Phase.STOP: {},

@@ -22,7 +22,7 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot as bert
-from policies.crawl import drift, landing, overlap, planner, replan, stance
+from policies.crawl import drift, landing, margin_gate, overlap, planner, replan, stance
 from policies.crawl import equilibrium as ve
 from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
@@ -318,10 +318,27 @@ class CrawlController:
         return None
 
     def _unload_tick(self, elapsed: float, s: _Sensors) -> str | None:
-        assert self._step is not None and self._step.unload is not None
-        p, ramp = self.params, self._step.unload
+        """Unload (§4.4.5); at its end the lift-off gate (``margin_gate``) may ask for one more
+        Move CoG, on the same map (:mod:`policies.crawl.margin_gate`)."""
+        step = self._step
+        assert step is not None and step.unload is not None
+        p, ramp = self.params, step.unload
         self._a = overlap.unload_load(elapsed, ramp.ran, p.unload_time, ramp.a_start)
-        return "unloaded" if elapsed + ramp.ran >= p.unload_time else None
+        if elapsed + ramp.ran < p.unload_time:
+            return None
+        if p.margin_gate > 0.0 and not step.gated:
+            leg = self._selected
+            sensed = margin_gate.sensed_margin(s.q, s.roll, s.pitch, leg, self.robot)
+            target = margin_gate.corrected_target(
+                step.target, sensed, self._feet, self._psi, leg, p, self.robot
+            )
+            if target is not None:
+                self.telemetry.gated_liftoffs += 1
+                pose = ve.Pose(target.x, target.z, target.roll, target.pitch)
+                move = Transition(self._pose, pose, p.min_move_time, -1.0, -1.0)
+                self._step = replace(step, target=target, move=move, unload_lead=0.0, gated=True)
+                return "short"
+        return "unloaded"
 
     def _step_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Step (§4.4.6): the swing of Fig. 4.21; contact from eq. 4.5 ends it. A swing that

@@ -71,6 +71,7 @@ class StepPlan:
     unload: UnloadRamp | None = None
     swing: SwingPlan | None = None
     swing_retries: int = 0
+    gated: bool = False  # the lift-off gate moved the CoG once more (policies.crawl.margin_gate)
     # the least f_z of eq. 4.5 the swing leg read since its foot began to lower, N: what the
     # leg reads in the air (friction in its joints biases it), the zero of the contact check
     air_force: float | None = None

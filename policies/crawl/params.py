@@ -54,6 +54,7 @@ BOUNDS: Final[dict[str, tuple[float, float]]] = {
     "load_overlap": (0.0, 1.0),
     "load_start_slope": (0.0, 2.5),
     "attitude_gain": (0.0, 20.0),
+    "margin_gate": (0.0, 0.1),
     "attitude_limit": (0.0, math.radians(20.0)),
     "model_friction": (0.0, 1.0),
 }
@@ -140,6 +141,9 @@ class GaitParams:
     attitude_gain: float = 6.0  # 1/s, rate of the attitude offset per rad of IMU error
     attitude_limit: float = math.radians(6.0)  # rad, bound on each attitude offset
     model_friction: float = 0.0  # Nm, Coulomb friction per output shaft in the model
+    # m: below this stability margin read from the sensors at Unload's end, the CoG moves once
+    # more before the lift-off (policies.crawl.margin_gate, issue 25); 0: the thesis, no gate
+    margin_gate: float = 0.0
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in BOUNDS.items():

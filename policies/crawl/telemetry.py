@@ -25,6 +25,7 @@ class Telemetry:
     error: int = int(Error.NONE)
     step_count: int = 0  # steps completed (Load ended)
     swing_retries: int = 0  # swings re-planned shorter because no ground was found (Fig. 4.21)
+    gated_liftoffs: int = 0  # lift-offs after which the margin gate moved the CoG once more
     # Move CoG plans not at the SM threshold with the first trunk pitch: at a lower margin, a
     # level trunk or a shorter step (§4.4.4)
     fallback_plans: int = 0

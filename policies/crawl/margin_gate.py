@@ -1,0 +1,99 @@
+"""The lift-off gate (issue 25): the stability margin read from the sensors before a leg is
+lifted, and the Move CoG that restores it where the map was wrong.
+
+Move CoG (§4.4.4) puts the CoG ``sm_threshold`` inside the support triangle *of the map*: the
+feet where the stance re-estimation (§4.4.2) put them. Where a stance foot slid since (off a
+tile's edge, docs/thesis-notes.md "What a slide costs") or the map is a few mm off (an 8 deg
+slope), the true margin at lift-off falls 2-8 mm below the plan, and the thesis' controller
+lifts the leg anyway. The sensors give the margin directly: the encoders' joint angles place
+the three other feet and the CoG in the trunk's frame (the forward kinematics and masses of
+:mod:`bert_gym.kinematics`), the IMU's roll and pitch turn them into the heading frame, and
+Def. 4.3 (:func:`bert_gym.support.support_margin`, the env's own margin) measures the CoG's
+projection in their triangle. Measured against MuJoCo's true margin at 63 lift-offs of the
+5-20 mm tiles (seed 9024): 0.2 mm low on average, 0.5 mm standard deviation, 1.8 mm at most
+(the lift-off right after the slide: sensed 2.39 cm, true 2.21 cm).
+
+With ``GaitParams.margin_gate`` > 0 the controller reads that margin at the end of Unload (the
+leg carries nothing, a = -1) and, where it is below the gate, moves the CoG once more before
+the lift-off (:func:`corrected_target`): along x (planar legs, as Move CoG itself), on the same
+map, to the map's margin that the deficit asks for, ``planned + (aim - sensed)`` with the aim
+the larger of the plan and the gate. The map is not re-estimated: the slid foot is exactly what
+a re-estimation would trust. ``margin_gate`` 0 (the default) is the thesis' controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Final
+
+import numpy as np
+
+from bert_gym import kinematics as kin
+from bert_gym import robot as bert
+from bert_gym.support import support_margin
+from policies.crawl import planner
+from policies.crawl.params import GaitParams
+
+# m, the largest correction of the body x; beyond it the leg lifts as planned
+MAX_SHIFT: Final[float] = 0.02
+
+
+def sensed_margin(
+    q: np.ndarray, roll: float, pitch: float, lifted: int, robot: bert.Robot = bert.THESIS
+) -> float:
+    """Def. 4.3's stability margin (m) of the CoG in the triangle of the three feet other than
+    ``lifted``, from the joint angles ``q`` (8, rad) and the IMU's ``roll``, ``pitch`` (rad)
+    only: the feet's sole points and the CoG in the heading frame, projected along gravity."""
+    rotation = kin.trunk_rotation(roll, pitch)
+    feet = kin.feet_body(q, robot) @ rotation.T
+    cog = kin.center_of_mass_body(q, robot) @ rotation.T
+    stance = [feet[k, :2].tolist() for k in range(bert.N_LEGS) if k != lifted]
+    return support_margin(float(cog[0]), float(cog[1]), stance)
+
+
+def corrected_target(
+    target: planner.MovePlan,
+    sensed: float,
+    feet: np.ndarray,
+    psi: np.ndarray,
+    lifted: int,
+    params: GaitParams,
+    robot: bert.Robot = bert.THESIS,
+) -> planner.MovePlan | None:
+    """Move CoG's ``target`` moved along x so that the margin on the map ``feet``, ``psi``
+    rises by the deficit ``max(target.margin, gate) - sensed`` (m), ``gate`` being
+    ``params.margin_gate``. None where the gate does not fire (``sensed >= gate``), where the
+    shift would exceed :data:`MAX_SHIFT`, or where Alg. 3's band closes there (``params``' reach
+    and joint margin); the leg then lifts as planned. The body height stays where it was if
+    the band still holds it, and goes to the band's middle otherwise, as in Move CoG's plan."""
+    gate = params.margin_gate
+    if sensed >= gate:
+        return None
+    want = target.margin + max(target.margin, gate) - sensed
+
+    def shifted(x0: float, z: float) -> tuple[float, float]:
+        return planner.shift_for_margin(
+            feet, lifted, x0, z, want, psi, pitch=target.pitch, roll=target.roll, robot=robot
+        )
+
+    def band(x: float) -> planner.HeightLimits:
+        return planner.body_height_limits(
+            feet,
+            x,
+            reach_fraction=params.reach_fraction,
+            joint_margin=params.joint_margin,
+            pitch=target.pitch,
+            roll=target.roll,
+            robot=robot,
+        )
+
+    x, _ = shifted(target.x, target.z)
+    limits = band(x)
+    if not (abs(x - target.x) <= MAX_SHIFT and limits.feasible):
+        return None
+    z = target.z if limits.z_min <= target.z <= limits.z_max else limits.middle
+    x, reached = shifted(x, z)  # as plan_move: the height moved, the margin with it
+    limits = band(x)
+    if not (abs(x - target.x) <= MAX_SHIFT and limits.z_min <= z <= limits.z_max):
+        return None
+    return replace(target, x=x, z=z, margin=reached, limits=limits)
