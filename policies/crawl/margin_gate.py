@@ -36,6 +36,8 @@ from policies.crawl.params import GaitParams
 
 # m, the largest correction of the body x; beyond it the leg lifts as planned
 MAX_SHIFT: Final[float] = 0.02
+# of the deficit, tried in order where Alg. 3's band cannot take the whole correction
+FRACTIONS: Final[tuple[float, ...]] = (1.0, 0.5, 0.25)
 
 
 def sensed_margin(
@@ -62,19 +64,15 @@ def corrected_target(
 ) -> planner.MovePlan | None:
     """Move CoG's ``target`` moved along x so that the margin on the map ``feet``, ``psi``
     rises by the deficit ``max(target.margin, gate) - sensed`` (m), ``gate`` being
-    ``params.margin_gate``. None where the gate does not fire (``sensed >= gate``), where the
-    shift would exceed :data:`MAX_SHIFT`, or where Alg. 3's band closes there (``params``' reach
-    and joint margin); the leg then lifts as planned. The body height stays where it was if
+    ``params.margin_gate``, or by the largest of :data:`FRACTIONS` of it that Alg. 3's band
+    (``params``' reach and joint margin) still holds within :data:`MAX_SHIFT` of body x. None
+    where the gate does not fire (``sensed >= gate``) or no fraction fits; the leg then lifts
+    as planned. The body height stays where it was if
     the band still holds it, and goes to the band's middle otherwise, as in Move CoG's plan."""
     gate = params.margin_gate
     if sensed >= gate:
         return None
-    want = target.margin + max(target.margin, gate) - sensed
-
-    def shifted(x0: float, z: float) -> tuple[float, float]:
-        return planner.shift_for_margin(
-            feet, lifted, x0, z, want, psi, pitch=target.pitch, roll=target.roll, robot=robot
-        )
+    deficit = max(target.margin, gate) - sensed
 
     def band(x: float) -> planner.HeightLimits:
         return planner.body_height_limits(
@@ -87,13 +85,25 @@ def corrected_target(
             robot=robot,
         )
 
-    x, _ = shifted(target.x, target.z)
-    limits = band(x)
-    if not (abs(x - target.x) <= MAX_SHIFT and limits.feasible):
-        return None
-    z = target.z if limits.z_min <= target.z <= limits.z_max else limits.middle
-    x, reached = shifted(x, z)  # as plan_move: the height moved, the margin with it
-    limits = band(x)
-    if not (abs(x - target.x) <= MAX_SHIFT and limits.z_min <= z <= limits.z_max):
-        return None
-    return replace(target, x=x, z=z, margin=reached, limits=limits)
+    def shifted(want: float) -> planner.MovePlan | None:
+        def secant(x0: float, z: float) -> tuple[float, float]:
+            return planner.shift_for_margin(
+                feet, lifted, x0, z, want, psi, pitch=target.pitch, roll=target.roll, robot=robot
+            )
+
+        x, _ = secant(target.x, target.z)
+        limits = band(x)
+        if not (abs(x - target.x) <= MAX_SHIFT and limits.feasible):
+            return None
+        z = target.z if limits.z_min <= target.z <= limits.z_max else limits.middle
+        x, reached = secant(x, z)  # as plan_move: the height moved, the margin with it
+        limits = band(x)
+        if not (abs(x - target.x) <= MAX_SHIFT and limits.z_min <= z <= limits.z_max):
+            return None
+        return replace(target, x=x, z=z, margin=reached, limits=limits)
+
+    for fraction in FRACTIONS:
+        fixed = shifted(target.margin + fraction * deficit)
+        if fixed is not None:
+            return fixed
+    return None
