@@ -26,11 +26,13 @@ options act on that error:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Final
 
 import numpy as np
 
 from bert_gym import robot
+from policies.crawl import equilibrium as ve
 
 COMPENSATIONS: Final[tuple[str, ...]] = ("none", "attitude", "friction", "both")
 FRICTION_BAND: Final[float] = math.radians(0.5)  # rad: joint error at which the push is full
@@ -98,6 +100,16 @@ class AttitudeReference:
         """Scale the offsets to the fraction ``scale`` of them that the equilibrium held."""
         self.roll *= scale
         self.pitch *= scale
+
+    def solve(self, pose: ve.Pose, solve: Callable[[ve.Pose], ve.Solution]) -> ve.Solution:
+        """``solve`` (the virtual equilibrium at a pose) at ``pose`` offset by the largest of
+        :meth:`candidates` that it holds; the offsets kept at that fraction (:meth:`keep`)."""
+        for scale, roll, pitch in self.candidates():
+            sol = solve(ve.Pose(pose.x, pose.z, pose.roll + roll, pose.pitch + pitch))
+            if sol.ok:
+                self.keep(scale)
+                break
+        return sol
 
 
 def friction_feedforward(

@@ -326,19 +326,14 @@ class CrawlController:
         self._a = overlap.unload_load(elapsed, ramp.ran, p.unload_time, ramp.a_start)
         if elapsed + ramp.ran < p.unload_time:
             return None
-        if p.margin_gate > 0.0 and not step.gated:
-            leg = self._selected
-            sensed = margin_gate.sensed_margin(s.q, s.roll, s.pitch, leg, self.robot)
-            target = margin_gate.corrected_target(
-                step.target, sensed, self._feet, self._psi, leg, p, self.robot
-            )
-            if target is not None:
-                self.telemetry.gated_liftoffs += 1
-                pose = ve.Pose(target.x, target.z, target.roll, target.pitch)
-                move = Transition(self._pose, pose, p.min_move_time, -1.0, -1.0)
-                self._step = replace(step, target=target, move=move, unload_lead=0.0, gated=True)
-                return "short"
-        return "unloaded"
+        gated = margin_gate.gated_step(
+            step, s, self._pose, self._feet, self._psi, self._selected, p, self.robot
+        )
+        if gated is None:
+            return "unloaded"
+        self.telemetry.gated_liftoffs += 1
+        self._step = gated
+        return "short"
 
     def _step_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Step (§4.4.6): the swing of Fig. 4.21; contact from eq. 4.5 ends it. A swing that
@@ -439,13 +434,7 @@ class CrawlController:
         if self._attitude is None:
             return self._solve_at(pose)
         # ch. 6: the planned attitude offset by the reference, as much of it as can be held
-        ref = self._attitude
-        for scale, roll, pitch in ref.candidates():
-            sol = self._solve_at(ve.Pose(pose.x, pose.z, pose.roll + roll, pose.pitch + pitch))
-            if sol.ok:
-                ref.keep(scale)
-                break
-        return sol
+        return self._attitude.solve(pose, self._solve_at)
 
     def _solve_at(self, pose: ve.Pose) -> ve.Solution:
         # the selected leg counts only with four feet down (ve.solve's Four-Contact-Points)

@@ -19,6 +19,12 @@ the lift-off (:func:`corrected_target`): along x (planar legs, as Move CoG itsel
 map, to the map's margin that the deficit asks for, ``planned + (aim - sensed)`` with the aim
 the larger of the plan and the gate. The map is not re-estimated: the slid foot is exactly what
 a re-estimation would trust. ``margin_gate`` 0 (the default) is the thesis' controller.
+
+Measured (docs/thesis-notes.md, "The lift-off margin from the sensors"): with the gate at
+3.0 cm the 5-20 mm tiles keep 2.5 cm at every lift-off on 48 of 50 held-out seeds (9050-9099;
+default 44) and the sparse blocks on 47 (default 47), at 7-10 % less speed; on flat ground it
+costs 11 % of the speed. It cannot reach a foot that leaves in Unload, before its end, where
+the trunk moves while the leg unloads (``benchmarks/unload_margin.py``).
 """
 
 from __future__ import annotations
@@ -31,8 +37,11 @@ import numpy as np
 from bert_gym import kinematics as kin
 from bert_gym import robot as bert
 from bert_gym.support import support_margin
+from policies.crawl import equilibrium as ve
 from policies.crawl import planner
+from policies.crawl.motion import StepPlan, Transition
 from policies.crawl.params import GaitParams
+from policies.crawl.sensors import Sensors
 
 # m, the largest correction of the body x; beyond it the leg lifts as planned
 MAX_SHIFT: Final[float] = 0.02
@@ -107,3 +116,29 @@ def corrected_target(
         if fixed is not None:
             return fixed
     return None
+
+
+def gated_step(
+    step: StepPlan,
+    s: Sensors,
+    pose: ve.Pose,
+    feet: np.ndarray,
+    psi: np.ndarray,
+    lifted: int,
+    params: GaitParams,
+    robot: bert.Robot = bert.THESIS,
+) -> StepPlan | None:
+    """At Unload's end, the step with one more Move CoG where the gate fires: from ``pose`` to
+    :func:`corrected_target` on the map ``feet``, ``psi`` in ``params.min_move_time`` s, the
+    leg ``lifted`` held at a = -1 (its Unload then runs again at a = -1 before the lift-off).
+    None where ``params.margin_gate`` is 0, where this step was gated already (once per step)
+    or where the gate does not fire or finds no correction: the leg lifts."""
+    if not params.margin_gate > 0.0 or step.gated:
+        return None
+    sensed = sensed_margin(s.q, s.roll, s.pitch, lifted, robot)
+    target = corrected_target(step.target, sensed, feet, psi, lifted, params, robot)
+    if target is None:
+        return None
+    to = ve.Pose(target.x, target.z, target.roll, target.pitch)
+    move = Transition(pose, to, params.min_move_time, -1.0, -1.0)
+    return replace(step, target=target, move=move, unload_lead=0.0, gated=True)
