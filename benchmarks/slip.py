@@ -13,7 +13,6 @@ docs/thesis-notes.md ("What a slide costs") reads the figure.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 from pathlib import Path
@@ -29,12 +28,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import walk_cli
 
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from policies import CrawlPolicy
 from policies.harness import run_episode
-from policies.saved import parse_policy_params
-from policies.usage import UsageError
 
 TILES = {"kind": "tiles", "seed": 9024, "min_height": 0.005, "max_height": 0.02}
 RESET = 4092888920  # the frontier's reset seed of mixed_5_20mm_s9024 (first seed 9020)
@@ -72,23 +72,11 @@ def plot(w: dict[str, Any], out: Path) -> None:
     bottom.set_ylabel("true SM at lift-off [cm]")
     bottom.set_xlabel("time [s]")
     fig.suptitle("5-20 mm tiles, seed 9024: Fr slides off a tile edge in Move CoG (119.56 s)")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    walk_cli.save(fig, out)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument(
-        "--param", action="append", metavar="KEY=VALUE", help="a keyword of the expert"
-    )
-    parser.add_argument("--out", type=Path, default=Path("runs/slip_roll.png"))
-    args = parser.parse_args(argv)
-    try:
-        params = parse_policy_params(args.param)
-    except UsageError as err:
-        parser.error(str(err))
+    params, out = walk_cli.parse(__doc__.split("\n")[0], "runs/slip_roll.png", argv)
     w = walk(**params)
     m = w["margins"]
     weak = int((m < BAR).sum())
@@ -98,8 +86,8 @@ def main(argv: list[str] | None = None) -> int:
             i = int(np.searchsorted(w["time"], t)) - 1
             roll, pitch = np.degrees(w["roll_error"][i]), np.degrees(w["pitch_error"][i])
             print(f"  t {t:.2f} s: SM {100 * sm:.2f} cm, roll error {roll:.2f}, pitch {pitch:.2f}")
-    plot(w, args.out)
-    print(f"figure: {args.out}")
+    plot(w, out)
+    print(f"figure: {out}")
     return 0
 
 

@@ -15,7 +15,6 @@ the sensors") reads the figure.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 from pathlib import Path
@@ -31,14 +30,15 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import walk_cli
 
 import bert_gym  # noqa: F401  (registers BertCrawl-v0)
 from policies import CrawlPolicy
 from policies.crawl import margin_gate
 from policies.crawl.fsm import Phase
 from policies.harness import run_episode
-from policies.saved import parse_policy_params
-from policies.usage import UsageError
 
 BLOCKS = {"kind": "tiles", "seed": 9006, "min_height": 0.008, "max_height": 0.015, "coverage": 0.25}
 RESET = 3559447434  # the frontier's reset seed of sparse_8_15mm_s9006 (first seed 9000, 50 seeds)
@@ -58,7 +58,10 @@ def walk(**params: Any) -> dict[str, Any]:
     env.close()
     worst = min(traj.liftoffs, key=lambda lo: lo["margin"])
     leg, end = worst["leg"], int(np.searchsorted(traj.time, worst["time"]))
-    rows = slice(max(0, end - WINDOW), min(len(traj.time), end + 10))
+    start = max(0, end - WINDOW)
+    while start > 0 and not (traj.phase[start:end] == Phase.MOVE_COG).any():  # a long Unload
+        start = max(0, start - WINDOW)
+    rows = slice(start, min(len(traj.time), end + 10))
     sensed = np.array(
         [
             margin_gate.sensed_margin(traj.joint_angles[k], traj.task[k, 2], traj.task[k, 3], leg)
@@ -115,23 +118,11 @@ def plot(w: dict[str, Any], out: Path) -> None:
     bottom.set_ylabel(f"leg {w['leg']} ground force [N]")
     bottom.set_xlabel("time [s]")
     fig.suptitle("sparse 8-15 mm blocks, seed 9006: the margin through Move CoG and Unload")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    walk_cli.save(fig, out)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument(
-        "--param", action="append", metavar="KEY=VALUE", help="a keyword of the expert"
-    )
-    parser.add_argument("--out", type=Path, default=Path("runs/unload_margin.png"))
-    args = parser.parse_args(argv)
-    try:
-        params = parse_policy_params(args.param)
-    except UsageError as err:
-        parser.error(str(err))
+    params, out = walk_cli.parse(__doc__.split("\n")[0], "runs/unload_margin.png", argv)
     w = walk(**params)
     print(
         f"least lift-off: leg {w['leg']} at t {w['liftoff_time']:.2f} s, true SM "
@@ -141,8 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         f"sensed SM at Move CoG's end {100 * w['at_move_end']:.2f} cm, "
         f"least in Unload {100 * w['least_in_unload']:.2f} cm"
     )
-    plot(w, args.out)
-    print(f"figure: {args.out}")
+    plot(w, out)
+    print(f"figure: {out}")
     return 0
 
 
