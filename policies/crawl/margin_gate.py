@@ -8,7 +8,7 @@ slope), the true margin at lift-off falls 2-8 mm below the plan, and the thesis'
 lifts the leg anyway. The sensors give the margin directly: the encoders' joint angles place
 the three other feet and the CoG in the trunk's frame (the forward kinematics and masses of
 :mod:`bert_gym.kinematics`), the IMU's roll and pitch turn them into the heading frame, and
-Def. 4.3 (:func:`bert_gym.support.support_margin`, the env's own margin) measures the CoG's
+Def. 4.3 (:func:`bert_gym.kinematics.stability_margin`, the env's own margin) measures the CoG's
 projection in their triangle. Measured against MuJoCo's true margin at 63 lift-offs of the
 5-20 mm tiles (seed 9024): 0.2 mm low on average, 0.5 mm standard deviation, 1.8 mm at most
 (the lift-off right after the slide: sensed 2.39 cm, true 2.21 cm).
@@ -36,7 +36,6 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot as bert
-from bert_gym.support import support_margin
 from policies.crawl import equilibrium as ve
 from policies.crawl import planner
 from policies.crawl.motion import StepPlan, Transition
@@ -58,8 +57,8 @@ def sensed_margin(
     rotation = kin.trunk_rotation(roll, pitch)
     feet = kin.feet_body(q, robot) @ rotation.T
     cog = kin.center_of_mass_body(q, robot) @ rotation.T
-    stance = [feet[k, :2].tolist() for k in range(bert.N_LEGS) if k != lifted]
-    return support_margin(float(cog[0]), float(cog[1]), stance)
+    stance = [k for k in range(bert.N_LEGS) if k != lifted]
+    return float(kin.stability_margin(cog[:2], feet[stance, :2]))
 
 
 def corrected_target(
