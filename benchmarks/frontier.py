@@ -398,7 +398,8 @@ def plot(doc: Mapping[str, Any], out: Path) -> None:
     for i, row in enumerate(rows):
         for j, c in enumerate(row["cells"]):
             rate[i, j] = np.nan if c["crossing_rate"] is None else c["crossing_rate"]
-    fig, ax = plt.subplots(figsize=(max(8.0, 2.0 + 1.9 * width), 1.0 + 1.0 * len(rows)))  # (title)
+    # at least 8 in wide, so that a row of one size still has room for the title
+    fig, ax = plt.subplots(figsize=(max(8.0, 2.0 + 1.9 * width), 1.0 + 1.0 * len(rows)))
     cmap = plt.get_cmap("RdYlGn").with_extremes(bad="#eeeeee")  # grey: cells not run
     image = ax.imshow(np.ma.masked_invalid(rate), cmap=cmap, vmin=0.0, vmax=1.0, aspect="auto")
     for i, row in enumerate(rows):

@@ -25,10 +25,10 @@ def parse(
     parser.add_argument("--out", type=Path, default=Path(default_out))
     args = parser.parse_args(argv)
     try:
-        return parse_policy_params(args.param), args.out
+        params = parse_policy_params(args.param)
     except UsageError as err:
-        parser.error(str(err))
-        raise  # (parser.error exits)
+        parser.error(str(err))  # exits
+    return params, args.out
 
 
 def save(fig: plt.Figure, out: Path) -> None:

@@ -38,7 +38,8 @@ def _plan() -> planner.MovePlan:
 def test_the_sensed_margin_is_mujocos_at_every_lift_off() -> None:
     """Flat ground, 30 s: the margin from the encoders and the IMU a few ticks before each
     lift-off against the env's (MuJoCo's CoM and foot contacts) at the lift-off (measured on
-    the 5-20 mm tiles: 0.2 mm low on average, 0.5 mm sd, 1.8 mm at most)."""
+    the 5-20 mm tiles: 0.2 mm low on average, 0.5 mm sd, 1.8 mm at most; on this walk 12
+    lift-offs, 0.5 mm low on average, 1.4 mm at most)."""
     env = gym.make("BertCrawl-v0", terrain={"kind": "flat"}, time_limit=30.0)
     traj = run_episode(env, CrawlPolicy(), seed=0)
     env.close()

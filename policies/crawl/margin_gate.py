@@ -54,9 +54,8 @@ def sensed_margin(
     """Def. 4.3's stability margin (m) of the CoG in the triangle of the three feet other than
     ``lifted``, from the joint angles ``q`` (8, rad) and the IMU's ``roll``, ``pitch`` (rad)
     only: the feet's sole points and the CoG in the heading frame, projected along gravity."""
-    rotation = kin.trunk_rotation(roll, pitch)
-    feet = kin.feet_body(q, robot) @ rotation.T
-    cog = kin.center_of_mass_body(q, robot) @ rotation.T
+    feet = kin.feet_heading(q, roll, pitch, robot)
+    cog = kin.center_of_mass_body(q, robot) @ kin.trunk_rotation(roll, pitch).T
     stance = [k for k in range(bert.N_LEGS) if k != lifted]
     return float(kin.stability_margin(cog[:2], feet[stance, :2]))
 
@@ -75,8 +74,8 @@ def corrected_target(
     ``params.margin_gate``, or by the largest of :data:`FRACTIONS` of it that Alg. 3's band
     (``params``' reach and joint margin) still holds within :data:`MAX_SHIFT` of body x. None
     where the gate does not fire (``sensed >= gate``) or no fraction fits; the leg then lifts
-    as planned. The body height stays where it was if
-    the band still holds it, and goes to the band's middle otherwise, as in Move CoG's plan."""
+    as planned. The body height stays where it was if the band still holds it, and goes to the
+    band's middle otherwise, as in Move CoG's plan."""
     gate = params.margin_gate
     if sensed >= gate:
         return None

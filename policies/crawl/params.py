@@ -54,9 +54,9 @@ BOUNDS: Final[dict[str, tuple[float, float]]] = {
     "load_overlap": (0.0, 1.0),
     "load_start_slope": (0.0, 2.5),
     "attitude_gain": (0.0, 20.0),
-    "margin_gate": (0.0, 0.1),
     "attitude_limit": (0.0, math.radians(20.0)),
     "model_friction": (0.0, 1.0),
+    "margin_gate": (0.0, 0.1),
 }
 
 
