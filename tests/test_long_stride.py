@@ -20,7 +20,7 @@ from bert_gym import kinematics as kin
 from bert_gym.robot import THESIS, resolve
 from policies import CrawlPolicy
 from policies.crawl import equilibrium as ve
-from policies.crawl import pace_tables, planner, workspace
+from policies.crawl import landing, pace_tables, planner, workspace
 from policies.crawl.gait import CrawlController
 from policies.crawl.params import KNEE_CLEARANCE, GaitParams
 from policies.harness import run_episode
@@ -139,28 +139,21 @@ def test_load_ends_at_the_even_share_where_a_zero_would_pull() -> None:
     stretched far in front of the CoG (front feet 25 cm ahead of the trunk, rear feet under
     it) a = 0 asks a foot to pull; Load then ends at the most even share of the four feet,
     which needs none. On the nominal stance it is 0 exactly."""
-    controller = CrawlController(robot=resolve(KNEE_OUT_34))
-    controller._pose = ve.Pose(0.0, 0.12)
-    controller._selected = planner.FL
+    robot = resolve(KNEE_OUT_34)
+    params = CrawlController(robot=robot).params
+    pose = ve.Pose(0.0, 0.12)
     nominal = THESIS_FEET.copy()
-    assert controller._load_share(nominal, np.zeros(4)) == 0.0
+    plan = landing.load_plan(params, pose, nominal, np.zeros(4), planner.FL, robot)
+    assert plan.a_to == 0.0 and not plan.shared and plan.motion is None
     stretched = nominal.copy()
     stretched[:2, 0] = 0.25
     stretched[2:, 0] = -0.01
-    share = controller._load_share(stretched, np.zeros(4))
-    assert -1.0 < share < -0.3
+    plan = landing.load_plan(params, pose, stretched, np.zeros(4), planner.FL, robot)
+    assert plan.shared and -1.0 < plan.a_to < -0.3
     at_zero = ve.solve(
-        controller._pose,
-        stretched,
-        np.ones(4, bool),
-        np.zeros(4),
-        planner.FL,
-        0.0,
-        controller.params.servo_kp,
-        controller.robot,
+        pose, stretched, np.ones(4, bool), np.zeros(4), planner.FL, 0.0, params.servo_kp, robot
     )
     assert at_zero.status == ve.NEGATIVE_LOAD
-    assert controller.telemetry.load_shares == 1
 
 
 def _walk(robot: dict[str, Any], **params: Any) -> Any:
@@ -207,6 +200,6 @@ def test_the_long_stride_crawl_walks_flat_ground_faster_at_a_larger_margin() -> 
 def test_with_the_thesis_load_end_the_long_stride_stops(monkeypatch: pytest.MonkeyPatch) -> None:
     """The counter-check: Load ending at a = 0 always (§4.4.7 as written) stops the same walk
     with error code 3 (no virtual equilibrium: a foot would have to pull) within 0.5 m."""
-    monkeypatch.setattr(CrawlController, "_load_share", lambda self, feet, psi: 0.0)
+    monkeypatch.setattr(landing, "load_share", lambda *args: None)
     walk, _ = _walk(KNEE_OUT_34, **LONG_STRIDE)
     assert walk.error == 3 and not walk.is_success and walk.distance < 0.5

@@ -151,8 +151,8 @@ class CrawlController:
         self._replaces_in_row = 0  # foot re-placements since the last step planned at once
         self._replans_in_row = 0  # re-placements of other feet (replan) since then
         self._resume: int | None = None  # the leg after a replan's step, instead of the next
-        self._load_motion: Transition | None = None  # Load's trunk motion (_within_reach)
-        self._load_to = 0.0  # the load coordinate Load ends at (_load_share)
+        self._load_motion: Transition | None = None  # Load's trunk motion (landing.load_plan)
+        self._load_to = 0.0  # the load coordinate Load ends at (landing.load_plan)
         self._last: ve.Solution | None = None
         self._error = Error.NONE
         self._pending: BalanceRequest | None = None
@@ -192,14 +192,7 @@ class CrawlController:
         quintic of ``duration`` s (§3.4) and starts at the next tick in Stance, i.e. after
         Init and while the speed command is zero.
         """
-        if not duration > 0:
-            raise ValueError(f"duration must be > 0 s, got {duration!r}")
-        if leg is not None and leg not in range(bert.N_LEGS):
-            raise ValueError(f"leg must be in 0..3 (Fr, Fl, Rl, Rr), got {leg!r}")
-        if a is not None and not -1.0 <= a <= 1.0:
-            raise ValueError(f"a must be in [-1, 1], got {a!r}")
-        displacement_ = np.asarray(displacement, dtype=float)
-        self._pending = BalanceRequest(displacement_, leg, a, float(duration))
+        self._pending = BalanceRequest.checked(displacement, leg, a, duration)
 
     # --- the tick ---------------------------------------------------------------------------
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -294,12 +287,17 @@ class CrawlController:
             plan = self._replan(measured, leg)
         if plan is None:
             return "no_band"
+        self._take(plan, measured)
+        return "planned"
+
+    def _take(self, plan: StepPlan, measured: tuple[np.ndarray, np.ndarray]) -> None:
+        """Walk the step ``plan``, made on the map ``measured`` (feet, psi), which the map in
+        use blends to while the CoG moves."""
         self._step = plan
         t = self.telemetry
         t.planned_sm = float(plan.target.margin)
         t.z_max, t.z_min = plan.target.limits.z_max, plan.target.limits.z_min
         self._blend_map(measured, plan.move.duration)
-        return "planned"
 
     def _move_cog_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Move CoG (§4.4.4); with ``unload_overlap`` the unload ramp starts before its end
@@ -351,7 +349,8 @@ class CrawlController:
         leg = self._selected
         point = swing_point(step.swing, elapsed, self.params, self.robot)
         self._feet[leg] = point.foot
-        f_x, force = self._leg_force(s, leg)
+        f = kin.ground_forces(s.theta, s.q, s.roll, s.pitch, self.robot)[leg]  # eq. 4.5
+        f_x, force = float(f[0]), float(f[2])  # N, heading frame
         self.telemetry.contact_force = force
         p = self.params
         if point.may_land:
@@ -398,12 +397,6 @@ class CrawlController:
         (:func:`policies.crawl.stance.reestimated`)."""
         return stance.reestimated(s, self._feet, self._psi, self._stance, legs, self.robot)
 
-    def _leg_force(self, s: _Sensors, leg: int) -> tuple[float, float]:
-        """Ground force ``(f_x, f_z)`` on ``leg`` (N, heading frame) from its spring torques,
-        eq. 4.5."""
-        f = kin.ground_forces(s.theta, s.q, s.roll, s.pitch, self.robot)[leg]
-        return float(f[0]), float(f[2])
-
     # --- the map and the equilibrium ----------------------------------------------------------
     def _blend_map(self, measured: tuple[np.ndarray, np.ndarray], duration: float) -> None:
         """Move the feet map from what it is to ``measured`` (feet, psi) over ``duration`` s
@@ -419,13 +412,10 @@ class CrawlController:
             self._map_blend = None
 
     def _task_coordinates_des(self) -> np.ndarray:
-        """Desired ``[x_b, z_b, roll, pitch]`` as the observation defines them (§3.1): x_b from
-        the diagonal intersection W of the mapped feet, z_b above their mean sole height."""
-        feet = (self._feet if self._last is None else self._last.feet).tolist()  # rolled
-        w_x, _ = kin.diagonal_intersection_values(feet)
-        ground = sum([f[2] for f in feet]) / bert.N_LEGS - self._foot_radius  # np.mean's sum
-        pose = self._pose
-        return np.array([pose.x - w_x, pose.z - ground, pose.roll, pose.pitch])
+        """Desired ``[x_b, z_b, roll, pitch]`` of the observation's task coordinates
+        (:func:`policies.crawl.stance.desired_task_coordinates`)."""
+        feet = self._feet if self._last is None else self._last.feet  # rolled
+        return stance.desired_task_coordinates(self._pose, feet, self.robot)
 
     def _solve(self) -> ve.Solution:
         if self._phase == Phase.STOP and self._last is not None:
@@ -454,10 +444,7 @@ class CrawlController:
         """Init (§4.4.1): four feet down, a = 0, selected leg Fl; F has its origin under B at the
         mean sole height, and the trunk moves to the nominal height with zero attitude."""
         self._started = True
-        rel = kin.feet_heading(s.q, s.roll, s.pitch, self.robot)
-        z_b = -float(np.mean(rel[:, 2] - self._foot_radius))
-        self._feet = np.array([0.0, 0.0, z_b]) + rel
-        self._psi = s.q[1::2] + s.pitch
+        self._feet, self._psi, z_b = stance.initial_map(s, self.robot)
         self._stance = _ALL.copy()
         self._selected = planner.FL
         self._a = 0.0
@@ -575,25 +562,8 @@ class CrawlController:
         self._stance = _ALL.copy()
         self._a = -1.0
         self._step = None  # the step is done: its plan goes, with its swing
-        self._load_motion = self._within_reach(measured)
-        self._load_to = self._load_share(*measured)
-
-    def _load_share(self, feet: np.ndarray, psi: np.ndarray) -> float:
-        """Where Load takes the landed leg's load coordinate (eq. 3.14) at the pose Load ends
-        in (:func:`policies.crawl.landing.load_share`)."""
-        pose = self._pose if self._load_motion is None else self._load_motion.pose_to
-        share = landing.load_share(self.params, pose, feet, psi, self._selected, self.robot)
-        if share is None:
-            return 0.0
-        self.telemetry.load_shares += 1
-        return share
-
-    def _within_reach(self, measured: tuple[np.ndarray, np.ndarray]) -> Transition | None:
-        """Load's trunk motion where the map Load blends to (``measured``: feet, psi) is out
-        of reach (:func:`policies.crawl.landing.reach_pose`); None: the trunk holds its pose."""
-        p = self.params
-        lowered = landing.reach_pose(p, self._pose, *measured, self._selected, self.robot)
-        if lowered is None:
-            return None
-        self.telemetry.load_lowerings += 1
-        return Transition(self._pose, lowered, p.load_time)
+        # the trunk lowered where the landed foot is out of reach, and the share Load ends at
+        load = landing.load_plan(self.params, self._pose, *measured, leg, self.robot)
+        self._load_motion, self._load_to = load.motion, load.a_to
+        self.telemetry.load_lowerings += load.motion is not None
+        self.telemetry.load_shares += load.shared

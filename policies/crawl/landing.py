@@ -16,11 +16,14 @@ trunk pose Load moves to instead: lowered to Alg. 3's ``z_max`` there.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from bert_gym import robot as bert
 from policies.crawl import equilibrium as ve
 from policies.crawl import planner
+from policies.crawl.motion import Transition
 from policies.crawl.params import GaitParams
 
 _ALL = np.ones(bert.N_LEGS, dtype=bool)
@@ -73,3 +76,30 @@ def load_share(
     if nominal.status != ve.NEGATIVE_LOAD:
         return None
     return max(-1.0, ve.even_share(pose, feet, psi, selected, params.servo_kp, robot))
+
+
+class LoadPlan(NamedTuple):
+    """What Load (§4.4.7) does after a landing: the trunk's ``motion`` (None: it holds its
+    pose, the thesis' Load), the load coordinate ``a_to`` it ends at, and whether that is the
+    most even share (``shared``) rather than the thesis' 0."""
+
+    motion: Transition | None
+    a_to: float
+    shared: bool
+
+
+def load_plan(
+    params: GaitParams,
+    pose: ve.Pose,
+    feet: np.ndarray,
+    psi: np.ndarray,
+    selected: int,
+    robot: bert.Robot = bert.THESIS,
+) -> LoadPlan:
+    """Load's plan at the trunk ``pose`` on the measured map ``feet`` (4, 3; m in F), ``psi``
+    (rad) of the landed leg ``selected``: down to :func:`reach_pose` in ``load_time`` where a
+    foot is out of reach, and the leg to :func:`load_share` at the pose Load ends in."""
+    lowered = reach_pose(params, pose, feet, psi, selected, robot)
+    motion = None if lowered is None else Transition(pose, lowered, params.load_time)
+    share = load_share(params, pose if lowered is None else lowered, feet, psi, selected, robot)
+    return LoadPlan(motion, 0.0 if share is None else share, share is not None)

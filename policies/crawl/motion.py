@@ -148,3 +148,20 @@ class BalanceRequest(NamedTuple):
     leg: int | None
     a: float | None
     duration: float
+
+    @classmethod
+    def checked(
+        cls,
+        displacement: tuple[float, float, float, float],
+        leg: int | None,
+        a: float | None,
+        duration: float,
+    ) -> BalanceRequest:
+        """The request, its values checked (ValueError naming the parameter and its range)."""
+        if not duration > 0:
+            raise ValueError(f"duration must be > 0 s, got {duration!r}")
+        if leg is not None and leg not in range(bert.N_LEGS):
+            raise ValueError(f"leg must be in 0..3 (Fr, Fl, Rl, Rr), got {leg!r}")
+        if a is not None and not -1.0 <= a <= 1.0:
+            raise ValueError(f"a must be in [-1, 1], got {a!r}")
+        return cls(np.asarray(displacement, dtype=float), leg, a, float(duration))

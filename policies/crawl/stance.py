@@ -48,3 +48,26 @@ def reestimated(
     feet[legs] = body + rel[legs]
     psi[legs] = s.q[1::2][legs] + s.pitch
     return feet, psi
+
+
+def initial_map(
+    s: Sensors, robot: bert.Robot = bert.THESIS
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Init's map (§4.4.1): the feet (4, 3; m in F) from kinematics and the IMU, with F's
+    origin under B at the mean sole height, their shank angles psi (rad), and B's height z_b
+    (m) in F."""
+    rel = kin.feet_heading(s.q, s.roll, s.pitch, robot)
+    z_b = -float(np.mean(rel[:, 2] - robot.foot_radius))
+    return np.array([0.0, 0.0, z_b]) + rel, s.q[1::2] + s.pitch, z_b
+
+
+def desired_task_coordinates(
+    pose: ve.Pose, feet: np.ndarray, robot: bert.Robot = bert.THESIS
+) -> np.ndarray:
+    """Desired ``[x_b, z_b, roll, pitch]`` (m, rad) as the observation defines them (§3.1) for
+    the trunk ``pose`` over the (rolled) feet ``feet`` (4, 3; m in F): x_b from the diagonal
+    intersection W of the feet, z_b above their mean sole height."""
+    rows = feet.tolist()
+    w_x, _ = kin.diagonal_intersection_values(rows)
+    ground = sum([f[2] for f in rows]) / bert.N_LEGS - robot.foot_radius  # np.mean's sum
+    return np.array([pose.x - w_x, pose.z - ground, pose.roll, pose.pitch])
