@@ -3,8 +3,11 @@
     python benchmarks/slip.py [--param KEY=VALUE ...] [--out docs/img/slip_roll.png]
 
 Walks the crossing frontier's 5-20 mm tiles of terrain seed 9024 (with the reset seed the
-frontier gave that episode, first seed 9020) with the expert (defaults, or ``--param``
-overrides of :class:`policies.crawl.params.GaitParams`) up to 0.8 m of trunk travel, and
+frontier gave that episode, first seed 9020) with the expert on the thesis' map
+(:data:`THESIS_MAP`: ``slide_threshold=0``, the slid foot is not re-anchored, so that the walk
+shows the slide's cost; ``--param slide_threshold=0.003`` is the default expert, which
+re-anchors it, :mod:`policies.crawl.slide`), or other ``--param`` overrides of
+:class:`policies.crawl.params.GaitParams`, up to 0.8 m of trunk travel, and
 plots the trunk's roll and pitch errors against the plan (IMU - planned, deg) and every
 lift-off's true stability margin (cm) over time. Prints the least margin and, for each
 lift-off below 2.5 cm, its roll and pitch errors at lift-off. About 10 s of wall time.
@@ -40,13 +43,15 @@ TILES = {"kind": "tiles", "seed": 9024, "min_height": 0.005, "max_height": 0.02}
 RESET = 4092888920  # the frontier's reset seed of mixed_5_20mm_s9024 (first seed 9020)
 UNTIL = 0.8  # m of trunk travel
 BAR = 0.025  # m, goal 1's lift-off margin
+THESIS_MAP = {"slide_threshold": 0.0}  # the map held from Next leg to Next leg (§4.4.2)
 
 
 def walk(**params: Any) -> dict[str, Any]:
-    """One walk of the tiles with ``CrawlPolicy(**params)``: time (s), roll and pitch errors
-    against the plan (rad), lift-off times (s) and true margins (m)."""
+    """One walk of the tiles with ``CrawlPolicy(**THESIS_MAP, **params)`` (``params`` win):
+    time (s), roll and pitch errors against the plan (rad), lift-off times (s) and true
+    margins (m)."""
     env = gym.make("BertCrawl-v0", terrain=TILES, time_limit=420.0)
-    policy = CrawlPolicy(**params)
+    policy = CrawlPolicy(**{**THESIS_MAP, **params})
     traj = run_episode(env, policy, seed=RESET, until=lambda i: i["trunk_position"][0] >= UNTIL)
     env.close()
     return {

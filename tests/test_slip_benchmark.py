@@ -1,6 +1,7 @@
 """``benchmarks/slip.py``: the smallest case of a slide off a tile's edge (issue 25). The
-default expert's walk shows it: a lift-off below 2.5 cm right after the slide, with the trunk's
-roll more than 2 deg off the plan (docs/thesis-notes.md, "What a slide costs")."""
+expert on the thesis' map (the benchmark's default) shows it: a lift-off below 2.5 cm right
+after the slide, with the trunk's roll more than 2 deg off the plan (docs/thesis-notes.md,
+"What a slide costs"); the default expert re-anchors the slid foot (tests/test_slide.py)."""
 
 from __future__ import annotations
 

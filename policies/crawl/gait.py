@@ -22,7 +22,7 @@ import numpy as np
 
 from bert_gym import kinematics as kin
 from bert_gym import robot as bert
-from policies.crawl import drift, landing, margin_gate, overlap, planner, replan, stance
+from policies.crawl import drift, landing, margin_gate, overlap, planner, replan, slide, stance
 from policies.crawl import equilibrium as ve
 from policies.crawl.command import PaceFollower
 from policies.crawl.fsm import ERROR_OF_EVENT, NO_EQUILIBRIUM, Error, Phase, next_phase
@@ -201,7 +201,9 @@ class CrawlController:
         if not self._started:
             self._start_init(s)
         self._t += self.dt
-        event = self._handlers[self._phase](self._t - self._phase_t0, s)
+        event = self._slid(s) if self._phase in (Phase.MOVE_COG, Phase.UNLOAD) else None
+        if event is None:
+            event = self._handlers[self._phase](self._t - self._phase_t0, s)
         if event is not None:
             self._transition(event, s)
         self._apply_map_blend()
@@ -298,6 +300,31 @@ class CrawlController:
         t.planned_sm = float(plan.target.margin)
         t.z_max, t.z_min = plan.target.limits.z_max, plan.target.limits.z_min
         self._blend_map(measured, plan.move.duration)
+
+    def _slid(self, s: _Sensors) -> str | None:
+        """Move CoG and Unload with ``slide_threshold``: a stance foot the sensors find off the
+        map's height slid off an edge; the map is re-anchored on the other feet and Move CoG
+        planned again from here (:mod:`policies.crawl.slide`), at most ``MAX_REANCHORS`` times
+        per step. None: no foot slid, or the new map has no plan (the step goes on as planned)."""
+        step, threshold = self._step, self.params.slide_threshold
+        if not threshold > 0.0 or step is None or step.reanchors >= slide.MAX_REANCHORS:
+            return None
+        blend = self._map_blend
+        feet, psi = (self._feet, self._psi) if blend is None else blend.end()
+        unloading = self._selected if self._phase == Phase.UNLOAD else None
+        found = slide.reanchored(s, feet, psi, unloading, threshold, self.robot)
+        if found is None:
+            return None
+        measured = found.feet, found.psi
+        extra = self._replaces_in_row * self.params.replace_shift  # as Next leg planned it
+        plan = self._plan_step(measured, extra=extra)
+        self._step = replace(step if plan is None else plan, reanchors=step.reanchors + 1)
+        if plan is None:
+            return None
+        self.telemetry.slides += 1
+        self.telemetry.slid_leg = found.leg
+        self._take(self._step, measured)
+        return "slid"
 
     def _move_cog_tick(self, elapsed: float, s: _Sensors) -> str | None:
         """Move CoG (§4.4.4); with ``unload_overlap`` the unload ramp starts before its end

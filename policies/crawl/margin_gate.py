@@ -20,7 +20,8 @@ map, to the map's margin that the deficit asks for, ``planned + (aim - sensed)``
 the larger of the plan and the gate. The map is not re-estimated: the slid foot is exactly what
 a re-estimation would trust. ``margin_gate`` 0 (the default) is the thesis' controller.
 
-Measured (docs/thesis-notes.md, "The lift-off margin from the sensors"): with the gate at
+Measured on the thesis' map (before :mod:`policies.crawl.slide`'s re-anchoring became the
+default; docs/thesis-notes.md, "The lift-off margin from the sensors"): with the gate at
 3.0 cm the 5-20 mm tiles keep 2.5 cm at every lift-off on 48 of 50 held-out seeds (9050-9099;
 default 44) and the sparse blocks on 47 (default 47), at 7-10 % less speed; on flat ground it
 costs 11 % of the speed. It cannot reach a foot that leaves in Unload, before its end, where

@@ -72,6 +72,7 @@ class StepPlan:
     swing: SwingPlan | None = None
     swing_retries: int = 0
     gated: bool = False  # the lift-off gate moved the CoG once more (policies.crawl.margin_gate)
+    reanchors: int = 0  # times planned again after a stance foot slid (policies.crawl.slide)
     # the least f_z of eq. 4.5 the swing leg read since its foot began to lower, N: what the
     # leg reads in the air (friction in its joints biases it), the zero of the contact check
     air_force: float | None = None
@@ -133,6 +134,10 @@ class MapBlend:
         """The map ``(feet, psi)`` at time ``t``, its weight computed once for both."""
         blend = quintic(t, self.t0, self.t0 + self.duration, 0.0, 1.0)  # a float
         return self.feet0 + self.dfeet * blend, self.psi0 + self.dpsi * blend
+
+    def end(self) -> tuple[np.ndarray, np.ndarray]:
+        """The map ``(feet, psi)`` the blend arrives at."""
+        return self.feet0 + self.dfeet, self.psi0 + self.dpsi
 
     def ended(self, t: float) -> bool:
         """Whether the map has arrived at time ``t``."""

@@ -57,6 +57,7 @@ BOUNDS: Final[dict[str, tuple[float, float]]] = {
     "attitude_limit": (0.0, math.radians(20.0)),
     "model_friction": (0.0, 1.0),
     "margin_gate": (0.0, 0.1),
+    "slide_threshold": (0.0, 0.02),
 }
 
 
@@ -144,6 +145,12 @@ class GaitParams:
     # m: below this stability margin read from the sensors at Unload's end, the CoG moves once
     # more before the lift-off (policies.crawl.margin_gate, issue 25); 0: the thesis, no gate
     margin_gate: float = 0.0
+    # m: a stance foot whose height the sensors put this far from the map in Move CoG or Unload
+    # slid off an edge; it is re-estimated from the other feet and Move CoG planned again
+    # (policies.crawl.slide, issue 25; 3 mm is about twenty times the largest difference on
+    # flat ground, 0.14 mm, where it never fires); 0: the thesis, the map holds until the
+    # next Next leg
+    slide_threshold: float = 0.003
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in BOUNDS.items():

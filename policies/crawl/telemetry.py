@@ -25,6 +25,8 @@ class Telemetry:
     error: int = int(Error.NONE)
     step_count: int = 0  # steps completed (Load ended)
     swing_retries: int = 0  # swings re-planned shorter because no ground was found (Fig. 4.21)
+    slides: int = 0  # stance feet re-estimated in Move CoG or Unload: they slid off an edge
+    slid_leg: int = -1  # the last of them (-1: none yet)
     gated_liftoffs: int = 0  # lift-offs after which the margin gate moved the CoG once more
     # Move CoG plans not at the SM threshold with the first trunk pitch: at a lower margin, a
     # level trunk or a shorter step (§4.4.4)
