@@ -47,6 +47,10 @@ class _ThesisRamps:
         return a, a
 
     @staticmethod
+    def unload_running(elapsed, move_time, lead):
+        return False
+
+    @staticmethod
     def unload_start(elapsed, move_time, lead):
         return 0.0
 

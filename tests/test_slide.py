@@ -76,6 +76,22 @@ def test_flat_ground_has_no_slide_and_walks_as_the_thesis() -> None:
     np.testing.assert_array_equal(walks[0].motor_angles, walks[1].motor_angles)
 
 
+def test_a_foot_that_unloads_in_move_cog_is_no_slide() -> None:
+    """With the overlapped unload (``unload_overlap``) the selected leg unloads while the CoG
+    still moves, and its foot rises as it does (up to 2.2 mm): it is left out of the
+    comparison then, as in Unload, so flat ground has no slide. With an overlapped Load the
+    controller does not look at all (a landed foot can still bounce in the air)."""
+    for overlaps in ({"unload_overlap": 1.0}, {"unload_overlap": 1.0, "load_overlap": 1.0}):
+        env = gym.make("BertCrawl-v0", terrain={"kind": "flat"}, time_limit=20.0)
+        policy = CrawlPolicy(**overlaps)
+        run_episode(env, policy, seed=0)
+        env.close()
+        assert policy.telemetry[0].step_count >= 6
+        assert policy.telemetry[0].slides == 0, overlaps
+    assert slide.watches(GaitParams()) and not slide.watches(GaitParams(load_overlap=0.5))
+    assert not slide.watches(GaitParams(slide_threshold=0.0))
+
+
 def _walk(threshold: float) -> tuple[float, list[tuple[np.ndarray, int, int, int]]]:
     policy = CrawlPolicy(slide_threshold=threshold)
     env = _Recorder(gym.make("BertCrawl-v0", terrain=BLOCKS, time_limit=420.0), policy)

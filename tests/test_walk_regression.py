@@ -5,9 +5,8 @@ A refactor of the controller (:mod:`policies.crawl`), the harness or the residua
 leave these walks exactly as they were: ``tests/data/walk_hashes.json`` holds the hashes
 recorded at the commit before the refactor of issue 20, item 3 (``residual_tiles`` re-recorded
 when Step's contact became relative to the leg's in-air reading: its fast swing reads a
-positive f_z in the air; and again when re-anchoring a stance foot that slid off an edge
-became the default, issue 25: the re-anchoring fires in that walk). Each case walks a few
-thousand control steps on a course of ``terrains.suite("thesis")`` (flat, Sim. 5's tiles,
+positive f_z in the air). Each case walks a few thousand control steps on a course of
+``terrains.suite("thesis")`` (flat, Sim. 5's tiles,
 Exp. 1's 10.4 mm step; Sim. 4's blocks, where a foot is re-placed), with the overlapped
 phases, without the speed command, with a balancing transition, into error 1 (the hard
 stairs) and error 2 (contact never detected: swing retries), and in the residual env with

@@ -223,7 +223,8 @@ class CrawlController:
         t.a_des = float(self._a) if all(self._stance.tolist()) else -1.0
         t.error = int(self._error)
         t.pose_des = self._pose.as_array()
-        t.task_des = self._task_coordinates_des()
+        rolled = self._feet if self._last is None else self._last.feet  # the observation's (§3.1)
+        t.task_des = stance.desired_task_coordinates(self._pose, rolled, self.robot)
         out = self._last if self._last is not None else sol
         if self._friction_ff:  # ch. 6: the friction in the model
             p = self.params
@@ -307,11 +308,13 @@ class CrawlController:
         planned again from here (:mod:`policies.crawl.slide`), at most ``MAX_REANCHORS`` times
         per step. None: no foot slid, or the new map has no plan (the step goes on as planned)."""
         step, threshold = self._step, self.params.slide_threshold
-        if not threshold > 0.0 or step is None or step.reanchors >= slide.MAX_REANCHORS:
+        if not slide.watches(self.params) or step is None or step.reanchors >= slide.MAX_REANCHORS:
             return None
         blend = self._map_blend
         feet, psi = (self._feet, self._psi) if blend is None else blend.end()
-        unloading = self._selected if self._phase == Phase.UNLOAD else None
+        elapsed, moving = self._t - self._phase_t0, self._phase == Phase.MOVE_COG
+        ramp = overlap.unload_running(elapsed, step.move.duration, step.unload_lead)
+        unloading = self._selected if not moving or ramp else None  # it rises as it unloads
         found = slide.reanchored(s, feet, psi, unloading, threshold, self.robot)
         if found is None:
             return None
@@ -332,7 +335,7 @@ class CrawlController:
         assert self._step is not None
         move, lead = self._step.move, self._step.unload_lead
         self._pose = move.pose(elapsed)
-        self.telemetry.unloading = lead > 0.0 and elapsed >= move.duration - lead
+        self.telemetry.unloading = overlap.unload_running(elapsed, move.duration, lead)
         a_move, self._a = overlap.move_cog_load(
             elapsed, move.duration, move.a_from, move.a_to, lead, self.params.unload_time
         )
@@ -437,12 +440,6 @@ class CrawlController:
         self._feet, self._psi = self._map_blend.at(self._t)
         if self._map_blend.ended(self._t):
             self._map_blend = None
-
-    def _task_coordinates_des(self) -> np.ndarray:
-        """Desired ``[x_b, z_b, roll, pitch]`` of the observation's task coordinates
-        (:func:`policies.crawl.stance.desired_task_coordinates`)."""
-        feet = self._feet if self._last is None else self._last.feet  # rolled
-        return stance.desired_task_coordinates(self._pose, feet, self.robot)
 
     def _solve(self) -> ve.Solution:
         if self._phase == Phase.STOP and self._last is not None:

@@ -64,6 +64,12 @@ def move_cog_load(
     return a_move, a_move + float(quintic(elapsed - start, 0.0, unload_time, 0.0, -1.0 - a_to))
 
 
+def unload_running(elapsed: float, move_time: float, lead: float) -> bool:
+    """Whether the overlapped unload ramp runs ``elapsed`` s into Move CoG: from ``lead`` s
+    before its end at ``move_time`` s on; never without a lead (the thesis)."""
+    return lead > 0.0 and elapsed >= move_time - lead
+
+
 def unload_start(elapsed: float, move_time: float, lead: float) -> float:
     """How long (s) the unload ramp has run when Move CoG ends at ``elapsed`` s (a tick at or
     after ``move_time``): 0 without a ``lead`` (the thesis: Unload starts the ramp)."""

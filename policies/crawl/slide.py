@@ -16,8 +16,9 @@ height; the feet that stand where the map says agree, and a foot that dropped or
 edge gives another. Only the height is compared: along x the feet roll and slide a few mm in
 every Move CoG on flat ground too (up to 6 mm, docs/thesis-notes.md "The short contact
 losses"), whereas their heights agree within 0.14 mm over 60 s of flat walking (seed 0, every
-control step of Move CoG and Unload). The leg that unloads is left out in Unload: its foot
-rises as its load goes.
+control step of Move CoG and Unload). The leg that unloads is left out in Unload, and in Move
+CoG once the overlapped unload ramp runs (``unload_overlap``): its foot rises as its load
+goes (up to 2.2 mm on flat ground).
 
 :func:`reanchored` then re-estimates only that foot, through B as the other three estimate
 it (:func:`policies.crawl.stance.reestimated`), which is the recovery the earlier slip guard
@@ -42,12 +43,22 @@ from bert_gym import kinematics as kin
 from bert_gym import robot as bert
 from policies.crawl import equilibrium as ve
 from policies.crawl import stance
+from policies.crawl.params import GaitParams
 from policies.crawl.sensors import Sensors
 
 # Re-anchorings per step at most: both front feet can slide off their tiles in one Move CoG
 # (12 mm tiles, frontier seed 9102: Fl 6 mm, then Fr 10 mm, 0.6 s apart); a bound, so that a
 # foot that keeps sliding cannot restart Move CoG for ever.
 MAX_REANCHORS: Final[int] = 2
+
+
+def watches(params: GaitParams) -> bool:
+    """Whether the controller looks for slides: ``slide_threshold`` > 0 and no overlapped Load
+    (``load_overlap`` 0). An overlapped Load ends before the landed foot has settled, and it
+    can still bounce in the air in the next Move CoG (flat ground, ``unload_overlap`` and
+    ``load_overlap`` 1: Fr 1-3.5 mm up with no load for 0.4 s after Load, Rr 7 mm up), which
+    its height alone cannot tell from a slide."""
+    return params.slide_threshold > 0.0 and not params.load_overlap > 0.0
 
 
 def body_heights(s: Sensors, feet: np.ndarray, psi: np.ndarray, robot: bert.Robot) -> np.ndarray:
