@@ -106,8 +106,9 @@ def reanchored(
 ) -> Reanchored | None:
     """The map ``(feet, psi)`` (four feet down; m in F, rad) with the foot that slid by more
     than ``threshold`` m (:func:`slid_foot`) measured again, placed through B as the other
-    compared feet estimate it (§4.4.2). ``unloading`` is the leg left out of the comparison (the one
-    Unload unloads), or None. None: no foot slid; the map passed in is not changed."""
+    compared feet estimate it (§4.4.2). ``unloading`` is the leg left out of the comparison
+    (the one Unload, or Move CoG's overlapped ramp, unloads), or None. None: no foot slid; the
+    map passed in is not changed."""
     legs = [k for k in range(bert.N_LEGS) if k != unloading]
     leg = slid_foot(body_heights(s, feet, psi, robot), legs, threshold)
     if leg is None:
