@@ -52,6 +52,21 @@ NOISE_15MM = (
     np.array([-0.207, 0.1867, 0.4786, 0.9148]),
     (0.7326, 0.1372),
 )
+# A 10 deg slope up (benchmarks/frontier.py's slope row, seed 9002, replan_search "deep"),
+# t = 103 s: the front feet on the slope's top, the rear ones at its foot, Rl next and no
+# single re-placement of any foot by -6 to +8 cm frees it.
+SLOPE_10DEG = (
+    np.array(
+        [
+            [0.7307, -0.0901, 0.0615],
+            [0.6883, 0.0899, 0.054],
+            [0.3644, 0.0899, 0.0128],
+            [0.431, -0.0901, 0.0128],
+        ]
+    ),
+    np.array([-1.2229, -1.0206, 0.706, -0.028]),
+    (0.5054, 0.1477),
+)
 THESIS_PLANNER = {"replan_shifts": (), "replan_pitches": ()}
 
 
@@ -113,6 +128,69 @@ def test_a_re_placed_foot_frees_the_blocked_leg() -> None:
     )
 
 
+def test_the_deep_search_frees_the_blocked_leg_two_re_placements_ahead() -> None:
+    """On the 10 deg slope no single re-placement gives Rl a plan ("first" stops with error
+    code 1). "deep" looks two ahead: Fr 2 cm back, then Rr 4 cm back, after which Rl has a
+    plan; the next Next leg, planning Rl again, finds the second re-placement itself."""
+    feet, psi, start = SLOPE_10DEG
+    first, deep = GaitParams(), GaitParams(replan_search="deep")
+    nominal = _pattern(RL, first)
+    assert replan.search_wide(first, feet, psi, RL, start, nominal) is None
+    assert replan.find_replacement(first, feet, psi, RL, start, nominal) is None
+    found = replan.find_replacement(deep, feet, psi, RL, start, nominal)
+    assert found is not None and (found.leg, found.shift, found.blocked) == (FR, -0.02, RL)
+    assert _within_limits(found.plan, feet)
+    after = feet.copy()
+    after[FR, 0] = found.plan.landing_x
+    start2 = (found.plan.x, found.plan.z)
+    assert replan.search_wide(deep, after, psi, RL, start2, nominal) is None
+    second = replan.find_replacement(deep, after, psi, RL, start2, nominal)
+    assert second is not None and (second.leg, second.shift) == (RR, -0.04)
+    after[RR, 0] = second.plan.landing_x
+    then = replan.search_wide(deep, after, psi, RL, (second.plan.x, second.plan.z), nominal)
+    assert then is not None and then[0].margin >= deep.sm_min - 1e-9
+    assert then[0].limits.z_min <= then[0].z <= then[0].limits.z_max  # a band 0.5 mm wide
+
+
+def test_the_deep_search_keeps_the_re_placement_that_leaves_the_most_margin() -> None:
+    """Of the re-placements that free Fl on the 15 mm noise, "deep" keeps the one after which
+    Fl's plan has the largest margin; "first" keeps the first in :func:`candidates`' order."""
+    feet, psi, start = NOISE_15MM
+    p = GaitParams()
+    nominal = _pattern(FL, p)
+    margins = {}
+    for leg, shift in replan.candidates(FL, p.replan_shifts):
+        found = replan.search_wide(
+            p, feet, psi, leg, start, replan.shifted(float(feet[leg, 0]), shift)
+        )
+        if found is None:
+            continue
+        after = feet.copy()
+        after[leg, 0] = found[0].landing_x
+        then = replan.search_wide(p, after, psi, FL, (found[0].x, found[0].z), nominal)
+        if then is not None:
+            margins[leg, shift] = round(then[0].margin, 4)
+    assert len(margins) >= 2
+    first = replan.find_replacement(p, feet, psi, FL, start, nominal)
+    deep = replan.find_replacement(GaitParams(replan_search="deep"), feet, psi, FL, start, nominal)
+    assert first is not None and deep is not None
+    assert (first.leg, first.shift) == next(iter(margins))
+    assert margins[deep.leg, deep.shift] == max(margins.values())
+
+
+def test_the_deep_search_re_places_the_last_leg_only_on_the_critical_edge() -> None:
+    """Tab. 4.3: Rl's edge is Rr-Fl, Fr's is Rr-Fl. Fr stepped last before Rl: moving it does
+    not move Rl's edge, so "deep" leaves it to the look-ahead; Rr, last before Fr, is on Fr's
+    edge and is still re-placed. "first" re-places the last leg always."""
+    first, deep = GaitParams(), GaitParams(replan_search="deep")
+    for last, blocked in zip(planner.GAIT_SEQUENCE, planner.GAIT_SEQUENCE[1:] + (RR,), strict=True):
+        assert replan.replaces_last(first, last, blocked)
+    assert not replan.replaces_last(deep, FR, RL)
+    assert not replan.replaces_last(deep, FL, RR)
+    assert replan.replaces_last(deep, RR, FR)
+    assert replan.replaces_last(deep, RL, FL)
+
+
 def test_candidates_try_the_critical_edge_first() -> None:
     order = list(replan.candidates(RL, (-0.02, 0.02)))
     assert [leg for leg, _ in order] == [RR, RR, FL, FL, FR, FR]  # Tab. 4.3: Rl's edge Rr-Fl
@@ -130,7 +208,12 @@ def test_replan_pitches_offset_the_plane_bounded_and_new() -> None:
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("replan_shifts", (0.2,)), ("replan_pitches", (1.0,)), ("max_replans", -1)],
+    [
+        ("replan_shifts", (0.2,)),
+        ("replan_pitches", (1.0,)),
+        ("max_replans", -1),
+        ("replan_search", "widest"),
+    ],
 )
 def test_gait_params_reject_bad_replan_values(field: str, value: object) -> None:
     with pytest.raises(ValueError, match=field):
@@ -179,3 +262,22 @@ def test_the_default_expert_crosses_a_15_mm_step_up_and_down() -> None:
     assert out.is_success and out.error == Error.NONE
     assert out.margins.min() >= 0.025
     assert policy.telemetry[0].replans >= 1
+
+
+def test_the_deep_search_climbs_the_10_degree_slope_where_first_stops() -> None:
+    """Issue 25's goal 2 in MuJoCo, its ascent only: a 10 deg slope up, a 0.2 m top and down
+    again (benchmarks/frontier.py's slope row, seed 9000's reset), on which "first" stops with
+    error code 1 at trunk x = 0.48 m: the front feet on the top, the rear ones at the foot of
+    the slope, Rl with no plan. With ``replan_search="deep"`` the expert walks 0.9 m, up the
+    slope with all four feet and onto the way down, every lift-off at a true margin of at
+    least 2.5 cm. The crossing (1.4 m, the descent included) is not asserted: on the
+    frontier's seeds "deep" does not cross every descent (docs/thesis-notes.md)."""
+    env = gym.make(
+        "BertCrawl-v0", terrain={"kind": "slope", "angle_deg": 10.0, "seed": 9000}, time_limit=300.0
+    )
+    policy = CrawlPolicy(replan_search="deep")
+    out = run_episode(env, policy, seed=2448784655, until=lambda info: info["distance"] >= 0.9)
+    env.close()
+    assert out.distance >= 0.9 and out.error == Error.NONE
+    assert out.margins.min() >= 0.025
+    assert policy.telemetry[0].replans >= 3

@@ -267,10 +267,12 @@ class CrawlController:
         """Next leg (§4.4.3) with Alg. 1, then the stance re-estimation (§4.4.2) and the plan
         of Move CoG on it (§4.4.4); the measured map is blended in while the CoG moves. Where
         no plan exists for the next leg, the leg that stepped last is re-placed
-        ``replace_shift`` further forward first (at most ``max_replaces`` times in a row);
-        where that has none either, the re-plan of :meth:`_replan` (issue 25; at most
-        ``max_replans`` in a row) comes before error code 1. After a re-plan's re-placement the
-        leg that had no plan comes next, planned at the re-plan's pitches too."""
+        ``replace_shift`` further forward first (at most ``max_replaces`` times in a row; with
+        ``replan_search`` "deep" only where that moves the next leg's critical edge,
+        :func:`policies.crawl.replan.replaces_last`); where that has none either, the re-plan
+        of :meth:`_replan` (issue 25; at most ``max_replans`` in a row) comes before error
+        code 1. After a re-plan's re-placement the leg that had no plan comes next, planned at
+        the re-plan's pitches too."""
         p = self.params
         previous = self._selected
         resume, self._resume = self._resume, None
@@ -280,7 +282,7 @@ class CrawlController:
         plan = self._plan_step(measured, wide=resume is not None)
         if plan is not None:
             self._replaces_in_row = self._replans_in_row = 0
-        elif self._replaces_in_row < p.max_replaces:
+        elif self._replaces_in_row < p.max_replaces and replan.replaces_last(p, previous, leg):
             self._switch_leg(previous)  # Alg. 1 back, on the map in use
             self._replaces_in_row += 1
             plan = self._plan_step(measured, extra=self._replaces_in_row * p.replace_shift)

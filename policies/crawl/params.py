@@ -23,6 +23,8 @@ JOINT_MARGIN: Final[float] = math.radians(3.0)
 KNEE_CLEARANCE: Final[float] = 0.005
 # §4.4.4 recovery: where Alg. 3's band is closed the SM threshold is lowered in steps of this, m.
 MARGIN_STEP: Final[float] = 0.001
+# GaitParams.replan_search: how far Next leg's re-plan looks (policies.crawl.replan)
+REPLAN_SEARCHES: Final[tuple[str, ...]] = ("first", "deep")
 
 # The range [low, high] of each bounded GaitParams field (its units), checked at construction.
 BOUNDS: Final[dict[str, tuple[float, float]]] = {
@@ -117,6 +119,12 @@ class GaitParams:
     # re-placed first, tried in order; () stops with error code 1 as the thesis does.
     replan_shifts: tuple[float, ...] = (-0.02, 0.02, -0.04, 0.04)
     max_replans: int = 3  # such re-placements in a row before error code 1
+    # How far that search looks (REPLAN_SEARCHES, policies.crawl.replan): "first" re-places the
+    # last leg further forward wherever the next has no plan, then takes the first re-placement
+    # after which the blocked leg has one; "deep" re-places the last leg so only where it is
+    # on the blocked leg's critical edge (Tab. 4.3), takes the re-placement that leaves the
+    # blocked leg the largest margin, and looks two re-placements ahead where one does not do
+    replan_search: str = "first"
     # and before any of them, the trunk pitches (rad, offsets from the feet's plane) a re-plan
     # tries for the leg that has no plan
     replan_pitches: tuple[float, ...] = tuple(math.radians(d) for d in (-3, 3, -6, 6, -9, 9))
@@ -178,6 +186,10 @@ class GaitParams:
         for name in ("follow_command", "flat_overlap"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if self.replan_search not in REPLAN_SEARCHES:
+            raise ValueError(
+                f"replan_search must be one of {REPLAN_SEARCHES}, got {self.replan_search!r}"
+            )
         if self.drift_compensation not in drift.COMPENSATIONS:
             raise ValueError(
                 f"drift_compensation must be one of {drift.COMPENSATIONS}, "

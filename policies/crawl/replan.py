@@ -184,6 +184,36 @@ def candidates(blocked: int, shifts: tuple[float, ...]) -> Iterator[tuple[int, f
             yield leg, shift
 
 
+def replaces_last(params: GaitParams, last: int, blocked: int) -> bool:
+    """Whether Next leg re-places ``last``, the leg that stepped last, further forward without
+    looking ahead when ``blocked`` has no plan: always with ``replan_search`` "first" (the
+    rule since the thesis-era planner); with "deep" only where ``last`` is on ``blocked``'s
+    critical edge (Tab. 4.3), where moving it moves the edge that decides the margin. On a
+    10 deg slope Fr, re-placed for Rl again and again, stretches the stance until no
+    re-placement frees Rl (docs/thesis-notes.md)."""
+    return params.replan_search == "first" or last in planner.CRITICAL_EDGE[blocked]
+
+
+def _replaced(
+    params: GaitParams,
+    feet: np.ndarray,
+    psi: np.ndarray,
+    leg: int,
+    shift: float,
+    start: tuple[float, float],
+    robot: bert.Robot,
+) -> tuple[planner.MovePlan, np.ndarray] | None:
+    """``leg`` re-placed by ``shift`` m from where it stands, the trunk starting at ``start``:
+    its Move CoG plan (:func:`search_wide`) and the stance it predicts (its foot at the plan's
+    landing x, at its lift-off height); None when that step has no plan."""
+    found = search_wide(params, feet, psi, leg, start, shifted(float(feet[leg, 0]), shift), robot)
+    if found is None:
+        return None
+    after = feet.copy()
+    after[leg, 0] = found[0].landing_x
+    return found[0], after
+
+
 def find_replacement(
     params: GaitParams,
     feet: np.ndarray,
@@ -198,23 +228,72 @@ def find_replacement(
     ``feet``, ``psi`` are the re-estimated map, ``start`` the body (x, z) now (m) and
     ``blocked_nominal`` where ``blocked``'s swing would land (Fig. 4.22). First ``blocked``
     itself at the pitches of :func:`replan_pitches` (a :class:`Replacement` of ``blocked`` by
-    0 m: its own step); then the first re-placement of :func:`candidates` that
-    :func:`search_wide` plans and on whose stance (its foot at the plan's landing x, at its
-    lift-off height, the trunk at the plan's target) :func:`search_wide` plans ``blocked``'s
-    step too. None when nothing does (error code 1)."""
+    0 m: its own step); then a re-placement of :func:`candidates` that :func:`search_wide`
+    plans and on whose stance (the trunk at the plan's target) :func:`search_wide` plans
+    ``blocked``'s step too: the first such with ``replan_search`` "first", the one that
+    leaves ``blocked`` the largest margin (then the widest band of Alg. 3) with "deep"
+    (:func:`_best_replacement`). None when nothing does (error code 1)."""
     pitches = replan_pitches(params, feet)
     if pitches:
         found = search_move(params, feet, psi, blocked, start, blocked_nominal, robot, pitches)
         if found is not None:
             return Replacement(blocked, 0.0, found[0], blocked)
+    if params.replan_search == "deep":
+        return _best_replacement(params, feet, psi, blocked, start, blocked_nominal, robot)
     for leg, shift in candidates(blocked, params.replan_shifts):
-        lift_x = float(feet[leg, 0])
-        found = search_wide(params, feet, psi, leg, start, shifted(lift_x, shift), robot)
-        if found is None:
+        step = _replaced(params, feet, psi, leg, shift, start, robot)
+        if step is None:
             continue
-        plan = found[0]
-        after = feet.copy()
-        after[leg, 0] = plan.landing_x
+        plan, after = step
         if search_wide(params, after, psi, blocked, (plan.x, plan.z), blocked_nominal, robot):
             return Replacement(leg, shift, plan, blocked)
+    return None
+
+
+def _best_replacement(
+    params: GaitParams,
+    feet: np.ndarray,
+    psi: np.ndarray,
+    blocked: int,
+    start: tuple[float, float],
+    blocked_nominal: Nominal,
+    robot: bert.Robot,
+) -> Replacement | None:
+    """``replan_search`` "deep" (arguments as :func:`find_replacement`): of the re-placements
+    after which ``blocked`` has a plan, the one whose plan has the largest margin (to 0.1 mm),
+    then the widest band of Alg. 3: the first that works is often one that leaves the stance
+    a few mm from closing again. Where none works, the first re-placement after which a
+    second one (of another foot) gives ``blocked`` a plan: the next Next leg, planning
+    ``blocked`` again, finds that second one."""
+    best: Replacement | None = None
+    score = (-math.inf, -math.inf)
+    for leg, shift in candidates(blocked, params.replan_shifts):
+        step = _replaced(params, feet, psi, leg, shift, start, robot)
+        if step is None:
+            continue
+        plan, after = step
+        found = search_wide(params, after, psi, blocked, (plan.x, plan.z), blocked_nominal, robot)
+        if found is None:
+            continue
+        target = found[0]
+        key = (round(target.margin, 4), target.limits.z_max - target.limits.z_min)
+        if key > score:
+            best, score = Replacement(leg, shift, plan, blocked), key
+    if best is not None:
+        return best
+    for leg, shift in candidates(blocked, params.replan_shifts):
+        step = _replaced(params, feet, psi, leg, shift, start, robot)
+        if step is None:
+            continue
+        plan, after = step
+        for second, shift2 in candidates(blocked, params.replan_shifts):
+            if second == leg:
+                continue
+            step2 = _replaced(params, after, psi, second, shift2, (plan.x, plan.z), robot)
+            if step2 is None:
+                continue
+            plan2, after2 = step2
+            start2 = (plan2.x, plan2.z)
+            if search_wide(params, after2, psi, blocked, start2, blocked_nominal, robot):
+                return Replacement(leg, shift, plan, blocked)
     return None
