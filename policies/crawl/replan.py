@@ -214,6 +214,24 @@ def _replaced(
     return found[0], after
 
 
+def _replacements(
+    params: GaitParams,
+    feet: np.ndarray,
+    psi: np.ndarray,
+    blocked: int,
+    start: tuple[float, float],
+    robot: bert.Robot,
+    other_than: int = -1,
+) -> Iterator[tuple[int, float, planner.MovePlan, np.ndarray]]:
+    """The re-placements of :func:`candidates` for ``blocked`` (but of the leg ``other_than``)
+    that have a plan, in order: each leg, shift (m), its plan and the stance it predicts
+    (:func:`_replaced`)."""
+    for leg, shift in candidates(blocked, params.replan_shifts):
+        step = None if leg == other_than else _replaced(params, feet, psi, leg, shift, start, robot)
+        if step is not None:
+            yield leg, shift, step[0], step[1]
+
+
 def find_replacement(
     params: GaitParams,
     feet: np.ndarray,
@@ -240,11 +258,7 @@ def find_replacement(
             return Replacement(blocked, 0.0, found[0], blocked)
     if params.replan_search == "deep":
         return _best_replacement(params, feet, psi, blocked, start, blocked_nominal, robot)
-    for leg, shift in candidates(blocked, params.replan_shifts):
-        step = _replaced(params, feet, psi, leg, shift, start, robot)
-        if step is None:
-            continue
-        plan, after = step
+    for leg, shift, plan, after in _replacements(params, feet, psi, blocked, start, robot):
         if search_wide(params, after, psi, blocked, (plan.x, plan.z), blocked_nominal, robot):
             return Replacement(leg, shift, plan, blocked)
     return None
@@ -267,11 +281,8 @@ def _best_replacement(
     ``blocked`` again, finds that second one."""
     best: Replacement | None = None
     score = (-math.inf, -math.inf)
-    for leg, shift in candidates(blocked, params.replan_shifts):
-        step = _replaced(params, feet, psi, leg, shift, start, robot)
-        if step is None:
-            continue
-        plan, after = step
+    steps = list(_replacements(params, feet, psi, blocked, start, robot))
+    for leg, shift, plan, after in steps:
         found = search_wide(params, after, psi, blocked, (plan.x, plan.z), blocked_nominal, robot)
         if found is None:
             continue
@@ -281,19 +292,10 @@ def _best_replacement(
             best, score = Replacement(leg, shift, plan, blocked), key
     if best is not None:
         return best
-    for leg, shift in candidates(blocked, params.replan_shifts):
-        step = _replaced(params, feet, psi, leg, shift, start, robot)
-        if step is None:
-            continue
-        plan, after = step
-        for second, shift2 in candidates(blocked, params.replan_shifts):
-            if second == leg:
-                continue
-            step2 = _replaced(params, after, psi, second, shift2, (plan.x, plan.z), robot)
-            if step2 is None:
-                continue
-            plan2, after2 = step2
-            start2 = (plan2.x, plan2.z)
-            if search_wide(params, after2, psi, blocked, start2, blocked_nominal, robot):
+    for leg, shift, plan, after in steps:
+        start2 = (plan.x, plan.z)
+        for _, _, plan2, after2 in _replacements(params, after, psi, blocked, start2, robot, leg):
+            start3 = (plan2.x, plan2.z)
+            if search_wide(params, after2, psi, blocked, start3, blocked_nominal, robot):
                 return Replacement(leg, shift, plan, blocked)
     return None
