@@ -54,7 +54,7 @@ NOISE_15MM = (
 )
 # A 10 deg slope up (benchmarks/frontier.py's slope row, seed 9002, replan_search "deep"),
 # t = 103 s: the front feet on the slope's top, the rear ones at its foot, Rl next and no
-# single re-placement of any foot by -6 to +8 cm frees it.
+# single re-placement of replan_shifts frees it.
 SLOPE_10DEG = (
     np.array(
         [

@@ -256,9 +256,10 @@ def find_replacement(
         found = search_move(params, feet, psi, blocked, start, blocked_nominal, robot, pitches)
         if found is not None:
             return Replacement(blocked, 0.0, found[0], blocked)
+    steps = _replacements(params, feet, psi, blocked, start, robot)
     if params.replan_search == "deep":
-        return _best_replacement(params, feet, psi, blocked, start, blocked_nominal, robot)
-    for leg, shift, plan, after in _replacements(params, feet, psi, blocked, start, robot):
+        return _best_replacement(params, list(steps), psi, blocked, blocked_nominal, robot)
+    for leg, shift, plan, after in steps:
         if search_wide(params, after, psi, blocked, (plan.x, plan.z), blocked_nominal, robot):
             return Replacement(leg, shift, plan, blocked)
     return None
@@ -266,22 +267,20 @@ def find_replacement(
 
 def _best_replacement(
     params: GaitParams,
-    feet: np.ndarray,
+    steps: list[tuple[int, float, planner.MovePlan, np.ndarray]],
     psi: np.ndarray,
     blocked: int,
-    start: tuple[float, float],
     blocked_nominal: Nominal,
     robot: bert.Robot,
 ) -> Replacement | None:
-    """``replan_search`` "deep" (arguments as :func:`find_replacement`): of the re-placements
-    after which ``blocked`` has a plan, the one whose plan has the largest margin (to 0.1 mm),
-    then the widest band of Alg. 3: the first that works is often one that leaves the stance
-    a few mm from closing again. Where none works, the first re-placement after which a
-    second one (of another foot) gives ``blocked`` a plan: the next Next leg, planning
-    ``blocked`` again, finds that second one."""
+    """``replan_search`` "deep": of the planned re-placements ``steps`` (:func:`_replacements`;
+    the other arguments as :func:`find_replacement`) after which ``blocked`` has a plan, the
+    one whose plan has the largest margin (to 0.1 mm), then the widest band of Alg. 3: the
+    first that works is often one that leaves the stance a few mm from closing again. Where
+    none works, the first re-placement after which a second one (of another foot) gives
+    ``blocked`` a plan: the next Next leg, planning ``blocked`` again, finds that second one."""
     best: Replacement | None = None
     score = (-math.inf, -math.inf)
-    steps = list(_replacements(params, feet, psi, blocked, start, robot))
     for leg, shift, plan, after in steps:
         found = search_wide(params, after, psi, blocked, (plan.x, plan.z), blocked_nominal, robot)
         if found is None:
