@@ -281,3 +281,22 @@ def test_the_deep_search_climbs_the_10_degree_slope_where_first_stops() -> None:
     assert out.distance >= 0.9 and out.error == Error.NONE
     assert out.margins.min() >= 0.025
     assert policy.telemetry[0].replans >= 3
+
+
+def test_with_the_look_ahead_alone_the_expert_crosses_the_10_degree_slope() -> None:
+    """Issue 25's goal 2 with the option pair of docs/evaluate.md ("Telling 8 deg from
+    10 deg"): no blind re-placement of the last leg (``max_replaces=0``), every re-placement
+    chosen by the deep look-ahead. On the frontier's 10 deg slope (seed 9007's reset of its
+    ``--rows slope`` run), which the default stops on with error code 1 at trunk x = 0.47 m,
+    the expert crosses all 1.4 m, up and down, with every lift-off at a true margin of at
+    least 2.5 cm, without one blind re-placement and with at least one re-plan."""
+    env = gym.make(
+        "BertCrawl-v0", terrain={"kind": "slope", "angle_deg": 10.0, "seed": 9007}, time_limit=420.0
+    )
+    policy = CrawlPolicy(max_replaces=0, replan_search="deep")
+    out = run_episode(env, policy, seed=4136511919, until=lambda info: info["distance"] >= 1.4)
+    env.close()
+    assert out.distance >= 1.4 and out.error == Error.NONE and not out.terminated
+    assert out.margins.min() >= 0.025
+    telemetry = policy.telemetry[0]
+    assert telemetry.foot_replacements == 0 and telemetry.replans >= 1
