@@ -30,12 +30,14 @@ def test_a_shipped_suite_file_loads(path: Path) -> None:
 
 
 def test_the_held_out_slopes_are_nine_to_eleven_degrees() -> None:
-    """docs/evaluate.md's held-out slopes: 9-11 deg, none of them the frontier's layout (a 0.3 m
-    slope with a 0.2 m top from x = 0.4 m at 8 or 10 deg)."""
+    """docs/evaluate.md's held-out slopes: 9-11 deg, none of them the frontier's layout (the
+    slope kind's default length, top and start, which benchmarks/frontier.py walks at 8 and
+    10 deg)."""
     _, specs = load_suite(str(SUITES / "heldout_slopes.json"))
     assert {s["kind"] for s in specs} == {"slope"}
     assert all(9.0 <= s["angle_deg"] <= 11.0 for s in specs)
-    frontier = {"length": 0.3, "plateau": 0.2, "x": 0.4}
     for spec in specs:
-        layout = {k: spec.get(k, v) for k, v in frontier.items()}
-        assert spec["angle_deg"] not in (8.0, 10.0) or layout != frontier
+        params = {k: v for k, v in spec.items() if k not in ("name", "kind", "seed")}
+        layout = terrains.validate("slope", **params)
+        frontier = terrains.validate("slope", angle_deg=layout["angle_deg"])
+        assert layout["angle_deg"] not in (8.0, 10.0) or layout != frontier
